@@ -1,0 +1,46 @@
+"""alkyl_gym: a Gymnasium benchmark for the temperature control of a H2SO4 alkylation reactor."""
+
+from __future__ import annotations
+
+from alkyl_gym.integrator import (
+    IntegrationError,
+    SolverOptions,
+    advance,
+    advance_batch,
+)
+from alkyl_gym.kinetics import REACTION_NAMES, REACTIONS, SPECIES, SPECIES_NAMES, STATE_NAMES
+from alkyl_gym.model import (
+    SteadyStateError,
+    coolant_for_temperature,
+    heat_generation,
+    isobutane_feed,
+    jacobian,
+    reaction_rates,
+    rhs,
+    steady_state,
+)
+from alkyl_gym.params import DEFAULT_PARAMS, ReactorParams
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DEFAULT_PARAMS",
+    "REACTIONS",
+    "REACTION_NAMES",
+    "SPECIES",
+    "SPECIES_NAMES",
+    "STATE_NAMES",
+    "IntegrationError",
+    "ReactorParams",
+    "SolverOptions",
+    "SteadyStateError",
+    "advance",
+    "advance_batch",
+    "coolant_for_temperature",
+    "heat_generation",
+    "isobutane_feed",
+    "jacobian",
+    "reaction_rates",
+    "rhs",
+    "steady_state",
+]

@@ -1,0 +1,200 @@
+"""The alkylation CSTR of MODEL_SPEC.md §1–4: right-hand side, analytic Jacobian, steady states.
+
+All functions take a state ``x`` of shape (21,) (20 concentrations [mol/m³], then T [K]), a
+coolant temperature ``u`` [K] and a :class:`~alkyl_gym.params.ReactorParams`. The heavy lifting
+is done by the compiled kernels in :mod:`alkyl_gym._kernels`.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from alkyl_gym import _kernels as _k
+from alkyl_gym.kinetics import N_STATES, T_INDEX
+from alkyl_gym.params import DEFAULT_PARAMS, ReactorParams
+
+
+class SteadyStateError(RuntimeError):
+    """No steady state could be found (Newton and the time-integration fallback both failed)."""
+
+
+def _state(x: np.ndarray) -> np.ndarray:
+    x = np.asarray(x, dtype=np.float64)
+    if x.shape != (N_STATES,):
+        raise ValueError(f"state must have shape ({N_STATES},), got {x.shape}")
+    return x
+
+
+def _coolant(u: float) -> float:
+    u = float(u)
+    if not np.isfinite(u):
+        raise ValueError(f"coolant temperature must be finite, got {u!r}")
+    return u
+
+
+def rhs(t: float, x: np.ndarray, u: float, params: ReactorParams = DEFAULT_PARAMS) -> np.ndarray:
+    """dx/dt (21,) of Eqs. 2, 3.a, 3.b. ``t`` is unused (the model is autonomous), kept for solve_ivp."""
+    return _k.rhs_kernel(_state(x), _coolant(u), params.packed)
+
+
+def jacobian(
+    t: float, x: np.ndarray, u: float, params: ReactorParams = DEFAULT_PARAMS
+) -> np.ndarray:
+    """The analytic Jacobian d(rhs)/dx (21, 21), mass-transfer law included."""
+    return _k.jac_kernel(_state(x), _coolant(u), params.packed)
+
+
+def reaction_rates(x: np.ndarray, params: ReactorParams = DEFAULT_PARAMS) -> np.ndarray:
+    """The 17 reaction rates r_j [mol/(m³ s)] in Table A.1's order."""
+    return _k.rates_kernel(_state(x), params.packed)
+
+
+def heat_generation(x: np.ndarray, params: ReactorParams = DEFAULT_PARAMS) -> float:
+    """η = β Σ_j r_j [K/s], the heat generation that the paper's observer estimates."""
+    return float(params.beta * reaction_rates(x, params).sum())
+
+
+def isobutane_feed(x: np.ndarray, params: ReactorParams = DEFAULT_PARAMS) -> float:
+    """Eq. 2: the mass-transfer-limited isobutane feed x1_in[iC4] = Kd x_h / (1 + z Ha / kLaV) [mol/m³]."""
+    x = _state(x)
+    k = np.empty(_k.NR)
+    _k.rate_constants(x[T_INDEX], params.packed, k)
+    feed, _ = _k.isobutane_feed(x, params.packed, k)
+    return float(feed)
+
+
+def _newton(
+    residual, jac, z0: np.ndarray, *, max_iter: int = 40, rtol: float = 1e-11
+) -> np.ndarray | None:
+    """Damped Newton; converged when every step is below ``rtol`` of its variable (ions included)."""
+    z = z0.copy()
+    f = residual(z)
+    fn = np.linalg.norm(f)
+    for _ in range(max_iter):
+        try:
+            dz = np.linalg.solve(jac(z), -f)
+        except np.linalg.LinAlgError:
+            return None
+        lam = 1.0
+        while lam > 1e-6:
+            zt = z + lam * dz
+            if np.all(np.isfinite(zt)):
+                ft = residual(zt)
+                ftn = np.linalg.norm(ft)
+                if np.isfinite(ftn) and (ftn < fn or lam < 1e-3):
+                    break
+            lam *= 0.5
+        else:
+            return None
+        z, f, fn = zt, ft, ftn
+        if np.all(np.abs(lam * dz) <= rtol * np.abs(z) + 1e-30):
+            return z
+    return None
+
+
+def _integrate_to_steady(x0: np.ndarray, u: float, params: ReactorParams) -> np.ndarray:
+    """The robust fallback: march (L-stable Rodas3, large steps) for 100 residence times."""
+    out = np.empty(N_STATES + 1)
+    horizon = 100.0 / params.theta
+    status, *_ = _k.integrate(x0, u, params.packed, horizon, 0.0, 1e-8, 1e-14, 1.0, 10**6, out)
+    if status != _k.OK:
+        raise SteadyStateError(
+            f"time integration to the steady state failed ({_k.STATUS_NAMES[status]}) at u={u!r} K"
+        )
+    return out[:N_STATES].copy()
+
+
+@lru_cache(maxsize=4096)
+def _steady_state_cached(u: float, params: ReactorParams) -> np.ndarray:
+    guess = _default_guess(params)
+    res = lambda z: _k.rhs_kernel(z, u, params.packed)  # noqa: E731
+    jac = lambda z: _k.jac_kernel(z, u, params.packed)  # noqa: E731
+    x = _newton(res, jac, guess)
+    if x is None or not _is_physical(x):
+        x = _newton(res, jac, _integrate_to_steady(guess, u, params))
+        if x is None or not _is_physical(x):
+            raise SteadyStateError(f"no physical steady state found at u={u!r} K")
+    x.flags.writeable = False
+    return x
+
+
+def _is_physical(x: np.ndarray) -> bool:
+    return bool(np.all(x[:T_INDEX] >= -1e-12 * np.abs(x[:T_INDEX]).max()) and x[T_INDEX] > 0)
+
+
+@lru_cache(maxsize=64)
+def _default_guess(params: ReactorParams) -> np.ndarray:
+    """A starting point for Newton: the reactor after 100 residence times at the nominal coolant."""
+    x0 = np.zeros(N_STATES)
+    x0[0] = params.Kd * params.x_h
+    x0[T_INDEX] = params.T_in
+    return _integrate_to_steady(x0, NOMINAL_COOLANT, params)
+
+
+NOMINAL_COOLANT = 273.7  # [K] near the coolant that holds 283 K at the defaults (MODEL_SPEC §4)
+
+
+def steady_state(u: float, params: ReactorParams = DEFAULT_PARAMS) -> np.ndarray:
+    """The steady state (21,) of the reactor with the coolant held at ``u`` [K].
+
+    Newton on the analytic Jacobian from a cached start; if that fails, a long L-stable time
+    integration brings the reactor close and Newton polishes. Results are cached per (u, params).
+    Raises :class:`SteadyStateError` if neither finds a physical (non-negative) state.
+    """
+    return _steady_state_cached(_coolant(u), params).copy()
+
+
+def coolant_for_temperature(
+    T: float, params: ReactorParams = DEFAULT_PARAMS
+) -> tuple[float, np.ndarray]:
+    """The inverse problem: the coolant ``u`` [K] that holds the reactor at ``T`` [K], and that state.
+
+    Newton on (20 concentrations, u) with T fixed; at the steady state
+    ``u = T - (θ (T_in - T) + η) / γ``.
+    """
+    T = float(T)
+    if not np.isfinite(T) or T <= 0:
+        raise ValueError(f"temperature must be finite and positive, got {T!r}")
+    u, x = _coolant_cached(T, params)
+    return u, x.copy()
+
+
+@lru_cache(maxsize=4096)
+def _coolant_cached(T: float, params: ReactorParams) -> tuple[float, np.ndarray]:
+    p = params.packed
+    guess = _default_guess(params)
+
+    def split(z: np.ndarray) -> tuple[np.ndarray, float]:
+        x = z.copy()
+        u = z[T_INDEX]
+        x[T_INDEX] = T
+        return x, u
+
+    def res(z: np.ndarray) -> np.ndarray:
+        x, u = split(z)
+        return _k.rhs_kernel(x, u, p)
+
+    def jac(z: np.ndarray) -> np.ndarray:
+        x, u = split(z)
+        J = _k.jac_kernel(x, u, p)
+        J[:, T_INDEX] = 0.0
+        J[T_INDEX, T_INDEX] = params.gamma  # d(dT/dt)/du
+        return J
+
+    eta0 = params.beta * _k.rates_kernel(guess, p).sum()
+    z0 = guess.copy()
+    z0[T_INDEX] = T - (params.theta * (params.T_in - T) + eta0) / params.gamma
+    z = _newton(res, jac, z0)
+    if z is None or not _is_physical(split(z)[0]):
+        # fall back on the forward problem near the right coolant, then polish
+        x = steady_state(z0[T_INDEX], params)
+        z1 = x.copy()
+        z1[T_INDEX] = z0[T_INDEX]
+        z = _newton(res, jac, z1)
+        if z is None or not _is_physical(split(z)[0]):
+            raise SteadyStateError(f"no physical steady state holds T={T!r} K")
+    x, u = split(z)
+    x.flags.writeable = False
+    return float(u), x
