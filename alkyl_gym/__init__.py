@@ -44,3 +44,19 @@ __all__ = [
     "rhs",
     "steady_state",
 ]
+
+# Registration happens on import (Gymnasium 1.x has no plugin entry points), which also makes
+# ``gymnasium.make("alkyl_gym:Alkylation-v0")`` work without an explicit import.
+import gymnasium as _gym
+
+from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig, decode_observation
+
+ENV_ID = "Alkylation-v0"
+if ENV_ID not in _gym.registry:
+    _gym.register(
+        id=ENV_ID,
+        entry_point="alkyl_gym.env:AlkylationEnv",
+        vector_entry_point="alkyl_gym.env:AlkylationVectorEnv",
+        max_episode_steps=360,
+    )
+__all__ += ["ENV_ID", "AlkylationEnv", "AlkylationVectorEnv", "EnvConfig", "decode_observation"]

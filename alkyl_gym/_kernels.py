@@ -428,3 +428,13 @@ STATUS_NAMES = {
     STEP_TOO_SMALL: "step size underflow",
     NON_FINITE: "non-finite state",
 }
+
+
+@nb.njit(**_JIT)
+def heat_generation_batch(X, P, out):
+    """η = β Σ r_j [K/s] for each row of ``X`` (N, 21) with parameters ``P`` (N, N_PARAMS)."""
+    k = np.empty(NR)
+    r = np.empty(NR)
+    for i in range(X.shape[0]):
+        rates(X[i], P[i], k, r)
+        out[i] = P[i, P_BETA] * r.sum()
