@@ -1,0 +1,149 @@
+"""The one evaluation path: every controller, PI loop or PPO agent, is scored by :func:`rollout`.
+
+A policy is anything with Stable-Baselines3's ``predict(obs, state=None, episode_start=None,
+deterministic=True) -> (action, state)`` working on a batch of observations. A policy that
+declares ``uses_info = True`` (the perfect-knowledge linearising controller) is also handed the
+vector env's ``info`` (true states) as ``predict(..., info=info)``; it is marked as privileged on
+the leaderboard.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from alkyl_gym.env import AlkylationVectorEnv, EnvConfig
+from alkyl_gym.scenarios import Scenario
+
+#: Per-step fields recorded from ``info`` (arrays of shape (n_episodes, n_steps)).
+RECORDED = (
+    "temperature",
+    "measurement",
+    "setpoint",
+    "coolant",
+    "coolant_command",
+    "coolant_requested",
+    "saturated",
+    "heat_generation",
+    "ise",
+    "isc",
+    "isec",
+    "penalty",
+)
+
+
+class Policy(Protocol):
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]: ...
+
+
+@dataclass
+class Rollout:
+    """Trajectories of a batch of episodes, one per seed.
+
+    ``traces[name]`` is (n_episodes, n_steps); entries after an episode ended (``length``) are
+    NaN. ``initial_temperature`` and ``initial_coolant`` are the values at t = 0.
+    """
+
+    seeds: list[int]
+    dt: float
+    traces: dict[str, np.ndarray]
+    length: np.ndarray  # (n_episodes,) intervals run
+    terminated: np.ndarray  # (n_episodes,) left the safe band
+    failed: np.ndarray  # (n_episodes,) integrator failure
+    failure: list[str]
+    initial_temperature: np.ndarray
+    initial_coolant: np.ndarray
+    scenario: str
+    scenario_values: list[dict[str, Any]]
+
+    @property
+    def time(self) -> np.ndarray:
+        """(n_steps,) end time of each interval [s]."""
+        n = next(iter(self.traces.values())).shape[1]
+        return self.dt * np.arange(1, n + 1)
+
+
+def rollout(
+    policy: Policy,
+    scenario: str | Scenario | None = None,
+    split: str = "test",
+    seeds: Sequence[int] = (0,),
+    *,
+    config: EnvConfig | None = None,
+    env: AlkylationVectorEnv | None = None,
+    **env_kwargs: Any,
+) -> Rollout:
+    """Run one episode per seed, all in one vector env, with the policy acting deterministically."""
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("need at least one seed")
+    if env is None:
+        env = AlkylationVectorEnv(
+            num_envs=len(seeds), scenario=scenario, split=split, config=config, **env_kwargs
+        )
+    elif env.num_envs != len(seeds):
+        raise ValueError(f"env has {env.num_envs} sub-envs, got {len(seeds)} seeds")
+    n_steps = env.config.n_steps
+    n = len(seeds)
+    obs, info = env.reset(seed=seeds)
+    uses_info = bool(getattr(policy, "uses_info", False))
+    traces = {k: np.full((n, n_steps), np.nan) for k in RECORDED}
+    alive = np.ones(n, dtype=bool)
+    length = np.zeros(n, dtype=np.int64)
+    terminated = np.zeros(n, dtype=bool)
+    failed = np.zeros(n, dtype=bool)
+    failure = [""] * n
+    initial_temperature = np.asarray(info["temperature"], dtype=np.float64).copy()
+    initial_coolant = np.asarray(info["coolant"], dtype=np.float64).copy()
+    scenario_values = [dict(ep.values) for ep in env._plant.episodes]
+    scenario_name = str(info["scenario"][0])
+    state = None
+    episode_start = np.ones(n, dtype=bool)
+    for t in range(n_steps):
+        if uses_info:
+            action, state = policy.predict(obs, state, episode_start, True, info=info)
+        else:
+            action, state = policy.predict(
+                obs, state=state, episode_start=episode_start, deterministic=True
+            )
+        action = np.asarray(action, dtype=np.float32).reshape(n, -1)
+        if not np.all(np.isfinite(action)):
+            bad = np.nonzero(~np.all(np.isfinite(action), axis=1))[0].tolist()
+            raise ValueError(f"policy returned a non-finite action for episodes {bad} at step {t}")
+        obs, _, term, trunc, info = env.step(action)
+        for key in RECORDED:
+            traces[key][alive, t] = np.asarray(info[key], dtype=np.float64)[alive]
+        length[alive] += 1
+        newly = alive & (term | trunc)
+        terminated |= newly & term
+        if "failure" in info:
+            fmask = newly & np.asarray(info.get("_failure", np.zeros(n, dtype=bool)))
+            for i in np.nonzero(fmask)[0]:
+                failed[i] = True
+                failure[i] = str(info["failure"][i])
+        alive &= ~(term | trunc)
+        episode_start = np.zeros(n, dtype=bool)
+        if not alive.any():
+            break
+    return Rollout(
+        seeds=seeds,
+        dt=env.dt,
+        traces=traces,
+        length=length,
+        terminated=terminated,
+        failed=failed,
+        failure=failure,
+        initial_temperature=initial_temperature,
+        initial_coolant=initial_coolant,
+        scenario=scenario_name,
+        scenario_values=scenario_values,
+    )
