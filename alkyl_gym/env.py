@@ -22,7 +22,7 @@ from alkyl_gym.episode import Episode
 from alkyl_gym.integrator import STATUS_NAMES, SolverOptions
 from alkyl_gym.kinetics import N_STATES, T_INDEX
 from alkyl_gym.model import coolant_for_temperature
-from alkyl_gym.params import N_PARAMS, ReactorParams
+from alkyl_gym.params import DEFAULT_PARAMS, N_PARAMS, ReactorParams
 from alkyl_gym.scenarios import Scenario, resolve_scenario
 
 #: Observations scale temperatures as (T - TEMP_CENTER) / TEMP_SCALE.
@@ -366,6 +366,16 @@ class PlantBatch:
         return d
 
 
+def nominal_params(scenario: Scenario) -> ReactorParams:
+    """The plant model a controller may know for ``scenario``: its nominal parameters.
+
+    That is the spec's defaults unless the scenario says otherwise (``nominal_params``), never the
+    sampled uncertainty or disturbances.
+    """
+    p = getattr(scenario, "nominal_params", None)
+    return p if isinstance(p, ReactorParams) else DEFAULT_PARAMS
+
+
 def _make_config(config: EnvConfig | None, kwargs: dict[str, Any]) -> EnvConfig:
     base = config or EnvConfig()
     if kwargs:
@@ -466,9 +476,7 @@ class AlkylationEnv(gym.Env):
     @property
     def nominal_params(self) -> ReactorParams:
         """The model a controller may know: the scenario's nominal plant (before uncertainty)."""
-        return getattr(self.scenario, "nominal_params", None) or getattr(
-            self.scenario, "params", ReactorParams()
-        )
+        return nominal_params(self.scenario)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -545,6 +553,11 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         self._plant = PlantBatch(self.num_envs, self.config)
         self._rngs: list[np.random.Generator] = []
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+
+    @property
+    def nominal_params(self) -> ReactorParams:
+        """The model a controller may know: the scenario's nominal plant (before uncertainty)."""
+        return nominal_params(self.scenario)
 
     def _reset_index(self, i: int) -> None:
         ep = self.scenario.sample(self._rngs[i], n_steps=self.config.n_steps, dt=self.dt)
