@@ -148,8 +148,12 @@ def advance_batch(
         params = np.broadcast_to(params, (n, N_PARAMS))
     if params.shape != (n, N_PARAMS):
         raise ValueError(f"params must have shape ({n}, {N_PARAMS}), got {params.shape}")
-    params = np.ascontiguousarray(params)
-    t_ref = np.ascontiguousarray(np.broadcast_to(np.asarray(t_ref, dtype=np.float64), (n,)))
+    # writable C arrays always, so that numba compiles one specialisation, not one per flag set
+    params = np.require(params, np.float64, ["C", "W"])
+    u = np.require(u, np.float64, ["C", "W"])
+    t_ref = np.require(
+        np.broadcast_to(np.asarray(t_ref, dtype=np.float64), (n,)), np.float64, ["C", "W"]
+    )
     if h is None:
         h = np.full(n, float(dt))
     out = np.empty((n, N_STATES + 1))
