@@ -1,0 +1,161 @@
+"""The built-in scenario families, each with a ``train`` and a ``test`` split.
+
+The test split draws magnitudes partly outside the training ranges (and the seeds of
+:func:`~alkyl_gym.scenarios.seeds.episode_seeds` are disjoint), so a leaderboard on ``test``
+measures generalisation rather than memory. The table in ``docs/scenarios.md`` lists the ranges.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from types import MappingProxyType
+
+from alkyl_gym.scenarios.distributions import Fixed, LogUniform, Mixture, RandInt, Uniform
+from alkyl_gym.scenarios.profiles import Ramp, RandomWalk, Sinusoid, Step
+from alkyl_gym.scenarios.spec import Scenario, Uncertainty
+
+FAMILY_SPLITS = ("train", "test")
+
+
+def _nominal(split: str) -> dict:
+    t0 = Uniform(279.0, 287.0) if split == "train" else Uniform(277.0, 289.0)
+    return {"initial_temperature": t0}
+
+
+def _load(split: str) -> dict:
+    train = split == "train"
+    profiles = [
+        # propylene feed: the paper's load disturbance, up or down
+        Step(
+            "x12_in",
+            t0=Uniform(300.0, 2400.0),
+            amplitude=Uniform(0.05, 0.20) if train else Uniform(0.15, 0.30),
+            random_sign=True,
+        ),
+        Step(
+            "T_in",
+            t0=Uniform(300.0, 2400.0),
+            amplitude=Uniform(1.0, 3.0) if train else Uniform(2.0, 5.0),
+            random_sign=True,
+        ),
+        Sinusoid(
+            "theta",
+            amplitude=Uniform(0.0, 0.05) if train else Uniform(0.03, 0.08),
+            period=Uniform(600.0, 1800.0) if train else Uniform(400.0, 2400.0),
+        ),
+        RandomWalk(
+            "x_h",
+            sigma=Fixed(1e-3) if train else Fixed(2e-3),
+            bound=Fixed(0.05) if train else Fixed(0.10),
+        ),
+        # the acid weakens slowly over a run
+        Ramp(
+            "HX",
+            t0=Uniform(0.0, 1800.0),
+            duration=Uniform(600.0, 1800.0),
+            amplitude=Uniform(-0.10, 0.0) if train else Uniform(-0.20, -0.05),
+        ),
+    ]
+    return {**_nominal(split), "profiles": tuple(profiles)}
+
+
+def _uncertain(split: str) -> dict:
+    train = split == "train"
+    return {
+        **_nominal(split),
+        "uncertainty": Uncertainty(
+            A_factor=LogUniform(1 / 1.5, 1.5) if train else LogUniform(0.5, 2.0),
+            E_shift=Uniform(-500.0, 500.0) if train else Uniform(-1000.0, 1000.0),
+            beta_factor=Uniform(0.9, 1.1) if train else Uniform(0.85, 1.15),
+            gamma_factor=Uniform(0.8, 1.0) if train else Uniform(0.7, 1.0),
+            kLaV_factor=LogUniform(0.7, 1.3) if train else LogUniform(0.6, 1.5),
+        ),
+    }
+
+
+def _noisy(split: str) -> dict:
+    sigma = Uniform(0.05, 0.3) if split == "train" else Uniform(0.2, 0.6)
+    return {**_nominal(split), "noise_std": sigma}
+
+
+def _delayed(split: str) -> dict:
+    delay = RandInt(1, 3) if split == "train" else RandInt(2, 6)
+    return {**_nominal(split), "delay": delay}
+
+
+def _cascade(split: str) -> dict:
+    train = split == "train"
+    return {
+        **_nominal(split),
+        "lag_tau": Uniform(10.0, 60.0) if train else Uniform(30.0, 120.0),
+        "rate_limit": Uniform(0.1, 0.5) if train else Uniform(0.05, 0.3),
+    }
+
+
+def _startup(split: str) -> dict:
+    train = split == "train"
+    # off-setpoint start, cold or hot, then a setpoint change once settled
+    t0 = (
+        Mixture((Uniform(275.0, 278.0), Uniform(288.0, 291.0)))
+        if train
+        else Mixture((Uniform(274.0, 276.0), Uniform(290.0, 293.0)))
+    )
+    change = Step(
+        "setpoint",
+        t0=Uniform(1800.0, 2700.0) if train else Uniform(1500.0, 3000.0),
+        amplitude=Uniform(1.0, 3.0) if train else Uniform(2.0, 4.0),
+        random_sign=True,
+    )
+    return {"initial_temperature": t0, "profiles": (change,)}
+
+
+def _stress(split: str) -> dict:
+    train = split == "train"
+    unc = _uncertain(split)["uncertainty"]
+    # the approach to the kLaV starvation regime (≈ 4.5e-4 1/s): train stays above 5e-4,
+    # test goes past it to 4e-4
+    unc = Uncertainty(
+        A_factor=unc.A_factor,
+        E_shift=unc.E_shift,
+        beta_factor=unc.beta_factor,
+        gamma_factor=unc.gamma_factor,
+        kLaV_factor=LogUniform(0.5, 1.0) if train else LogUniform(0.4, 1.0),
+    )
+    return {
+        **_load(split),
+        **_noisy(split),
+        **_delayed(split),
+        **_cascade(split),
+        "uncertainty": unc,
+    }
+
+
+_BUILDERS = {
+    "nominal": (_nominal, "the spec's plant, no disturbance, noise, delay or lag"),
+    "load": (_load, "steps in propylene and T_in, flow oscillation, isobutane walk, acid decay"),
+    "uncertain": (
+        _uncertain,
+        "kinetics, enthalpy, fouling and mass transfer off their nominal values",
+    ),
+    "noisy": (_noisy, "Gaussian measurement noise"),
+    "delayed": (_delayed, "measurement transport delay"),
+    "cascade": (_cascade, "first-order refrigeration lag and a coolant rate limit"),
+    "startup": (_startup, "start far off the setpoint, then a setpoint change"),
+    "stress": (_stress, "everything at once, down to the kLaV starvation regime"),
+}
+
+
+def _family(name: str) -> Mapping[str, Scenario]:
+    build, description = _BUILDERS[name]
+    return MappingProxyType(
+        {
+            s: Scenario(name=name, split=s, description=description, **build(s))
+            for s in FAMILY_SPLITS
+        }
+    )
+
+
+SCENARIO_FAMILIES: Mapping[str, Mapping[str, Scenario]] = MappingProxyType(
+    {name: _family(name) for name in _BUILDERS}
+)
+"""``SCENARIO_FAMILIES[name][split]``: the built-in scenarios, read-only."""
