@@ -1,0 +1,481 @@
+"""Classical baselines as SB3-style policies: the paper's observer-PI, a SIMC PI, the exact
+linearising controller and a constant coolant.
+
+Every controller has Stable-Baselines3's ``predict(obs, state=None, episode_start=None,
+deterministic=True) -> (action, state)``: it reads only the observation (decoded with
+:func:`alkyl_gym.env.decode_observation`), keeps its memory in ``state`` (one row per env, so a
+batch of observations from a vector env is handled at once) and returns the action in the env's
+units (:meth:`EnvConfig.coolant_to_action`). Requests beyond the coolant bounds are returned as
+they are: the env saturates them, and the observation's ``last_coolant`` reports what was applied.
+
+Timing (all controllers): at step ``k`` the observation holds ``y_k`` (the sample at ``t_k``) and
+the coolant applied over ``[t_{k-1}, t_k]``; the action chosen is applied over ``[t_k, t_{k+1}]``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from alkyl_gym import _kernels as _k
+from alkyl_gym.env import EnvConfig, decode_observation
+from alkyl_gym.kinetics import T_INDEX
+from alkyl_gym.model import coolant_for_temperature, heat_generation
+from alkyl_gym.params import DEFAULT_PARAMS, ReactorParams
+
+#: Reference temperature of the nominal operating point [K].
+T_NOMINAL = 283.0
+
+
+def _resolve(
+    env: Any, config: EnvConfig | None, params: ReactorParams | None
+) -> tuple[EnvConfig, ReactorParams]:
+    """The env's config and nominal model (a wrapper, a single or a vector env), or the defaults."""
+    if env is not None:
+        base = getattr(env, "unwrapped", env)
+        config = config or getattr(base, "config", None)
+        params = params or getattr(base, "nominal_params", None)
+    return config or EnvConfig(), params or DEFAULT_PARAMS
+
+
+def nominal_heat_generation(params: ReactorParams = DEFAULT_PARAMS, T: float = T_NOMINAL) -> float:
+    """η [K/s] at the steady state that holds ``T`` under ``params`` (a fair initial estimate)."""
+    _, x = coolant_for_temperature(T, params)
+    return float(heat_generation(x, params))
+
+
+class BaselinePolicy:
+    """Shared plumbing: batching, per-env state rows, ``episode_start`` resets.
+
+    Subclasses define ``n_state`` (columns of the state array), :meth:`_init_rows` (fill the
+    state of the envs that start an episode, from their first observation) and :meth:`_act`
+    (the coolant request [K] from the decoded observation and the state, updated in place).
+    """
+
+    n_state: int = 0
+    uses_info: bool = False
+
+    def __init__(self, env: Any = None, config: EnvConfig | None = None, params: Any = None):
+        self.config, self.params = _resolve(env, config, params)
+        self.dt = float(self.config.dt)
+
+    # --- to be defined by subclasses ------------------------------------------------------
+    def _init_rows(self, state: np.ndarray, rows: np.ndarray, view: Any, info: Any) -> None:
+        pass
+
+    def _act(self, state: np.ndarray, view: Any, fresh: np.ndarray, info: Any) -> np.ndarray:
+        raise NotImplementedError
+
+    # --- SB3 interface --------------------------------------------------------------------
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: np.ndarray | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+        info: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The action for each observation, and the updated state.
+
+        Args:
+            observation: (obs_size,) or (N, obs_size).
+            state: (N, n_state) from the previous call, or ``None`` (every env starts).
+            episode_start: (N,) booleans: rows whose episode starts with this observation.
+            deterministic: ignored (the controllers are deterministic).
+            info: the vector env's info (only read by controllers with ``uses_info``).
+
+        Returns:
+            ``(action, state)``: action (N, 1) float32 (or (1,) for one unbatched observation)
+            and the new (N, n_state) state; the caller's state is not modified.
+        """
+        obs = np.asarray(observation)
+        single = obs.ndim == 1
+        view = decode_observation(obs, self.config)
+        n = view.measurement.shape[0]
+        if state is None or np.shape(state) != (n, self.n_state):
+            state = np.zeros((n, self.n_state))
+            fresh = np.ones(n, dtype=bool)
+        else:
+            state = np.array(state, dtype=np.float64)
+            if episode_start is None:
+                fresh = np.zeros(n, dtype=bool)
+            else:
+                fresh = np.asarray(episode_start, dtype=bool).reshape(n).copy()
+        if fresh.any():
+            self._init_rows(state, np.nonzero(fresh)[0], view, info)
+        u = self._act(state, view, fresh, info)
+        action = self.config.coolant_to_action(u)
+        return (action[0] if single else action), state
+
+    def __repr__(self) -> str:
+        fields = ", ".join(f"{k}={v!r}" for k, v in self.describe().items())
+        return f"{type(self).__name__}({fields})"
+
+    def describe(self) -> dict[str, Any]:
+        """The controller's settings (JSON-serialisable)."""
+        return {}
+
+
+class ObserverPI(BaselinePolicy):
+    """The paper's heat-compensation controller: observer (Eqs. 6.a–b) and feedback (Eq. 7).
+
+    Observer, driven by the measurement ``y`` and the coolant ``u`` actually applied::
+
+        dx̂2/dt = θ (T_in − y) + η̂ − γ (y − u) + g1 (y − x̂2)
+        dη̂/dt  = g2 (y − x̂2)
+        u_k    = (γ y_k − η̂_k − θ T_in + θ y_k + Kc (y_k − T_ref)) / γ
+
+    with ``g1 = 2 L, g2 = L²`` (``L`` the observer's double pole), or, with ``r`` given, the
+    paper's rule ``g1 = −2 r Kc, g2 = (r Kc)²``. θ, γ and T_in are the nominal model's.
+
+    Discretisation: the observer is a linear 2-state system ``ż = A z + b(y, u)``; over each
+    interval ``[t_{k-1}, t_k]`` the measurement and the coolant are held at their sample-and-hold
+    values ``(y_{k-1}, u_{k-1})`` and the observer is integrated *exactly* with the precomputed
+    ``Φ = e^{A dt}``, ``Γ = ∫_0^dt e^{A s} ds``. At step ``k`` the controller first propagates
+    the estimate to ``t_k`` with ``y_{k-1}`` (kept in the state) and ``u_{k-1}`` (the
+    observation's ``last_coolant``, after saturation: that is the anti-windup), then computes
+    ``u_k`` from ``y_k`` and ``η̂(t_k)``. As dt → 0 this is the continuous-time loop (a
+    first-order hold error, O(dt)). At the first step of an episode ``x̂2 = y_0`` and
+    ``η̂ = eta_hat0``.
+
+    State (N, 4) per env: columns ``X2_HAT`` (x̂2 at t_k [K]), ``ETA_HAT`` (η̂ at t_k [K/s]),
+    ``Y_HELD`` (y_k, held over the coming interval [K]) and ``U_REQUEST`` (the coolant requested
+    at t_k [K], before saturation). ``state[:, :2]`` is (x̂2, η̂); :meth:`eta_hat` reads η̂.
+
+    Args:
+        env: the env (or vector env) it controls: its config (dt, bounds, action units) and its
+            ``nominal_params`` (the model the controller may know).
+        Kc: regulation rate [1/s], < 0.
+        L: observer double pole [1/s], > 0 (ignored when ``r`` is given).
+        r: estimation/regulation ratio of the paper's rule (``L = r |Kc|``).
+        eta_hat0: initial heat-generation estimate [K/s], or ``"nominal"`` for η at the nominal
+            steady state at 283 K.
+        config, params: instead of (or overriding) the env's.
+        anti_windup: feed the applied coolant to the observer (the paper's design). ``False``
+            feeds the requested coolant instead: a deliberately naive variant that winds up.
+    """
+
+    n_state = 4
+    X2_HAT, ETA_HAT, Y_HELD, U_REQUEST = 0, 1, 2, 3
+
+    def __init__(
+        self,
+        env: Any = None,
+        Kc: float = -0.02,
+        L: float = 0.5,
+        r: float | None = None,
+        eta_hat0: float | str = 0.0,
+        config: EnvConfig | None = None,
+        params: ReactorParams | None = None,
+        anti_windup: bool = True,
+    ) -> None:
+        super().__init__(env, config, params)
+        if not (math.isfinite(Kc) and Kc < 0):
+            raise ValueError(f"`Kc` must be finite and < 0 (a regulation rate), got {Kc!r}")
+        if r is not None:
+            if not (math.isfinite(r) and r > 0):
+                raise ValueError(f"`r` must be finite and > 0, got {r!r}")
+            g1, g2 = -2.0 * r * Kc, (r * Kc) ** 2
+            L = r * abs(Kc)
+        else:
+            if not (math.isfinite(L) and L > 0):
+                raise ValueError(f"`L` must be finite and > 0, got {L!r}")
+            g1, g2 = 2.0 * L, L**2
+        if isinstance(eta_hat0, str):
+            if eta_hat0 != "nominal":
+                raise ValueError(f"`eta_hat0` must be a number or 'nominal', got {eta_hat0!r}")
+            self.eta_hat0_spec: float | str = "nominal"
+            eta_hat0 = nominal_heat_generation(self.params)
+        else:
+            self.eta_hat0_spec = float(eta_hat0)
+        if not math.isfinite(eta_hat0):
+            raise ValueError(f"`eta_hat0` must be finite, got {eta_hat0!r}")
+        self.Kc, self.L, self.r = float(Kc), float(L), r
+        self.g1, self.g2 = float(g1), float(g2)
+        self.eta_hat0 = float(eta_hat0)
+        self.anti_windup = bool(anti_windup)
+        p = self.params
+        self.theta, self.gamma, self.T_in = p.theta, p.gamma, p.T_in
+        self.A = np.array([[-self.g1, 1.0], [-self.g2, 0.0]])
+        self.Phi, self.Gamma = self.discretize(self.A, self.dt)
+        # b(y, u) = b0 + by y + bu u
+        self._b0 = np.array([self.theta * self.T_in, 0.0])
+        self._by = np.array([-self.theta - self.gamma + self.g1, self.g2])
+        self._bu = np.array([self.gamma, 0.0])
+
+    @staticmethod
+    def discretize(A: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Exact zero-order-hold discretisation: ``(e^{A dt}, ∫_0^dt e^{A s} ds)``."""
+        n = A.shape[0]
+        M = np.zeros((2 * n, 2 * n))
+        M[:n, :n] = A
+        M[:n, n:] = np.eye(n)
+        E = scipy.linalg.expm(M * dt)
+        return E[:n, :n], E[:n, n:]
+
+    @classmethod
+    def eta_hat(cls, state: np.ndarray) -> np.ndarray:
+        """η̂ [K/s] for each env from a returned state."""
+        return np.asarray(state)[:, cls.ETA_HAT]
+
+    @classmethod
+    def x2_hat(cls, state: np.ndarray) -> np.ndarray:
+        """x̂2 [K] for each env from a returned state."""
+        return np.asarray(state)[:, cls.X2_HAT]
+
+    def control_law(self, y: np.ndarray, eta_hat: np.ndarray, T_ref: np.ndarray) -> np.ndarray:
+        """Eq. 7: the coolant [K] from the measurement, the estimate and the setpoint."""
+        g, th = self.gamma, self.theta
+        return (g * y - eta_hat - th * self.T_in + th * y + self.Kc * (y - T_ref)) / g
+
+    def _init_rows(self, state: np.ndarray, rows: np.ndarray, view: Any, info: Any) -> None:
+        state[rows, self.X2_HAT] = view.measurement[rows]
+        state[rows, self.ETA_HAT] = self.eta_hat0
+
+    def _act(self, state: np.ndarray, view: Any, fresh: np.ndarray, info: Any) -> np.ndarray:
+        run = ~fresh
+        if run.any():
+            u_held = view.last_coolant if self.anti_windup else state[:, self.U_REQUEST]
+            y_held = state[:, self.Y_HELD]
+            b = self._b0[None, :] + y_held[:, None] * self._by + u_held[:, None] * self._bu
+            z = state[:, :2] @ self.Phi.T + b @ self.Gamma.T
+            state[run, :2] = z[run]
+        y = view.measurement
+        u = self.control_law(y, state[:, self.ETA_HAT], view.setpoint)
+        state[:, self.Y_HELD] = y
+        state[:, self.U_REQUEST] = u
+        return u
+
+    def describe(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"Kc": self.Kc, "L": self.L, "eta_hat0": self.eta_hat0_spec}
+        if self.r is not None:
+            d["r"] = self.r
+        if not self.anti_windup:
+            d["anti_windup"] = False
+        return d
+
+
+# --- PI with SIMC tuning ------------------------------------------------------------------
+def identify_fopdt(
+    config: EnvConfig | None = None,
+    params: ReactorParams = DEFAULT_PARAMS,
+    T0: float = T_NOMINAL,
+    step: float = 1.0,
+    duration: float = 1800.0,
+) -> dict[str, float]:
+    """A first-order-plus-dead-time model ``K e^{-θd s} / (τ s + 1)`` from a simulated coolant step.
+
+    The env (at ``config``'s interval) starts at the steady state holding ``T0`` under
+    ``params``; the coolant is stepped by ``step`` [K] at t = 0 and held for ``duration``.
+    K is the final change over ``step``; τ and the delay come from the times at which the
+    response reaches 28.3 % and 63.2 % (Smith's two-point method, interpolated between samples):
+    ``τ = 1.5 (t63 − t28)``, ``θd = max(t63 − τ, 0)``. The sample-and-hold adds ``dt/2`` of
+    effective delay (Skogestad's half rule), reported separately in ``delay_total``.
+
+    Returns:
+        ``{"K": [K/K], "tau": [s], "delay": [s], "delay_total": [s], "u0": [K], "T0": [K]}``.
+    """
+    from alkyl_gym.env import AlkylationEnv
+    from alkyl_gym.episode import Episode
+
+    base = config or EnvConfig()
+    dt = base.dt
+    n = round(duration / dt)
+    cfg = EnvConfig(
+        dt=dt, episode_length=n * dt, u_low=base.u_low, u_high=base.u_high,
+        action_units="kelvin", solver=base.solver,
+    )  # fmt: skip
+    env = AlkylationEnv(config=cfg)
+    ep = Episode(
+        scenario="step_test", split="custom", params=params, setpoint=np.full(n, T0),
+        initial_temperature=T0,
+    )  # fmt: skip
+    _, info = env.reset(options={"episode": ep})
+    u0 = float(info["coolant"])
+    if not (cfg.u_low <= u0 + step <= cfg.u_high):
+        raise ValueError(f"step {step!r} K from {u0:.3f} K leaves the coolant bounds")
+    T = [float(info["temperature"])]
+    for _ in range(n):
+        _, _, term, trunc, info = env.step(np.array([u0 + step]))
+        T.append(float(info["temperature"]))
+        if term or trunc:
+            raise RuntimeError("step test left the safe band or failed")
+    T_arr = np.asarray(T)
+    t = dt * np.arange(n + 1)
+    dT = T_arr - T_arr[0]
+    K = dT[-1] / step
+    if not (np.isfinite(K) and K != 0):
+        raise RuntimeError(f"step test gave no response (gain {K!r})")
+    frac = dT / dT[-1]
+
+    def crossing(level: float) -> float:
+        i = int(np.argmax(frac >= level))
+        if i == 0:
+            return 0.0
+        f0, f1 = frac[i - 1], frac[i]
+        return float(t[i - 1] + (level - f0) / (f1 - f0) * dt)
+
+    t28, t63 = crossing(0.283), crossing(0.632)
+    tau = 1.5 * (t63 - t28)
+    delay = max(t63 - tau, 0.0)
+    return {
+        "K": float(K),
+        "tau": float(tau),
+        "delay": float(delay),
+        "delay_total": float(delay + dt / 2),
+        "u0": u0,
+        "T0": float(T0),
+    }
+
+
+def simc_gains(K: float, tau: float, delay: float, tau_c: float) -> tuple[float, float]:
+    """SIMC PI settings (Skogestad 2003): ``Kp = τ / (K (τc + θd))``, ``τI = min(τ, 4 (τc + θd))``."""
+    if not (tau_c > 0 or delay > 0):
+        raise ValueError(f"need τc + θd > 0, got τc={tau_c!r}, θd={delay!r}")
+    Kp = tau / (K * (tau_c + delay))
+    tau_i = min(tau, 4.0 * (tau_c + delay))
+    return float(Kp), float(tau_i)
+
+
+class PIController(BaselinePolicy):
+    """A PI loop on the measured temperature, SIMC-tuned from a step test on the nominal model.
+
+    ``u_k = Kp e_k + I_k`` with ``e = T_ref − y``. The integral is updated with back-calculation
+    anti-windup: ``I_k = I_{k−1} + dt (Kp/τI e_k + (u_applied − u_requested)_{k−1} / Tt)``, which
+    uses the observation's applied coolant; ``Tt = τI``. At the first step ``I`` is set so that
+    the first request equals the coolant applied before t = 0 (bumpless start).
+
+    Args:
+        env: the env (config and nominal model; the step test runs on the nominal model).
+        tau_c: SIMC closed-loop time constant [s]; default the identified effective delay
+            (SIMC's "tight" setting).
+        Kp, tau_i: give both to bypass the identification ([K/K], [s]).
+        anti_windup: ``False`` disables the back-calculation (for comparison).
+
+    State (N, 2): ``I`` (integral term [K]) and the previous request [K].
+    """
+
+    n_state = 2
+
+    def __init__(
+        self,
+        env: Any = None,
+        tau_c: float | None = None,
+        Kp: float | None = None,
+        tau_i: float | None = None,
+        config: EnvConfig | None = None,
+        params: ReactorParams | None = None,
+        anti_windup: bool = True,
+        tracking_time: float | None = None,
+    ) -> None:
+        super().__init__(env, config, params)
+        self.model: dict[str, float] | None = None
+        if Kp is None or tau_i is None:
+            self.model = identify_fopdt(self.config, self.params)
+            delay = self.model["delay_total"]
+            tau_c = delay if tau_c is None else float(tau_c)
+            Kp, tau_i = simc_gains(self.model["K"], self.model["tau"], delay, tau_c)
+        if not (math.isfinite(Kp) and Kp > 0 and math.isfinite(tau_i) and tau_i > 0):
+            raise ValueError(f"need Kp > 0 and tau_i > 0, got Kp={Kp!r}, tau_i={tau_i!r}")
+        self.tau_c = tau_c
+        self.Kp, self.tau_i = float(Kp), float(tau_i)
+        self.Tt = float(tracking_time) if tracking_time is not None else self.tau_i
+        self.anti_windup = bool(anti_windup)
+
+    def _init_rows(self, state: np.ndarray, rows: np.ndarray, view: Any, info: Any) -> None:
+        e = view.setpoint[rows] - view.measurement[rows]
+        state[rows, 0] = view.last_coolant[rows] - self.Kp * e
+        state[rows, 1] = view.last_coolant[rows]
+
+    def _act(self, state: np.ndarray, view: Any, fresh: np.ndarray, info: Any) -> np.ndarray:
+        e = view.setpoint - view.measurement
+        run = ~fresh
+        dI = self.dt * self.Kp / self.tau_i * e
+        if self.anti_windup:
+            dI = dI + self.dt / self.Tt * (view.last_coolant - state[:, 1])
+        state[run, 0] += dI[run]
+        u = self.Kp * e + state[:, 0]
+        state[:, 1] = u
+        return u
+
+    def describe(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"Kp": self.Kp, "tau_i": self.tau_i}
+        if self.tau_c is not None:
+            d["tau_c"] = self.tau_c
+        if self.model is not None:
+            d["model"] = self.model
+        return d
+
+
+class LinearizingController(BaselinePolicy):
+    """The exact linearising feedback (Eq. 4 with the gradient term) on the TRUE state.
+
+    ``u = (γ T − η(x) − θ T_in + θ T + Kc (T − T_ref)) / γ`` with ``x = info["state"]`` (the
+    plant's true 21-state) and η, θ, γ, T_in from the *nominal* model. With the nominal plant
+    the loop is exactly ``d(T − T_ref)/dt = Kc (T − T_ref)`` (up to the sample-and-hold); model
+    errors (uncertain kinetics, feed) break it, and it has no integral action. Privileged: it
+    reads ``info`` (``uses_info = True``), which only :func:`alkyl_gym.evaluation.rollout` and
+    callers that pass ``info=`` provide.
+    """
+
+    n_state = 1
+    uses_info = True
+
+    def __init__(
+        self,
+        env: Any = None,
+        Kc: float = -0.02,
+        config: EnvConfig | None = None,
+        params: ReactorParams | None = None,
+    ) -> None:
+        super().__init__(env, config, params)
+        if not (math.isfinite(Kc) and Kc < 0):
+            raise ValueError(f"`Kc` must be finite and < 0, got {Kc!r}")
+        self.Kc = float(Kc)
+
+    def _act(self, state: np.ndarray, view: Any, fresh: np.ndarray, info: Any) -> np.ndarray:
+        if info is None or "state" not in info:
+            raise ValueError("LinearizingController needs `info` with the true 'state' (N, 21)")
+        x = np.atleast_2d(np.asarray(info["state"], dtype=np.float64))
+        n = x.shape[0]
+        p = np.ascontiguousarray(np.broadcast_to(self.params.packed, (n, self.params.packed.size)))
+        eta = np.empty(n)
+        _k.heat_generation_batch(np.ascontiguousarray(x), p, eta)
+        T = x[:, T_INDEX]
+        g, th = self.params.gamma, self.params.theta
+        return (g * T - eta - th * self.params.T_in + th * T + self.Kc * (T - view.setpoint)) / g
+
+    def describe(self) -> dict[str, Any]:
+        return {"Kc": self.Kc}
+
+
+class ConstantCoolant(BaselinePolicy):
+    """A fixed coolant: ``u`` [K], or by default the one that holds the setpoint under the nominal
+    model (:func:`~alkyl_gym.model.coolant_for_temperature`, per observed setpoint)."""
+
+    n_state = 0
+
+    def __init__(
+        self,
+        env: Any = None,
+        u: float | None = None,
+        config: EnvConfig | None = None,
+        params: ReactorParams | None = None,
+    ) -> None:
+        super().__init__(env, config, params)
+        if u is not None and not math.isfinite(u):
+            raise ValueError(f"`u` must be finite, got {u!r}")
+        self.u = None if u is None else float(u)
+
+    def _act(self, state: np.ndarray, view: Any, fresh: np.ndarray, info: Any) -> np.ndarray:
+        if self.u is not None:
+            return np.full(view.setpoint.shape, self.u)
+        sp = np.round(view.setpoint, 3)
+        cache = {s: coolant_for_temperature(s, self.params)[0] for s in np.unique(sp).tolist()}
+        return np.array([cache[s] for s in sp.tolist()])
+
+    def describe(self) -> dict[str, Any]:
+        return {"u": self.u}
