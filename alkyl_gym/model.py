@@ -161,10 +161,11 @@ def coolant_for_temperature(
     return u, x.copy()
 
 
-@lru_cache(maxsize=4096)
-def _coolant_cached(T: float, params: ReactorParams) -> tuple[float, np.ndarray]:
+def _solve_coolant(
+    T: float, params: ReactorParams, guess: np.ndarray
+) -> tuple[float, np.ndarray] | None:
+    """Newton on (20 concentrations, u) at fixed T from ``guess`` (a state); None if it fails."""
     p = params.packed
-    guess = _default_guess(params)
 
     def split(z: np.ndarray) -> tuple[np.ndarray, float]:
         x = z.copy()
@@ -183,18 +184,47 @@ def _coolant_cached(T: float, params: ReactorParams) -> tuple[float, np.ndarray]
         J[T_INDEX, T_INDEX] = params.gamma  # d(dT/dt)/du
         return J
 
-    eta0 = params.beta * _k.rates_kernel(guess, p).sum()
-    z0 = guess.copy()
+    x0 = guess.copy()
+    x0[T_INDEX] = T
+    eta0 = params.beta * _k.rates_kernel(x0, p).sum()
+    z0 = x0.copy()
     z0[T_INDEX] = T - (params.theta * (params.T_in - T) + eta0) / params.gamma
     z = _newton(res, jac, z0)
     if z is None or not _is_physical(split(z)[0]):
-        # fall back on the forward problem near the right coolant, then polish
-        x = steady_state(z0[T_INDEX], params)
-        z1 = x.copy()
-        z1[T_INDEX] = z0[T_INDEX]
-        z = _newton(res, jac, z1)
-        if z is None or not _is_physical(split(z)[0]):
-            raise SteadyStateError(f"no physical steady state holds T={T!r} K")
+        return None
     x, u = split(z)
-    x.flags.writeable = False
     return float(u), x
+
+
+_GRID = np.arange(260.0, 311.0, 2.0)  # [K] temperatures of the cached nominal guesses
+
+
+@lru_cache(maxsize=1)
+def _nominal_grid() -> np.ndarray:
+    """Nominal steady states on ``_GRID``: close starting points make Newton take 2–4 iterations."""
+    states = []
+    guess = _default_guess(DEFAULT_PARAMS)
+    for T in _GRID:
+        sol = _solve_coolant(float(T), DEFAULT_PARAMS, guess)
+        states.append(sol[1] if sol is not None else guess)
+    return np.array(states)
+
+
+@lru_cache(maxsize=4096)
+def _coolant_cached(T: float, params: ReactorParams) -> tuple[float, np.ndarray]:
+    # Newton from the nearest nominal state first: cheap, and it converges for the scenarios'
+    # parameter ranges; then from this plant's own long-run state; then via the forward problem.
+    near = _nominal_grid()[int(np.argmin(np.abs(_GRID - T)))]
+    sol = _solve_coolant(T, params, near)
+    if sol is None:
+        sol = _solve_coolant(T, params, _default_guess(params))
+    if sol is None:
+        guess = _default_guess(params)
+        eta0 = params.beta * _k.rates_kernel(guess, params.packed).sum()
+        u_est = T - (params.theta * (params.T_in - T) + eta0) / params.gamma
+        sol = _solve_coolant(T, params, steady_state(u_est, params))
+    if sol is None:
+        raise SteadyStateError(f"no physical steady state holds T={T!r} K")
+    u, x = sol
+    x.flags.writeable = False
+    return u, x
