@@ -15,14 +15,28 @@ from baselines.controllers import (
     nominal_heat_generation,
     simc_gains,
 )
+from baselines.registry import (
+    PAPER_SETTINGS,
+    POLICIES,
+    PolicyEntry,
+    available,
+    make_policy,
+    tuned_defaults,
+)
 
 __all__ = [
+    "PAPER_SETTINGS",
+    "POLICIES",
     "BaselinePolicy",
     "ConstantCoolant",
     "LinearizingController",
     "ObserverPI",
     "PIController",
+    "PolicyEntry",
+    "available",
     "identify_fopdt",
+    "make_policy",
     "nominal_heat_generation",
     "simc_gains",
+    "tuned_defaults",
 ]

@@ -1,0 +1,119 @@
+"""Baselines by name: ``make_policy("observer_pi", env)``; the tuned defaults come from tuned.json."""
+
+from __future__ import annotations
+
+import difflib
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from baselines.controllers import (
+    BaselinePolicy,
+    ConstantCoolant,
+    LinearizingController,
+    ObserverPI,
+    PIController,
+)
+
+#: The tuning run's output (``python -m baselines.tune``), shipped with the package.
+TUNED_PATH = Path(__file__).with_name("tuned.json")
+
+#: The paper's own settings (Section 5 simulations): Kc = −0.02 1/s, L = 0.5, η̂(0) = 0.
+PAPER_SETTINGS: dict[str, Any] = {"Kc": -0.02, "L": 0.5, "eta_hat0": 0.0}
+
+#: Used when tuned.json is absent or lacks a controller (documented fall-backs, not tuned).
+FALLBACK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "observer_pi": dict(PAPER_SETTINGS),
+    "pi_simc": {},
+    "linearizing": {"Kc": -0.02},
+}
+
+
+@lru_cache(maxsize=1)
+def _tuned_file() -> dict[str, Any]:
+    if not TUNED_PATH.exists():
+        return {}
+    with TUNED_PATH.open() as f:
+        return json.load(f)
+
+
+def tuned_defaults(name: str) -> dict[str, Any]:
+    """The tuned settings of controller ``name`` (tuned.json's ``defaults``), else the fall-back."""
+    tuned = _tuned_file().get("defaults", {})
+    return dict(tuned.get(name, FALLBACK_DEFAULTS.get(name, {})))
+
+
+@dataclass(frozen=True)
+class PolicyEntry:
+    """One registered baseline: what it is and how to build it."""
+
+    description: str
+    factory: Callable[..., BaselinePolicy]
+    privileged: bool = False  # reads the true state from ``info``
+
+
+def _observer_pi(env: Any = None, **kw: Any) -> ObserverPI:
+    return ObserverPI(env, **{**tuned_defaults("observer_pi"), **kw})
+
+
+def _observer_pi_paper(env: Any = None, **kw: Any) -> ObserverPI:
+    return ObserverPI(env, **{**PAPER_SETTINGS, **kw})
+
+
+def _pi_simc(env: Any = None, **kw: Any) -> PIController:
+    return PIController(env, **{**tuned_defaults("pi_simc"), **kw})
+
+
+def _linearizing(env: Any = None, **kw: Any) -> LinearizingController:
+    return LinearizingController(env, **{**tuned_defaults("linearizing"), **kw})
+
+
+def _constant(env: Any = None, **kw: Any) -> ConstantCoolant:
+    return ConstantCoolant(env, **kw)
+
+
+POLICIES: dict[str, PolicyEntry] = {
+    "observer_pi": PolicyEntry(
+        "the paper's observer-PI (Eqs. 6-7), gains tuned at the env's interval (tuned.json)",
+        _observer_pi,
+    ),
+    "observer_pi_paper": PolicyEntry(
+        "the paper's observer-PI with the paper's settings (Kc=-0.02, L=0.5, eta_hat0=0)",
+        _observer_pi_paper,
+    ),
+    "pi_simc": PolicyEntry(
+        "PI with back-calculation anti-windup, SIMC-tuned from a step test on the nominal model",
+        _pi_simc,
+    ),
+    "linearizing": PolicyEntry(
+        "exact linearising feedback (Eq. 4 + Kc) on the TRUE state with the nominal model "
+        "(privileged: reads info['state'])",
+        _linearizing,
+        privileged=True,
+    ),
+    "constant": PolicyEntry(
+        "constant coolant holding the setpoint under the nominal model", _constant
+    ),
+}
+
+
+def available() -> list[str]:
+    """The registered baseline names."""
+    return list(POLICIES)
+
+
+def make_policy(name: str, env: Any = None, **overrides: Any) -> BaselinePolicy:
+    """Build baseline ``name`` for ``env`` (its config and nominal model), with ``overrides``.
+
+    Raises:
+        ValueError: an unknown name (listing the known ones, with a close match if any).
+    """
+    entry = POLICIES.get(name)
+    if entry is None:
+        close = difflib.get_close_matches(str(name), POLICIES, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown baseline {name!r}; known: {', '.join(POLICIES)}{hint}")
+    return entry.factory(env, **overrides)
