@@ -1,0 +1,475 @@
+"""The single env: Gymnasium's and SB3's checkers, determinism, pickling, properties, edge cases."""
+
+from __future__ import annotations
+
+import math
+import pickle
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import alkyl_gym
+from alkyl_gym.env import (
+    OBS_LAST_COOLANT,
+    OBS_MEASUREMENT,
+    OBS_SETPOINT,
+    AlkylationEnv,
+    EnvConfig,
+    decode_observation,
+)
+from alkyl_gym.episode import Episode
+from alkyl_gym.integrator import SolverOptions, advance
+from alkyl_gym.kinetics import N_STATES, T_INDEX
+from alkyl_gym.model import steady_state
+from alkyl_gym.params import DEFAULT_PARAMS, N_PARAMS, P_TIN, P_X12IN, ReactorParams
+from alkyl_gym.scenarios import SCENARIO_FAMILIES
+
+N_STEPS = EnvConfig().n_steps
+INFO_KEYS = (
+    "state",
+    "temperature",
+    "measurement",
+    "setpoint",
+    "time",
+    "heat_generation",
+    "coolant",
+    "coolant_command",
+    "coolant_requested",
+    "saturated",
+    "ise",
+    "isc",
+    "isec",
+    "penalty",
+    "scenario",
+)
+
+
+def make_episode(
+    rng: np.random.Generator,
+    params: ReactorParams = DEFAULT_PARAMS,
+    *,
+    initial_temperature: float = 283.0,
+    noise_std: float = 0.0,
+    delay: int = 0,
+    lag_tau: float = 0.0,
+    rate_limit: float = math.inf,
+    load: bool = False,
+    n_steps: int = N_STEPS,
+) -> Episode:
+    """An episode built by hand (independent of the scenario families)."""
+    schedule = None
+    if load:
+        schedule = np.tile(params.packed, (n_steps, 1))
+        schedule[n_steps // 3 :, P_X12IN] *= 1.15  # propylene feed step
+        schedule[n_steps // 2 :, P_TIN] += 2.0  # feed temperature step
+    setpoint = np.full(n_steps, 283.0)
+    setpoint[n_steps // 2 :] = 284.0
+    return Episode(
+        scenario="hand/custom",
+        split="custom",
+        params=params,
+        setpoint=setpoint,
+        schedule=schedule,
+        initial_temperature=initial_temperature,
+        noise=rng.standard_normal(n_steps + 1) * noise_std if noise_std > 0 else None,
+        delay=delay,
+        lag_tau=lag_tau,
+        rate_limit=rate_limit,
+    )
+
+
+def assert_same(a: object, b: object, where: str = "") -> None:
+    """Exact equality of nested values (arrays element by element, NaN never equal)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), where
+        for k in a:
+            assert_same(a[k], b[k], f"{where}[{k!r}]")
+    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.dtype == b.dtype and a.shape == b.shape, where
+        np.testing.assert_array_equal(a, b, err_msg=where)
+    else:
+        assert type(a) is type(b) and a == b, f"{where}: {a!r} != {b!r}"
+
+
+def run(env: gym.Env, actions: np.ndarray, seed: int | None = 0, options=None) -> list:
+    """(obs, reward, terminated, truncated, info) of every step, after the reset record."""
+    obs, info = env.reset(seed=seed, options=options)
+    records = [(obs, 0.0, False, False, info)]
+    for a in actions:
+        rec = env.step(a)
+        records.append(rec)
+        if rec[2] or rec[3]:
+            break
+    return records
+
+
+# --- the checkers ---------------------------------------------------------------------------
+
+
+def test_gymnasium_check_env() -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("Alkylation-v0", render_mode="rgb_array")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=False)
+    assert not [str(w.message) for w in caught]
+
+
+@pytest.mark.parametrize("history", [0, 4], ids=["plain", "history4"])
+def test_sb3_check_env_without_warnings(history: int) -> None:
+    from stable_baselines3.common.env_checker import check_env
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(AlkylationEnv(history=history), warn=True)
+    assert not [str(w.message) for w in caught]
+
+
+def test_make_without_import_in_fresh_process() -> None:
+    code = (
+        "import sys, gymnasium as gym\n"
+        "assert 'alkyl_gym' not in sys.modules\n"
+        "env = gym.make('alkyl_gym:Alkylation-v0')\n"
+        "obs, info = env.reset(seed=0)\n"
+        "obs, r, te, tr, info = env.step(env.action_space.sample())\n"
+        "assert env.spec.max_episode_steps == 360 and env.unwrapped.dt == 10.0\n"
+        "print('ok', obs.shape)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "ok (3,)"
+
+
+def test_make_registers_time_limit() -> None:
+    env = gym.make("Alkylation-v0")
+    env.reset(seed=3)
+    steps = 0
+    truncated = terminated = False
+    while not (truncated or terminated):
+        _, _, terminated, truncated, _ = env.step(np.zeros(1, dtype=np.float32))
+        steps += 1
+    assert truncated and not terminated and steps == N_STEPS
+    assert env.unwrapped.dt * steps == EnvConfig().episode_length
+
+
+# --- determinism and pickling -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIO_FAMILIES))
+def test_same_seed_rollouts_identical(scenario: str) -> None:
+    actions = np.random.default_rng(7).uniform(-1.2, 1.2, (N_STEPS, 1)).astype(np.float32)
+    a = run(AlkylationEnv(scenario=scenario, history=2), actions, seed=11)
+    b = run(AlkylationEnv(scenario=scenario, history=2), actions, seed=11)
+    assert len(a) == len(b)
+    for k, (ra, rb) in enumerate(zip(a, b)):
+        for name, va, vb in zip(("obs", "reward", "terminated", "truncated", "info"), ra, rb):
+            assert_same(va, vb, f"step {k} {name}")
+    assert set(INFO_KEYS) <= set(a[0][4]) and "scenario_values" in a[0][4]
+    assert set(INFO_KEYS) <= set(a[-1][4])
+    # another seed gives another episode (the seed is actually used)
+    c = run(AlkylationEnv(scenario=scenario, history=2), actions[:1], seed=12)
+    assert c[0][4]["scenario_values"] != a[0][4]["scenario_values"]
+
+
+def test_reset_without_seed_continues_the_generator() -> None:
+    env = AlkylationEnv()
+    _, first = env.reset(seed=5)
+    _, second = env.reset()
+    _, again = AlkylationEnv().reset(seed=5)
+    assert first["temperature"] == again["temperature"]
+    assert second["temperature"] != first["temperature"]
+
+
+def test_pickle_round_trip_steps_identically() -> None:
+    env = AlkylationEnv(scenario="stress", history=3)
+    env.reset(seed=2)
+    for a in np.linspace(-1, 1, 5):
+        env.step(np.array([a], dtype=np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    actions = np.random.default_rng(1).uniform(-1, 1, (30, 1)).astype(np.float32)
+    for k, a in enumerate(actions):
+        ra, rb = env.step(a), clone.step(a)
+        for name, va, vb in zip(("obs", "reward", "terminated", "truncated", "info"), ra, rb):
+            assert_same(va, vb, f"step {k} {name}")
+
+
+# --- properties ---------------------------------------------------------------------------
+
+_PARAMS = st.builds(
+    lambda g, b, k, th: DEFAULT_PARAMS.replace(
+        gamma=DEFAULT_PARAMS.gamma * g,
+        beta=DEFAULT_PARAMS.beta * b,
+        kLaV=DEFAULT_PARAMS.kLaV * k,
+        theta=DEFAULT_PARAMS.theta * th,
+    ),
+    st.floats(0.7, 1.4),
+    st.floats(0.85, 1.15),
+    st.floats(0.7, 2.0),
+    st.floats(0.8, 1.25),
+)
+_ACTIONS = st.lists(
+    st.one_of(st.floats(-3.0, 3.0, width=32), st.sampled_from([-1.0, 1.0, -50.0, 50.0])),
+    min_size=1,
+    max_size=25,
+)
+
+
+@settings(
+    max_examples=20,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(
+    params=_PARAMS,
+    actions=_ACTIONS,
+    t0=st.floats(279.0, 287.0),
+    history=st.integers(0, 3),
+    extras=st.booleans(),
+)
+def test_random_actions_and_plants(params, actions, t0, history, extras) -> None:
+    cfg = EnvConfig(history=history)
+    env = AlkylationEnv(config=cfg)
+    rng = np.random.default_rng(0)
+    ep = make_episode(
+        rng,
+        params,
+        initial_temperature=t0,
+        noise_std=0.2 if extras else 0.0,
+        delay=2 if extras else 0,
+        lag_tau=30.0 if extras else 0.0,
+        rate_limit=0.2 if extras else math.inf,
+        load=extras,
+    )
+    obs, info = env.reset(seed=0, options={"episode": ep})
+    assert env.observation_space.contains(obs)
+    lo, hi = cfg.safe_band
+    for a in actions:
+        action = np.array([a], dtype=np.float32)
+        obs, reward, terminated, truncated, info = env.step(action)
+        assert obs.dtype == np.float32 and np.all(np.isfinite(obs))
+        assert env.observation_space.contains(obs)
+        assert np.all(np.isfinite(info["state"])) and info["state"].shape == (N_STATES,)
+        for key in INFO_KEYS[1:-1]:
+            assert np.isfinite(info[key]), key
+        assert math.isfinite(reward)
+        assert info["isec"] == info["ise"] + info["isc"]
+        assert reward == -(info["isec"] + info["penalty"]) / cfg.reward_scale
+        assert info["ise"] >= 0 and info["isc"] >= 0 and info["penalty"] >= 0
+        assert cfg.u_low <= info["coolant_command"] <= cfg.u_high
+        assert info["saturated"] == (not cfg.u_low <= info["coolant_requested"] <= cfg.u_high)
+        assert terminated == (not lo <= info["temperature"] <= hi)
+        assert (info["penalty"] > 0) == terminated
+        if truncated:
+            assert "failure" in info
+        if terminated or truncated:
+            break
+
+
+# --- actions ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_action_raises(bad: float) -> None:
+    env = AlkylationEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([bad], dtype=np.float32))
+
+
+def test_step_before_reset_raises() -> None:
+    with pytest.raises(RuntimeError, match="reset"):
+        AlkylationEnv().step(np.zeros(1, dtype=np.float32))
+
+
+@pytest.mark.parametrize(
+    ("action", "expected"), [(5.0, 288.15), (-1.5, 263.15), (0.4, 275.65 + 12.5 * 0.4)]
+)
+def test_saturation_flagged_and_clipped(action: float, expected: float) -> None:
+    env = AlkylationEnv()
+    env.reset(seed=0)
+    obs, _, _, _, info = env.step(np.array([action], dtype=np.float32))
+    cfg = env.config
+    requested = cfg.u_mid + cfg.u_half * float(np.float32(action))
+    assert info["coolant_requested"] == requested
+    assert info["saturated"] == (abs(action) > 1)
+    assert info["coolant_command"] == pytest.approx(expected, abs=1e-5)
+    assert info["coolant"] == info["coolant_command"]  # no lag in the nominal scenario
+    assert decode_observation(obs).last_coolant[0] == pytest.approx(expected, abs=1e-4)
+
+
+def test_kelvin_actions() -> None:
+    env = AlkylationEnv(action_units="kelvin")
+    assert env.action_space.low[0] == np.float32(263.15)
+    assert env.action_space.high[0] == np.float32(288.15)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([270.0], dtype=np.float32))
+    assert info["coolant_requested"] == 270.0 and info["coolant_command"] == 270.0
+    assert not info["saturated"]
+    _, _, _, _, info = env.step(np.array([300.0], dtype=np.float32))
+    assert info["saturated"] and info["coolant_command"] == 288.15
+    # the same request in normalised units steps the plant the same way
+    norm = AlkylationEnv()
+    norm.reset(seed=0)
+    kel = AlkylationEnv(action_units="kelvin")
+    kel.reset(seed=0)
+    a = np.float32(0.5)
+    u = norm.config.u_mid + norm.config.u_half * float(a)
+    _, _, _, _, ia = norm.step(np.array([a]))
+    _, _, _, _, ib = kel.step(np.array([u]))  # float64 action: no float32 rounding of u
+    np.testing.assert_array_equal(ia["state"], ib["state"])
+    assert kel.config.coolant_to_action(u)[0, 0] == np.float32(u)
+
+
+def test_rate_limit_and_lag() -> None:
+    env = AlkylationEnv()
+    ep = make_episode(np.random.default_rng(0), lag_tau=40.0, rate_limit=0.1)
+    _, info0 = env.reset(options={"episode": ep})
+    u0 = info0["coolant_command"]
+    _, _, _, _, info = env.step(np.array([1.0], dtype=np.float32))
+    assert info["coolant_command"] == pytest.approx(u0 + 0.1 * 10.0, abs=1e-12)
+    assert not info["saturated"]
+    # the delivered coolant (interval mean of the first-order lag) trails the command
+    tau, dt = 40.0, 10.0
+    mean = u0 + (info["coolant_command"] - u0) * (1 - tau / dt * (1 - math.exp(-dt / tau)))
+    assert info["coolant"] == pytest.approx(mean, abs=1e-12)
+    assert u0 < info["coolant"] < info["coolant_command"]
+    assert info["isc"] == pytest.approx(0.1 * (0.1 * 10.0) ** 2 * 10.0, rel=1e-12)
+
+
+# --- costs, episode end -------------------------------------------------------------------------
+
+
+def test_ise_is_the_integral_of_the_true_error() -> None:
+    env = AlkylationEnv()
+    env.reset(options={"episode": make_episode(np.random.default_rng(0), initial_temperature=286)})
+    x = env._plant.x[0].copy()
+    u = env.config.u_mid + env.config.u_half * -0.8
+    _, _, _, _, info = env.step(np.array([-0.8]))
+    # fine-resolution reference: 100 sub-intervals at tight tolerances, summed
+    tight = SolverOptions(rtol=1e-10, atol=1e-14, max_steps=100_000)
+    q = 0.0
+    for _ in range(100):
+        res = advance(x, u, DEFAULT_PARAMS, 0.1, t_ref=283.0, options=tight)
+        x, q = res.x, q + res.ise
+    assert info["ise"] > 1.0
+    # the env's solver runs at rtol 1e-6, so |δT| <= 1e-6 |T| and, by Cauchy–Schwarz,
+    # |δISE| <= 2 ∫ |T - T_ref| |δT| <= 2e-6 max|T| sqrt(ISE dt)
+    bound = 2e-6 * 290.0 * math.sqrt(q * env.dt)
+    assert abs(info["ise"] - q) <= bound
+    # a sample of the error is not the integral: the end-point rule misses by far more
+    assert abs((x[T_INDEX] - 283.0) ** 2 * env.dt - q) > 100 * bound
+    assert info["temperature"] == pytest.approx(x[T_INDEX], rel=1e-6)
+
+
+def test_leaving_the_safe_band_terminates_with_penalty() -> None:
+    cfg = EnvConfig(safe_band=(282.0, 290.0))
+    env = AlkylationEnv(config=cfg)
+    env.reset(options={"episode": make_episode(np.random.default_rng(0), initial_temperature=283)})
+    k = 0
+    while True:
+        _, reward, terminated, truncated, info = env.step(np.array([-1.0], dtype=np.float32))
+        k += 1
+        assert not truncated
+        if terminated:
+            break
+        assert info["penalty"] == 0.0
+    assert info["temperature"] < 282.0
+    remaining = (N_STEPS - k) * cfg.dt
+    assert info["penalty"] == pytest.approx(remaining * (282.0 - 283.0) ** 2, rel=1e-12)
+    assert reward == -(info["isec"] + info["penalty"]) / cfg.reward_scale
+    # running away never pays: the penalty exceeds the cost of sitting at the edge
+    assert info["penalty"] > 0 and reward < -remaining / cfg.reward_scale * 0.99
+
+
+def test_integrator_failure_truncates_with_reason() -> None:
+    env = AlkylationEnv(solver=SolverOptions(max_steps=1))
+    x0 = steady_state(273.7)
+    x0[T_INDEX] = 300.0  # far from any steady state: the first step is rejected
+    x0[12:20] = 0.0  # no ions yet
+    ep = Episode(
+        scenario="far/custom",
+        split="custom",
+        params=DEFAULT_PARAMS,
+        setpoint=np.full(N_STEPS, 283.0),
+        initial_temperature=None,
+        initial_state=x0,
+        initial_coolant=263.15,
+    )
+    env.reset(options={"episode": ep})
+    obs, reward, terminated, truncated, info = env.step(np.array([-1.0], dtype=np.float32))
+    assert truncated and not terminated
+    assert info["failure"].startswith("integrator: ")
+    assert "too many steps" in info["failure"]
+    assert np.all(np.isfinite(obs)) and np.all(np.isfinite(info["state"])) and math.isfinite(reward)
+
+
+def test_observation_layout() -> None:
+    env = AlkylationEnv(history=3)
+    ep = make_episode(np.random.default_rng(0), initial_temperature=285.0, delay=1)
+    obs, info = env.reset(options={"episode": ep})
+    view = decode_observation(obs)
+    assert view.measurement[0] == pytest.approx(285.0, abs=1e-4)
+    assert obs[OBS_MEASUREMENT] == np.float32((285.0 - 283.0) / 10.0)
+    assert obs[OBS_SETPOINT] == 0.0
+    np.testing.assert_allclose(view.history[0], 285.0, atol=1e-4)
+    temps = [info["temperature"]]
+    for _ in range(4):
+        obs, _, _, _, info = env.step(np.array([-1.0], dtype=np.float32))
+        temps.append(info["temperature"])
+    view = decode_observation(obs)
+    # delay 1: the measurement is the true T one sample back; history holds earlier ones
+    assert view.measurement[0] == pytest.approx(temps[-2], abs=1e-4)
+    np.testing.assert_allclose(view.history[0], temps[-3:-6:-1], atol=1e-4)
+    assert info["measurement"] == temps[-2]
+    assert obs[OBS_LAST_COOLANT] == np.float32(-1.0)
+
+
+def test_schedule_changes_the_plant() -> None:
+    rng = np.random.default_rng(0)
+    with_load = make_episode(rng, load=True)
+    without = make_episode(rng)
+    assert with_load.schedule.shape == (N_STEPS, N_PARAMS)
+    actions = np.zeros((N_STEPS, 1), dtype=np.float32)
+    a = run(AlkylationEnv(), actions, options={"episode": with_load})
+    b = run(AlkylationEnv(), actions, options={"episode": without})
+    k = N_STEPS // 3
+    assert a[k][4]["temperature"] == b[k][4]["temperature"]
+    assert a[k + 2][4]["heat_generation"] > b[k + 2][4]["heat_generation"]
+
+
+def test_render_returns_rgb_image() -> None:
+    env = AlkylationEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(env.action_space.sample())
+    img = env.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+    assert img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0
+    assert AlkylationEnv().render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        AlkylationEnv(render_mode="human")
+
+
+def test_config_validation_and_unknown_arguments() -> None:
+    with pytest.raises(ValueError, match="dt"):
+        EnvConfig(dt=0.0)
+    with pytest.raises(ValueError, match="safe_band"):
+        EnvConfig(safe_band=(300.0, 290.0))
+    with pytest.raises(ValueError, match="multiple"):
+        EnvConfig(episode_length=15.0)
+    with pytest.raises(TypeError, match="unknown env argument"):
+        AlkylationEnv(histroy=2)
+
+
+def test_nominal_params_is_the_scenario_nominal() -> None:
+    assert AlkylationEnv().nominal_params == DEFAULT_PARAMS
+    assert alkyl_gym.ENV_ID == "Alkylation-v0"
