@@ -89,6 +89,8 @@ def advance(
         raise ValueError(f"state must have shape ({N_STATES},), got {x.shape}")
     if not np.all(np.isfinite(x)):
         raise ValueError("state must be finite")
+    if x[-1] <= 0:
+        raise ValueError(f"temperature (the last state) must be > 0 K, got {x[-1]!r}")
     u = float(u)
     if not np.isfinite(u):
         raise ValueError(f"coolant temperature must be finite, got {u!r}")
@@ -140,6 +142,14 @@ def advance_batch(
     if x.ndim != 2 or x.shape[1] != N_STATES:
         raise ValueError(f"states must have shape (N, {N_STATES}), got {x.shape}")
     n = x.shape[0]
+    if not np.all(np.isfinite(x)):
+        raise ValueError(
+            f"states must be finite; rows {np.nonzero(~np.isfinite(x).all(axis=1))[0].tolist()} are not"
+        )
+    if np.any(x[:, -1] <= 0):
+        raise ValueError("temperatures (the last column) must be > 0 K")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"`dt` must be positive, got {dt!r}")
     u = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=np.float64), (n,)))
     if not np.all(np.isfinite(u)):
         raise ValueError("coolant temperatures must be finite")
@@ -156,6 +166,16 @@ def advance_batch(
     )
     if h is None:
         h = np.full(n, float(dt))
+    elif not (
+        isinstance(h, np.ndarray)
+        and h.shape == (n,)
+        and h.dtype == np.float64
+        and h.flags.c_contiguous
+        and h.flags.writeable
+    ):
+        raise ValueError(
+            f"`h` must be a writable float64 array of shape ({n},), updated in place; got {type(h).__name__} {getattr(h, 'shape', None)}"
+        )
     out = np.empty((n, N_STATES + 1))
     status = np.empty(n, dtype=np.int64)
     steps = np.empty(n, dtype=np.int64)

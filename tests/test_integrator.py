@@ -290,16 +290,13 @@ def test_batch_failure_is_a_status(far_state: np.ndarray, nominal_state: np.ndar
     assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.ise))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ZeroDivisionError,
-    reason="library bug: T = 0 reaches the numba kernel, which raises ZeroDivisionError",
-)
 def test_zero_temperature_is_refused(nominal_state: np.ndarray) -> None:
     x = np.array(nominal_state)
     x[T_INDEX] = 0.0
-    with pytest.raises((ValueError, IntegrationError)):
+    with pytest.raises(ValueError, match="temperature"):
         advance(x, NOMINAL_U, DEFAULT_PARAMS, DT)
+    with pytest.raises(ValueError, match="temperature"):
+        advance_batch(x[None, :], [NOMINAL_U], DEFAULT_PARAMS.packed, DT)
 
 
 # --- bad input -------------------------------------------------------------------------------------
@@ -348,13 +345,12 @@ BATCH_BAD = [
     pytest.param({"params": np.zeros((2, N_PARAMS - 1))}, id="params_short_rows"),
     pytest.param({"params": np.zeros((3, N_PARAMS))}, id="params_wrong_count"),
 ]
-_DT_UNCHECKED = pytest.mark.xfail(
-    strict=True, reason="library bug: advance_batch does not validate dt (returns x unchanged)"
-)
 BATCH_BAD += [
-    pytest.param({"dt": 0.0}, id="dt_zero", marks=_DT_UNCHECKED),
-    pytest.param({"dt": -10.0}, id="dt_negative", marks=_DT_UNCHECKED),
-    pytest.param({"dt": float("nan")}, id="dt_nan", marks=_DT_UNCHECKED),
+    pytest.param({"dt": 0.0}, id="dt_zero"),
+    pytest.param({"dt": -10.0}, id="dt_negative"),
+    pytest.param({"dt": float("nan")}, id="dt_nan"),
+    pytest.param({"x": np.full((2, N_STATES), np.nan)}, id="x_nan"),
+    pytest.param({"h": np.zeros(1)}, id="h_wrong_length"),
 ]
 
 
