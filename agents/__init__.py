@@ -1,0 +1,38 @@
+"""Stable-Baselines3 agents for Alkylation-v0: training, loading and the shipped models.
+
+The leaderboard's entry points::
+
+    from agents import shipped_agents, load_policy
+    for name, run in shipped_agents().items():      # {"sac_load": Path(".../agents/trained/sac_load"), ...}
+        policy = load_policy(run)                   # ValueError for a folder that is not a run
+        actions, state = policy.predict(obs_batch, state=None, episode_start=None, deterministic=True)
+
+Training is ``python train.py --algo sac --scenario load --seed 0`` (see :mod:`agents.training`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from agents.policy import AgentPolicy, load_policy, read_run_config
+
+#: Where the shipped agents live, and their index (name -> folder relative to it, and notes).
+TRAINED_DIR = Path(__file__).resolve().parent / "trained"
+INDEX_FILE = TRAINED_DIR / "index.yml"
+
+
+def shipped_agents() -> dict[str, Path]:
+    """The trained agents shipped in the repository: name -> run folder (for :func:`load_policy`).
+
+    Empty if none is shipped yet. The index is ``agents/trained/index.yml``.
+    """
+    if not INDEX_FILE.is_file():
+        return {}
+    index = yaml.safe_load(INDEX_FILE.read_text()) or {}
+    agents = index.get("agents", {}) or {}
+    return {str(name): TRAINED_DIR / str(entry["path"]) for name, entry in agents.items()}
+
+
+__all__ = ["TRAINED_DIR", "AgentPolicy", "load_policy", "read_run_config", "shipped_agents"]

@@ -1,0 +1,562 @@
+"""Training of SB3 agents on Alkylation-v0, as rl-baselines3-zoo does it.
+
+Hyperparameters come from ``agents/hyperparams/<algo>.yml`` keyed by env id, overridden by
+``--hyperparams key=value``. Every run gets a folder::
+
+    runs/sac_load_s0/
+        config.yml          exact resolved settings, command, seed, versions, wall time
+        command.txt         the command line(s) that produced it (one per train/resume)
+        model.zip           the final model          vecnormalize.pkl  its observation statistics
+        best/               the model with the best validation ISEC (and its statistics)
+        checkpoints/        periodic checkpoints     replay_buffer.pkl (off-policy, for --resume)
+        logs/progress.csv   SB3's training log       logs/validation.csv  validation ISEC
+        tb/                 TensorBoard (if installed)
+
+Validation runs the current policy on held-out seeds of the train split (disjoint from the
+training seeds) through :func:`alkyl_gym.evaluation.rollout`, the leaderboard's own path, on the
+default env.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import difflib
+import importlib.metadata
+import json
+import platform
+import shlex
+import shutil
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+from agents.policy import (
+    BEST_DIR,
+    CONFIG_FILE,
+    MODEL_FILE,
+    VECNORMALIZE_FILE,
+    AgentPolicy,
+    read_run_config,
+)
+from agents.vec_env import AlkylationSB3VecEnv
+from alkyl_gym import ENV_ID
+from alkyl_gym.evaluation import rollout
+from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds, resolve_scenario
+
+ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+#: Validation episodes use train-split seeds from here on; training seeds stay below it.
+VALIDATION_SEED_START = 900_000
+#: Training sub-env ``i`` of a run with seed ``s`` starts from episode seed ``s * SEED_STRIDE + i``.
+SEED_STRIDE = 1000
+REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+
+#: Hyperparameters that the training script consumes; the rest go to the algorithm.
+SCRIPT_KEYS = {
+    "n_timesteps": 200_000,
+    "policy": "MlpPolicy",
+    "n_envs": 8,
+    "history": 0,
+    "normalize": {"norm_obs": True, "norm_reward": False},
+    "env_kwargs": {},
+    "eval_freq": 10_000,
+    "eval_episodes": 16,
+    "checkpoint_freq": 50_000,
+    "noise_type": None,
+    "noise_std": 0.1,
+    "torch_threads": 1,
+    "numba_threads": 1,
+}
+
+
+class TrainingError(ValueError):
+    """A bad request to the training script (unknown algorithm or scenario, not a run, ...)."""
+
+
+# --- hyperparameters ---------------------------------------------------------------------------
+def parse_overrides(items: Sequence[str] | None) -> dict[str, Any]:
+    """``["gamma=0.98", "policy_kwargs={net_arch: [64, 64]}"]`` -> a dict (values read as YAML)."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise TrainingError(f"--hyperparams takes key=value pairs, got {item!r}")
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise TrainingError(
+                f"--hyperparams {key}: cannot read {value!r} as YAML: {exc}"
+            ) from exc
+    return out
+
+
+def load_hyperparams(
+    algo: str, overrides: dict[str, Any] | None = None, env_id: str = ENV_ID
+) -> dict[str, Any]:
+    """The resolved hyperparameters of ``algo`` for ``env_id``: the YAML entry plus ``overrides``."""
+    check_algo(algo)
+    path = HYPERPARAMS_DIR / f"{algo}.yml"
+    table = yaml.safe_load(path.read_text()) or {}
+    if env_id not in table:
+        raise TrainingError(f"{path} has no entry for {env_id!r}; it has {sorted(table)}")
+    hp = {**SCRIPT_KEYS, **table[env_id], **(overrides or {})}
+    if isinstance(hp["normalize"], bool):
+        hp["normalize"] = {"norm_obs": hp["normalize"], "norm_reward": False}
+    hp["normalize"] = {"norm_obs": False, "norm_reward": False, **(hp["normalize"] or {})}
+    return hp
+
+
+def check_algo(algo: str) -> None:
+    if algo not in ALGOS:
+        close = difflib.get_close_matches(algo, list(ALGOS), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise TrainingError(f"unknown algorithm {algo!r}{hint}; known: {', '.join(ALGOS)}")
+
+
+def check_scenario(scenario: str) -> None:
+    try:
+        resolve_scenario(scenario, "train")
+    except (ValueError, FileNotFoundError, TypeError) as exc:
+        raise TrainingError(str(exc)) from exc
+
+
+def _schedule(value: Any) -> Any:
+    """Zoo-style ``lin_3e-4``: a learning rate falling linearly to 0."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        start = float(value[4:])
+        return lambda progress: progress * start
+    return value
+
+
+def algo_kwargs(algo: str, hp: dict[str, Any], n_actions: int = 1) -> dict[str, Any]:
+    kwargs = {k: v for k, v in hp.items() if k not in SCRIPT_KEYS}
+    for key in ("learning_rate", "clip_range"):
+        if key in kwargs:
+            kwargs[key] = _schedule(kwargs[key])
+    if hp.get("noise_type"):
+        if hp["noise_type"] != "normal":
+            raise TrainingError(f"noise_type must be 'normal' or null, got {hp['noise_type']!r}")
+        kwargs["action_noise"] = NormalActionNoise(
+            np.zeros(n_actions), float(hp["noise_std"]) * np.ones(n_actions)
+        )
+    return kwargs
+
+
+# --- environment -------------------------------------------------------------------------------
+def make_vec_env(scenario: str, hp: dict[str, Any]) -> VecNormalize | VecMonitor:
+    env: Any = VecMonitor(
+        AlkylationSB3VecEnv(
+            int(hp["n_envs"]), scenario, split="train", history=int(hp["history"]),
+            **dict(hp["env_kwargs"] or {}),
+        )
+    )  # fmt: skip
+    norm = hp["normalize"]
+    if norm["norm_obs"] or norm["norm_reward"]:
+        kw = {k: v for k, v in norm.items() if k not in ("norm_obs", "norm_reward")}
+        gamma = hp.get("gamma", 0.99)
+        env = VecNormalize(
+            env, norm_obs=norm["norm_obs"], norm_reward=norm["norm_reward"], gamma=gamma, **kw
+        )
+    return env
+
+
+def validation_seeds(n: int) -> list[int]:
+    return episode_seeds("train", n, start=VALIDATION_SEED_START)
+
+
+def policy_of(model: BaseAlgorithm, history: int, name: str = "agent") -> AgentPolicy:
+    """The model with its env's current VecNormalize statistics, as the leaderboard will see it."""
+    vn = model.get_vec_normalize_env()
+    if vn is not None and vn.norm_obs:
+        return AgentPolicy(
+            model, history, vn.obs_rms.mean.copy(), vn.obs_rms.var.copy(), vn.clip_obs,
+            vn.epsilon, name=name,
+        )  # fmt: skip
+    return AgentPolicy(model, history, name=name)
+
+
+def episode_costs(policy: Any, scenario: str, seeds: Sequence[int], split: str = "train") -> dict:
+    """Mean ISEC (with the termination penalty) and related numbers over one episode per seed."""
+    r = rollout(policy, scenario, split, seeds)
+    isec = np.nansum(r.traces["isec"], axis=1) + np.nansum(r.traces["penalty"], axis=1)
+    return {
+        "mean_isec": float(np.mean(isec)),
+        "median_isec": float(np.median(isec)),
+        "max_isec": float(np.max(isec)),
+        "terminated": int(r.terminated.sum()),
+        "isec": isec,
+    }
+
+
+class ValidationCallback(BaseCallback):
+    """Scores the policy on held-out seeds every ``eval_freq`` steps and keeps the best model."""
+
+    def __init__(self, run: Path, scenario: str, hp: dict[str, Any], best: float = np.inf) -> None:
+        super().__init__()
+        self.run = run
+        self.scenario = scenario
+        self.history = int(hp["history"])
+        self.eval_freq = int(hp["eval_freq"])
+        self.seeds = validation_seeds(int(hp["eval_episodes"]))
+        self.best = best
+        self.path = run / "logs" / "validation.csv"
+        self._last = 0
+
+    def _on_training_start(self) -> None:
+        self._last = self.num_timesteps
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.num_timesteps - self._last >= self.eval_freq:
+            self._last = self.num_timesteps
+            self.evaluate()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.num_timesteps != self._last or self.best == np.inf:
+            self.evaluate()
+
+    def evaluate(self) -> float:
+        t0 = time.perf_counter()
+        res = episode_costs(policy_of(self.model, self.history), self.scenario, self.seeds)
+        mean = res["mean_isec"]
+        improved = mean < self.best
+        if improved:
+            self.best = mean
+            save_model(self.model, self.run / BEST_DIR)
+        self.logger.record("eval/mean_isec", mean)
+        self.logger.record("eval/best_isec", self.best)
+        self.logger.record("eval/terminated", res["terminated"])
+        new = not self.path.exists()
+        with self.path.open("a", newline="") as f:
+            w = csv.writer(f)
+            if new:
+                w.writerow(
+                    ["timesteps", "mean_isec", "median_isec", "max_isec", "terminated", "best"]
+                )
+            w.writerow(
+                [self.num_timesteps, f"{mean:.6g}", f"{res['median_isec']:.6g}",
+                 f"{res['max_isec']:.6g}", res["terminated"], int(improved)]
+            )  # fmt: skip
+        if self.verbose:
+            print(
+                f"validation @ {self.num_timesteps}: mean ISEC {mean:.1f} ({time.perf_counter() - t0:.1f} s)"
+            )
+        return mean
+
+
+def save_model(model: BaseAlgorithm, folder: Path) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    model.save(folder / MODEL_FILE)
+    vn = model.get_vec_normalize_env()
+    if vn is not None:
+        vn.save(str(folder / VECNORMALIZE_FILE))
+
+
+# --- runs --------------------------------------------------------------------------------------
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for pkg in (
+        "alkyl_gym",
+        "stable_baselines3",
+        "sb3_contrib",
+        "torch",
+        "gymnasium",
+        "numpy",
+        "numba",
+    ):
+        try:
+            out[pkg] = importlib.metadata.version(pkg.replace("_", "-"))
+        except importlib.metadata.PackageNotFoundError:
+            out[pkg] = "not installed"
+    try:
+        import subprocess
+
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
+            cwd=Path(__file__).resolve().parent,
+        ).stdout.strip()  # fmt: skip
+        out["commit"] = commit
+    except Exception:
+        out["commit"] = "unknown"
+    return out
+
+
+def _new_run_folder(out: Path, name: str) -> Path:
+    run = out / name
+    k = 2
+    while run.exists():
+        run = out / f"{name}_{k}"
+        k += 1
+    run.mkdir(parents=True)
+    return run
+
+
+def _set_threads(hp: dict[str, Any]) -> None:
+    import numba
+    import torch
+
+    torch.set_num_threads(int(hp["torch_threads"]))
+    # one numba thread: on a shared two-core machine the batched engine's OpenMP region waits
+    # on a busy core and runs several times slower than a single thread
+    numba.set_num_threads(min(int(hp["numba_threads"]), numba.config.NUMBA_NUM_THREADS))
+
+
+def _jsonable(hp: dict[str, Any]) -> dict[str, Any]:
+    return json.loads(json.dumps(hp, default=str))
+
+
+def train(
+    algo: str,
+    scenario: str = "nominal",
+    seed: int = 0,
+    timesteps: int | None = None,
+    out: str | Path = "runs",
+    n_envs: int | None = None,
+    history: int | None = None,
+    hyperparams: dict[str, Any] | None = None,
+    name: str | None = None,
+    progress_bar: bool = True,
+    verbose: int = 1,
+    command: str | None = None,
+) -> Path:
+    """Train ``algo`` on ``scenario`` (train split) and write a run folder; returns its path."""
+    check_algo(algo)
+    check_scenario(scenario)
+    overrides = dict(hyperparams or {})
+    if timesteps is not None:
+        overrides["n_timesteps"] = int(timesteps)
+    if n_envs is not None:
+        overrides["n_envs"] = int(n_envs)
+    if history is not None:
+        overrides["history"] = int(history)
+    hp = load_hyperparams(algo, overrides)
+    if int(hp["n_envs"]) > SEED_STRIDE or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
+        raise TrainingError(
+            f"need n_envs <= {SEED_STRIDE} and 0 <= seed < {VALIDATION_SEED_START // SEED_STRIDE}, "
+            f"got n_envs={hp['n_envs']}, seed={seed}"
+        )
+    run = _new_run_folder(Path(out), name or f"{algo}_{Path(scenario).stem}_s{seed}")
+    config = {
+        "name": run.name,
+        "algo": algo,
+        "env_id": ENV_ID,
+        "scenario": scenario,
+        "split": "train",
+        "seed": int(seed),
+        "training_seeds": f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + int(hp['n_envs']) - 1} (one per sub-env)",
+        "validation_seeds": f"train split {VALIDATION_SEED_START}..{VALIDATION_SEED_START + int(hp['eval_episodes']) - 1}",
+        "history": int(hp["history"]),
+        "normalize": hp["normalize"],
+        "hyperparams": _jsonable(hp),
+        "command": command or "",
+        "versions": versions(),
+    }
+    _write_config(run, config)
+    _append_command(run, command)
+    return _learn(run, config, hp, resume=False, progress_bar=progress_bar, verbose=verbose)
+
+
+def resume(
+    run: str | Path,
+    timesteps: int,
+    progress_bar: bool = True,
+    verbose: int = 1,
+    command: str | None = None,
+) -> Path:
+    """Continue a run for ``timesteps`` more steps (the step count carries on)."""
+    run = Path(run)
+    try:
+        config = read_run_config(run)
+    except ValueError as exc:
+        raise TrainingError(f"cannot resume: {exc}") from exc
+    if not (run / MODEL_FILE).is_file():
+        raise TrainingError(f"cannot resume {str(run)!r}: it has no {MODEL_FILE}")
+    check_algo(config["algo"])
+    hp = dict(config["hyperparams"])
+    hp["n_timesteps"] = int(timesteps)
+    _append_command(run, command)
+    config.setdefault("resumes", []).append({"command": command or "", "timesteps": int(timesteps)})
+    return _learn(run, config, hp, resume=True, progress_bar=progress_bar, verbose=verbose)
+
+
+def _learn(
+    run: Path,
+    config: dict[str, Any],
+    hp: dict[str, Any],
+    resume: bool,
+    progress_bar: bool,
+    verbose: int,
+) -> Path:
+    algo, seed, scenario = config["algo"], int(config["seed"]), config["scenario"]
+    cls = ALGOS[algo]
+    _set_threads(hp)
+    env = make_vec_env(scenario, hp)
+    if resume:
+        if isinstance(env, VecNormalize):
+            stats = VecNormalize.load(str(run / VECNORMALIZE_FILE), env.venv)
+            env = stats
+        try:
+            model = cls.load(run / MODEL_FILE, env=env, device="cpu")
+        except Exception as exc:
+            raise TrainingError(
+                f"cannot resume: corrupt model file {str(run / MODEL_FILE)!r}: {exc}"
+            ) from exc
+        if (run / REPLAY_BUFFER_FILE).is_file() and hasattr(model, "replay_buffer"):
+            model.load_replay_buffer(run / REPLAY_BUFFER_FILE)
+        # a fresh, reproducible episode stream for the continuation
+        model.set_random_seed(seed + model.num_timesteps)
+        env.seed(seed * SEED_STRIDE + model.num_timesteps)
+        reset = False
+    else:
+        model = cls(
+            hp["policy"], env, seed=seed, device="cpu", verbose=0,
+            **algo_kwargs(algo, hp, env.action_space.shape[0]),
+        )  # fmt: skip
+        env.seed(seed * SEED_STRIDE)
+        reset = True
+    formats = ["csv", "tensorboard"] if _has_tensorboard() else ["csv"]
+    if verbose >= 2:
+        formats.append("stdout")
+    logger = configure(str(run / "logs"), formats)
+    model.set_logger(logger)
+    best = float(config.get("best_validation_isec", np.inf))
+    validation = ValidationCallback(run, scenario, hp, best=best)
+    validation.verbose = verbose
+    callbacks = [validation]
+    if int(hp["checkpoint_freq"]) > 0:
+        callbacks.append(
+            CheckpointCallback(
+                max(int(hp["checkpoint_freq"]) // int(hp["n_envs"]), 1),
+                str(run / "checkpoints"), name_prefix="model", save_vecnormalize=True,
+            )
+        )  # fmt: skip
+    t0 = time.perf_counter()
+    model.learn(
+        total_timesteps=int(hp["n_timesteps"]),
+        callback=CallbackList(callbacks),
+        reset_num_timesteps=reset,
+        progress_bar=progress_bar,
+    )
+    wall = time.perf_counter() - t0
+    save_model(model, run)
+    if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
+        model.save_replay_buffer(run / REPLAY_BUFFER_FILE)
+    config["num_timesteps"] = int(model.num_timesteps)
+    config["wall_time_s"] = round(float(config.get("wall_time_s", 0.0)) + wall, 1)
+    config["best_validation_isec"] = float(validation.best)
+    _write_config(run, config)
+    env.close()
+    if verbose:
+        print(
+            f"{run}: {model.num_timesteps} steps in {wall:.0f} s; best validation ISEC "
+            f"{validation.best:.1f}"
+        )
+    return run
+
+
+def _has_tensorboard() -> bool:
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _write_config(run: Path, config: dict[str, Any]) -> None:
+    tmp = run / (CONFIG_FILE + ".tmp")
+    tmp.write_text(yaml.safe_dump(config, sort_keys=False))
+    tmp.replace(run / CONFIG_FILE)
+
+
+def _append_command(run: Path, command: str | None) -> None:
+    if command:
+        with (run / "command.txt").open("a") as f:
+            f.write(command + "\n")
+
+
+def export(run: str | Path, dest: str | Path, best: bool = True) -> Path:
+    """Copy a run's model (the best one by default), its statistics and config into ``dest``."""
+    run, dest = Path(run), Path(dest)
+    config = read_run_config(run)
+    src = run / BEST_DIR if best and (run / BEST_DIR / MODEL_FILE).is_file() else run
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(src / MODEL_FILE, dest / MODEL_FILE)
+    if (src / VECNORMALIZE_FILE).is_file():
+        shutil.copy2(src / VECNORMALIZE_FILE, dest / VECNORMALIZE_FILE)
+    config["shipped_model"] = "best (lowest validation ISEC)" if src != run else "final"
+    (dest / CONFIG_FILE).write_text(yaml.safe_dump(config, sort_keys=False))
+    if (run / "logs" / "validation.csv").is_file():
+        shutil.copy2(run / "logs" / "validation.csv", dest / "validation.csv")
+    return dest
+
+
+# --- command line ------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="train.py",
+        description=f"Train a Stable-Baselines3 agent on {ENV_ID}.",
+        epilog="example: python train.py --algo sac --scenario load --seed 0 --timesteps 200000 --out runs/",
+    )
+    p.add_argument("--algo", default="sac", help=f"one of {', '.join(ALGOS)}")
+    p.add_argument(
+        "--scenario", default="nominal",
+        help=f"a scenario family ({', '.join(SCENARIO_FAMILIES)}) or a scenario file; its train split is used",
+    )  # fmt: skip
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--timesteps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)"
+    )
+    p.add_argument("--out", default="runs", help="folder for the run folder")
+    p.add_argument(
+        "--name", default=None, help="run folder name (default: <algo>_<scenario>_s<seed>)"
+    )
+    p.add_argument("--n-envs", type=int, default=None, help="reactors stepped together")
+    p.add_argument(
+        "--history", type=int, default=None, help="past frames in the observation window"
+    )
+    p.add_argument(
+        "--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
+        help="override hyperparameters (values in YAML: gamma=0.98 'policy_kwargs={net_arch: [64, 64]}')",
+    )  # fmt: skip
+    p.add_argument(
+        "--resume",
+        default=None,
+        metavar="RUN",
+        help="continue this run folder for --timesteps more steps",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--verbose", type=int, default=1)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    command = "python train.py " + " ".join(shlex.quote(a) for a in argv)
+    try:
+        if args.resume is not None:
+            if args.timesteps is None:
+                raise TrainingError("--resume needs --timesteps (how many more steps)")
+            resume(args.resume, args.timesteps, not args.no_progress, args.verbose, command)
+        else:
+            train(
+                args.algo, args.scenario, args.seed, args.timesteps, args.out, args.n_envs,
+                args.history, parse_overrides(args.hyperparams), args.name,
+                not args.no_progress, args.verbose, command,
+            )  # fmt: skip
+    except TrainingError as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
