@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
+import numba as nb
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
@@ -22,7 +23,7 @@ from alkyl_gym.episode import Episode
 from alkyl_gym.integrator import STATUS_NAMES, SolverOptions
 from alkyl_gym.kinetics import N_STATES, T_INDEX
 from alkyl_gym.model import coolant_for_temperature
-from alkyl_gym.params import DEFAULT_PARAMS, N_PARAMS, ReactorParams
+from alkyl_gym.params import DEFAULT_PARAMS, N_PARAMS, P_BETA, ReactorParams
 from alkyl_gym.scenarios import Scenario, resolve_scenario
 
 #: Observations scale temperatures as (T - TEMP_CENTER) / TEMP_SCALE.
@@ -146,11 +147,178 @@ def decode_observation(obs: np.ndarray, config: EnvConfig | None = None) -> Obse
     )
 
 
+# Columns of PlantBatch.s: the per-reactor scalars that the step kernel reads and updates.
+(
+    _S_UPREV,  # [K] command over the last interval (saturated, rate-limited)
+    _S_UDEL,  # [K] coolant at the jacket (after the refrigeration lag)
+    _S_UMEAN,  # [K] mean delivered coolant over the last interval
+    _S_H,  # [s] integrator warm start
+    _S_STEPMAX,  # [K] rate limit per interval
+    _S_LAGDECAY,  # exp(-dt/tau), 0 without lag
+    _S_LAGMEAN,  # tau/dt (1 - exp(-dt/tau)), 0 without lag
+    _S_Y,  # [K] the current measurement
+    _S_ETA,  # [K/s] true heat generation
+    _S_DELAY,  # [samples] measurement delay
+    _S_SCHED,  # 1 if the episode has a parameter schedule
+) = range(11)
+_N_S = 11
+# Layout of the config vector that the kernel reads.
+_C_DT, _C_ULOW, _C_UHIGH, _C_UMID, _C_UHALF, _C_RHO, _C_LO, _C_HI = range(8)
+_C_RTOL, _C_ATOL, _C_MAXSTEPS, _C_NSTEPS = range(8, 12)
+#: Columns of PlantBatch.rec, the latest info of each reactor; the first ones are info keys.
+_REC_KEYS = (
+    "temperature",
+    "measurement",
+    "setpoint",
+    "time",
+    "heat_generation",
+    "coolant",
+    "coolant_command",
+    "coolant_requested",
+    "saturated",
+    "ise",
+    "isc",
+    "isec",
+    "penalty",
+)
+_R_SAT = _REC_KEYS.index("saturated")
+_R_ISEC, _R_PENALTY = _REC_KEYS.index("isec"), _REC_KEYS.index("penalty")
+_R_TERMINATED, _R_FAILED, _R_STATUS = range(len(_REC_KEYS), len(_REC_KEYS) + 3)
+_N_REC = len(_REC_KEYS) + 3
+
+
+@nb.njit(cache=True, nogil=True)
+def _observe(i, y, sp, u_prev, y_hist, c, obs):
+    """Row ``i`` of the observation (see the table of :class:`AlkylationEnv`)."""
+    obs[i, OBS_MEASUREMENT] = min(
+        max((y - TEMP_CENTER) / TEMP_SCALE, -OBS_TEMP_BOUND), OBS_TEMP_BOUND
+    )
+    obs[i, OBS_SETPOINT] = min(
+        max((sp - TEMP_CENTER) / TEMP_SCALE, -OBS_TEMP_BOUND), OBS_TEMP_BOUND
+    )
+    obs[i, OBS_LAST_COOLANT] = (u_prev - c[_C_UMID]) / c[_C_UHALF]
+    for j in range(y_hist.shape[1]):
+        v = (y_hist[i, j] - TEMP_CENTER) / TEMP_SCALE
+        obs[i, OBS_HISTORY + j] = min(max(v, -OBS_TEMP_BOUND), OBS_TEMP_BOUND)
+
+
+@nb.njit(cache=True, nogil=True)
+def _heat_generation(x, p, kbuf, rbuf):
+    _k.rates(x, p, kbuf, rbuf)
+    return p[P_BETA] * rbuf.sum()
+
+
+@nb.njit(cache=True, nogil=True)
+def _reset_row(i, x, s, setpoint, noise, T_buf, y_hist, p, c, rec, obs):
+    """Measurement, heat generation, info record and observation of reactor ``i`` at t = 0."""
+    T = x[i, T_INDEX]
+    for j in range(T_buf.shape[1]):
+        T_buf[i, j] = T
+    y = T_buf[i, T_buf.shape[1] - 1 - int(s[i, _S_DELAY])] + noise[i, 0]
+    s[i, _S_Y] = y
+    for j in range(y_hist.shape[1]):
+        y_hist[i, j] = y
+    kbuf = np.empty(_k.NR)
+    rbuf = np.empty(_k.NR)
+    eta = _heat_generation(x[i], p[i], kbuf, rbuf)
+    s[i, _S_ETA] = eta
+    sp = setpoint[i, 0]
+    u_prev = s[i, _S_UPREV]
+    r = rec[i]
+    r[0], r[1], r[2], r[3], r[4] = T, y, sp, 0.0, eta
+    r[5], r[6], r[7] = s[i, _S_UMEAN], u_prev, u_prev
+    for j in range(8, _N_REC):
+        r[j] = 0.0
+    _observe(i, y, sp, u_prev, y_hist, c, obs)
+
+
+@nb.njit(cache=True, nogil=True)
+def _step_row(i, u_req, x, k, s, setpoint, noise, T_buf, y_hist, base_p, sched, p, c, rec, obs):
+    """One interval of reactor ``i``: saturation, rate limit, lag, integration, costs, sensor."""
+    dt = c[_C_DT]
+    ns = int(c[_C_NSTEPS])
+    u_prev = s[i, _S_UPREV]
+    u_sat = min(max(u_req, c[_C_ULOW]), c[_C_UHIGH])
+    sm = s[i, _S_STEPMAX]
+    u_cmd = min(max(u_sat, u_prev - sm), u_prev + sm)
+    # first-order refrigeration lag: the integrator holds the exact interval mean
+    gap = s[i, _S_UDEL] - u_cmd
+    u_eff = u_cmd + gap * s[i, _S_LAGMEAN]
+    s[i, _S_UDEL] = u_cmd + gap * s[i, _S_LAGDECAY]
+    kk = k[i]
+    if s[i, _S_SCHED] != 0.0:
+        p[i, :] = sched[i, min(kk, ns - 1)]
+    else:
+        p[i, :] = base_p[i]
+    out = np.empty(N_STATES + 1)
+    status, _, _, h = _k.integrate(
+        x[i], u_eff, p[i], dt, setpoint[i, min(kk, ns - 1)], c[_C_RTOL], c[_C_ATOL],
+        s[i, _S_H], int(c[_C_MAXSTEPS]), out,
+    )  # fmt: skip
+    s[i, _S_H] = h
+    failed = status != _k.OK
+    for j in range(N_STATES):
+        x[i, j] = out[j]
+    ise = out[N_STATES]
+    d = u_cmd - u_prev
+    isc = c[_C_RHO] * d**2 * dt
+    s[i, _S_UPREV] = u_cmd
+    s[i, _S_UMEAN] = u_eff
+    kk += 1
+    k[i] = kk
+    T = x[i, T_INDEX]
+    lo, hi = c[_C_LO], c[_C_HI]
+    low = T < lo
+    terminated = (low or T > hi) and not failed
+    sp = setpoint[i, min(kk, ns - 1)]
+    penalty = 0.0
+    if terminated:
+        edge = lo if low else hi
+        penalty = max(ns - kk, 0) * dt * (edge - sp) ** 2
+    kbuf = np.empty(_k.NR)
+    rbuf = np.empty(_k.NR)
+    eta = _heat_generation(x[i], p[i], kbuf, rbuf)
+    s[i, _S_ETA] = eta
+    nb_ = T_buf.shape[1]
+    for j in range(nb_ - 1):
+        T_buf[i, j] = T_buf[i, j + 1]
+    T_buf[i, nb_ - 1] = T
+    nh = y_hist.shape[1]
+    if nh:
+        for j in range(nh - 1, 0, -1):
+            y_hist[i, j] = y_hist[i, j - 1]
+        y_hist[i, 0] = s[i, _S_Y]
+    y = T_buf[i, nb_ - 1 - int(s[i, _S_DELAY])] + noise[i, min(kk, ns)]
+    s[i, _S_Y] = y
+    r = rec[i]
+    r[0], r[1], r[2], r[3], r[4] = T, y, sp, kk * dt, eta
+    r[5], r[6], r[7], r[8] = u_eff, u_cmd, u_req, 1.0 if u_sat != u_req else 0.0
+    r[9], r[10], r[11], r[12] = ise, isc, ise + isc, penalty
+    r[13], r[14], r[15] = 1.0 if terminated else 0.0, 1.0 if failed else 0.0, status
+    _observe(i, y, sp, u_cmd, y_hist, c, obs)
+
+
+@nb.njit(cache=True, nogil=True)
+def _step_plants(U, X, K, S, SP, NOISE, TB, YH, BP, SCHED, P, C, REC, OBS):
+    """:func:`_step_row` for every reactor, in this thread (the single env: no thread start-up)."""
+    for i in range(X.shape[0]):
+        _step_row(i, U[i], X, K, S, SP, NOISE, TB, YH, BP, SCHED, P, C, REC, OBS)
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
+def _step_plants_parallel(U, X, K, S, SP, NOISE, TB, YH, BP, SCHED, P, C, REC, OBS):
+    """:func:`_step_row` for every reactor, the reactors spread over numba's threads."""
+    for i in nb.prange(X.shape[0]):
+        _step_row(i, U[i], X, K, S, SP, NOISE, TB, YH, BP, SCHED, P, C, REC, OBS)
+
+
 class PlantBatch:
     """N reactors with their episodes: saturation, rate limit, refrigeration lag, delay, noise, costs.
 
-    All per-step work is vectorised over the batch; the episodes' arrays are copied into batch
-    arrays at reset so that ``step`` never loops over reactors in Python.
+    A step is one call of a compiled kernel (:func:`_step_plants`, or its threaded twin for a
+    batch) that updates the state, the costs, the sensor buffers, the info record ``rec`` and
+    the observation in place, so that ``step`` neither loops over reactors in Python nor
+    allocates per reactor. The episodes' arrays are copied into batch arrays at reset.
     """
 
     def __init__(self, n: int, config: EnvConfig) -> None:
@@ -162,24 +330,38 @@ class PlantBatch:
         self.episodes: list[Episode | None] = [None] * n
         self.x = np.zeros((n, N_STATES))
         self.k = np.zeros(n, dtype=np.int64)  # intervals done
-        self.u_prev = np.zeros(n)  # command over the last interval (saturated, rate-limited)
-        self.u_delivered = np.zeros(n)  # coolant at the jacket (after the refrigeration lag)
-        self.u_mean = np.zeros(n)  # mean delivered coolant over the last interval
-        self.h = np.full(n, config.dt)  # integrator warm start
+        self.s = np.zeros((n, _N_S))
+        self.s[:, _S_H] = config.dt
+        self.s[:, _S_STEPMAX] = np.inf
         self.setpoint = np.full((n, ns), TEMP_CENTER)
         self.noise = np.zeros((n, ns + 1))
-        self.delay = np.zeros(n, dtype=np.int64)
-        self.step_max = np.full(n, np.inf)  # [K] rate limit per interval
-        self.lag_decay = np.zeros(n)  # exp(-dt/tau), 0 without lag
-        self.lag_mean = np.zeros(n)  # tau/dt (1 - exp(-dt/tau)), 0 without lag
         self.base_p = np.zeros((n, N_PARAMS))
-        self.schedules: dict[int, np.ndarray] = {}
+        self._sched = np.zeros((1, 1, N_PARAMS))  # (n, ns, N_PARAMS) once an episode has one
         self.T_buffer = np.zeros((n, 1))  # true T samples, newest last (for the delay)
         self.y_hist = np.zeros((n, config.history))  # measurements before the current, newest first
-        self.y = np.zeros(n)
-        self.eta = np.zeros(n)
-        self._p = np.zeros((n, N_PARAMS))
-        self._rows = np.arange(n)
+        self._p = np.zeros((n, N_PARAMS))  # parameters over the last (or coming) interval
+        self.rec = np.zeros((n, _N_REC))
+        self.obs = np.zeros((n, config.obs_size), dtype=np.float32)
+        self._u = np.zeros(n)
+        self._scenarios = np.array([""] * n, dtype=object)
+        sv = config.solver
+        self._c = np.array(
+            [
+                config.dt, config.u_low, config.u_high, config.u_mid, config.u_half, config.rho,
+                *config.safe_band, sv.rtol, sv.atol, sv.max_steps, ns,
+            ],
+            dtype=np.float64,
+        )  # fmt: skip
+        self._kernel = _step_plants if n == 1 else None
+
+    # views of the per-reactor scalars, for readers of the plant
+    u_prev = property(lambda self: self.s[:, _S_UPREV])
+    u_delivered = property(lambda self: self.s[:, _S_UDEL])
+    u_mean = property(lambda self: self.s[:, _S_UMEAN])
+    h = property(lambda self: self.s[:, _S_H])
+    y = property(lambda self: self.s[:, _S_Y])
+    eta = property(lambda self: self.s[:, _S_ETA])
+    delay = property(lambda self: self.s[:, _S_DELAY].astype(np.int64))
 
     # --- reset ---------------------------------------------------------------------------
     def reset_one(self, i: int, episode: Episode) -> None:
@@ -188,181 +370,101 @@ class PlantBatch:
         if episode.n_steps < ns:
             raise ValueError(f"episode has {episode.n_steps} intervals, the env needs {ns}")
         if episode.initial_state is not None:
-            x0 = episode.initial_state.copy()
+            x0 = episode.initial_state
             u0 = float(episode.initial_coolant)
         else:
             u0, x0 = coolant_for_temperature(episode.initial_temperature, episode.params)
         self.episodes[i] = episode
+        self._scenarios[i] = episode.scenario
         self.x[i] = x0
         self.k[i] = 0
-        u0 = float(np.clip(u0, cfg.u_low, cfg.u_high))
-        self.u_prev[i] = self.u_delivered[i] = self.u_mean[i] = u0
-        self.h[i] = cfg.dt
-        self.setpoint[i] = episode.setpoint[:ns]
-        self.noise[i] = 0.0 if episode.noise is None else episode.noise[: ns + 1]
-        self.delay[i] = episode.delay
-        self.step_max[i] = episode.rate_limit * cfg.dt
+        u0 = min(max(u0, cfg.u_low), cfg.u_high)
+        s = self.s[i]
+        s[_S_UPREV] = s[_S_UDEL] = s[_S_UMEAN] = u0
+        s[_S_H] = cfg.dt
+        s[_S_STEPMAX] = episode.rate_limit * cfg.dt
         if episode.lag_tau > 0:
-            self.lag_decay[i] = math.exp(-cfg.dt / episode.lag_tau)
-            self.lag_mean[i] = episode.lag_tau / cfg.dt * (1.0 - self.lag_decay[i])
+            decay = math.exp(-cfg.dt / episode.lag_tau)
+            s[_S_LAGDECAY] = decay
+            s[_S_LAGMEAN] = episode.lag_tau / cfg.dt * (1.0 - decay)
         else:
-            self.lag_decay[i] = self.lag_mean[i] = 0.0
+            s[_S_LAGDECAY] = s[_S_LAGMEAN] = 0.0
+        s[_S_DELAY] = episode.delay
+        self.setpoint[i] = episode.setpoint[:ns]
+        if episode.noise is None:
+            self.noise[i] = 0.0
+        else:
+            self.noise[i] = episode.noise[: ns + 1]
         self.base_p[i] = episode.params.packed
         if episode.schedule is not None:
-            self.schedules[i] = episode.schedule
+            if self._sched.shape[1] != ns:
+                self._sched = np.zeros((self.n, ns, N_PARAMS))
+            self._sched[i] = episode.schedule[:ns]
+            s[_S_SCHED] = 1.0
+            self._p[i] = episode.schedule[0]
         else:
-            self.schedules.pop(i, None)
+            s[_S_SCHED] = 0.0
+            self._p[i] = self.base_p[i]
         need = episode.delay + 1
         if need > self.T_buffer.shape[1]:
             pad = np.repeat(self.T_buffer[:, :1], need - self.T_buffer.shape[1], axis=1)
             self.T_buffer = np.concatenate([pad, self.T_buffer], axis=1)
-        self.T_buffer[i] = x0[T_INDEX]
-        self.y[i] = self.T_buffer[i, -1 - episode.delay] + self.noise[i, 0]
-        self.y_hist[i] = self.y[i]
-        self._load_params()
-        out = np.empty(1)
-        _k.heat_generation_batch(self.x[i : i + 1], self._p[i : i + 1], out)
-        self.eta[i] = out[0]
-
-    def _load_params(self) -> None:
-        """The plant parameters over the coming interval: the episode's, or its schedule's."""
-        self._p[:] = self.base_p
-        last = self.config.n_steps - 1
-        for i, sched in self.schedules.items():
-            self._p[i] = sched[min(self.k[i], last)]
+        _reset_row(
+            i, self.x, self.s, self.setpoint, self.noise, self.T_buffer, self.y_hist, self._p,
+            self._c, self.rec, self.obs,
+        )  # fmt: skip
 
     def current_setpoint(self) -> np.ndarray:
-        return self.setpoint[self._rows, np.minimum(self.k, self.config.n_steps - 1)]
+        return self.setpoint[np.arange(self.n), np.minimum(self.k, self.config.n_steps - 1)]
 
     # --- step ----------------------------------------------------------------------------
-    def step(self, u_request: np.ndarray) -> dict[str, np.ndarray]:
-        """Advance every reactor one interval with the requested coolants (N,) [K]."""
-        cfg = self.config
-        dt = cfg.dt
-        n = self.n
-        u_request = np.asarray(u_request, dtype=np.float64).reshape(n)
-        if not np.all(np.isfinite(u_request)):
+    def step(self, u_request: np.ndarray) -> None:
+        """Advance every reactor one interval with the requested coolants (N,) [K].
+
+        The results are in :attr:`rec` (the info record), :attr:`obs` and the state arrays.
+        """
+        u = self._u
+        u[:] = np.asarray(u_request, dtype=np.float64).reshape(self.n)
+        if not np.isfinite(u).all():
             raise ValueError(f"action must be finite, got coolant request {u_request!r}")
-        u_sat = np.clip(u_request, cfg.u_low, cfg.u_high)
-        saturated = u_sat != u_request
-        u_cmd = np.clip(u_sat, self.u_prev - self.step_max, self.u_prev + self.step_max)
-        # first-order refrigeration lag: the integrator holds the exact interval mean
-        gap = self.u_delivered - u_cmd
-        u_eff = u_cmd + gap * self.lag_mean
-        self.u_delivered = u_cmd + gap * self.lag_decay
-        self._load_params()
-        t_ref = self.current_setpoint()
-        out = np.empty((n, N_STATES + 1))
-        solver = cfg.solver
-        if n == 1:
-            status, _, _, h = _k.integrate(
-                self.x[0], u_eff[0], self._p[0], dt, t_ref[0], solver.rtol, solver.atol,
-                self.h[0], solver.max_steps, out[0],
-            )  # fmt: skip
-            status_arr = np.array([status])
-            self.h[0] = h
-        else:
-            status_arr = np.empty(n, dtype=np.int64)
-            steps = np.empty(n, dtype=np.int64)
-            _k.integrate_batch(
-                self.x, u_eff, self._p, dt, t_ref, solver.rtol, solver.atol, self.h,
-                solver.max_steps, out, status_arr, steps,
-            )  # fmt: skip
-        failed = status_arr != _k.OK
-        self.x = out[:, :N_STATES]
-        ise = out[:, N_STATES]
-        isc = cfg.rho * (u_cmd - self.u_prev) ** 2 * dt
-        self.u_prev = u_cmd
-        self.u_mean = u_eff
-        self.k += 1
-        T = self.x[:, T_INDEX]
-        lo, hi = cfg.safe_band
-        low, high = T < lo, T > hi
-        terminated = (low | high) & ~failed
-        remaining = np.maximum(cfg.n_steps - self.k, 0) * dt
-        edge = np.where(low, lo, hi)
-        penalty = np.where(terminated, remaining * (edge - self.current_setpoint()) ** 2, 0.0)
-        _k.heat_generation_batch(self.x, self._p, self.eta)
-        self.T_buffer[:, :-1] = self.T_buffer[:, 1:]
-        self.T_buffer[:, -1] = T
-        if cfg.history:
-            self.y_hist[:, 1:] = self.y_hist[:, :-1]
-            self.y_hist[:, 0] = self.y
-        k_noise = np.minimum(self.k, cfg.n_steps)
-        self.y = self.T_buffer[self._rows, -1 - self.delay] + self.noise[self._rows, k_noise]
-        return {
-            "u_request": u_request,
-            "u_cmd": u_cmd,
-            "u_delivered": u_eff,
-            "saturated": saturated,
-            "ise": ise,
-            "isc": isc,
-            "isec": ise + isc,
-            "penalty": penalty,
-            "terminated": terminated,
-            "failed": failed,
-            "status": status_arr,
-        }
+        self._advance()
+
+    def _advance(self) -> None:
+        kernel = self._kernel or _step_plants_parallel
+        kernel(
+            self._u, self.x, self.k, self.s, self.setpoint, self.noise, self.T_buffer,
+            self.y_hist, self.base_p, self._sched, self._p, self._c, self.rec, self.obs,
+        )  # fmt: skip
 
     # --- observation and info --------------------------------------------------------------
     def observation(self) -> np.ndarray:
-        cfg = self.config
-        obs = np.empty((self.n, cfg.obs_size), dtype=np.float32)
-        obs[:, OBS_MEASUREMENT] = scale_temperature(self.y)
-        obs[:, OBS_SETPOINT] = scale_temperature(self.current_setpoint())
-        obs[:, OBS_LAST_COOLANT] = (self.u_prev - cfg.u_mid) / cfg.u_half
-        if cfg.history:
-            obs[:, OBS_HISTORY:] = scale_temperature(self.y_hist)
-        return obs
+        return self.obs.copy()
 
-    def batch_info(self, stepped: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    def terminated(self) -> np.ndarray:
+        return self.rec[:, _R_TERMINATED] != 0.0
+
+    def failed(self) -> np.ndarray:
+        return self.rec[:, _R_FAILED] != 0.0
+
+    def failure(self, i: int) -> str:
+        return f"integrator: {STATUS_NAMES[int(self.rec[i, _R_STATUS])]}"
+
+    def batch_info(self) -> dict[str, np.ndarray]:
         """The info fields as arrays over the batch (see :class:`AlkylationEnv`)."""
-        n = self.n
-        info: dict[str, np.ndarray] = {
-            "state": self.x.copy(),
-            "temperature": self.x[:, T_INDEX].copy(),
-            "measurement": self.y.copy(),
-            "setpoint": self.current_setpoint(),
-            "time": self.k * self.config.dt,
-            "heat_generation": self.eta.copy(),
-        }
-        if stepped is None:
-            zeros = np.zeros(n)
-            info.update(
-                coolant=self.u_mean.copy(),
-                coolant_command=self.u_prev.copy(),
-                coolant_requested=self.u_prev.copy(),
-                saturated=np.zeros(n, dtype=bool),
-                ise=zeros,
-                isc=zeros.copy(),
-                isec=zeros.copy(),
-                penalty=zeros.copy(),
-            )
-        else:
-            info.update(
-                coolant=stepped["u_delivered"],
-                coolant_command=stepped["u_cmd"],
-                coolant_requested=stepped["u_request"],
-                saturated=stepped["saturated"],
-                ise=stepped["ise"],
-                isc=stepped["isc"],
-                isec=stepped["isec"],
-                penalty=stepped["penalty"],
-            )
+        info: dict[str, np.ndarray] = {"state": self.x.copy()}
+        cols = self.rec.T.copy()  # one copy, then contiguous rows
+        for j, key in enumerate(_REC_KEYS):
+            info[key] = cols[j]
+        info["saturated"] = cols[_R_SAT] != 0.0
         return info
 
-    def info(self, i: int, stepped: dict[str, np.ndarray] | None = None) -> dict[str, Any]:
+    def info(self, i: int) -> dict[str, Any]:
         """The info dict of reactor ``i`` (Python floats, the state as an array)."""
-        batch = self.batch_info(stepped)
-        d: dict[str, Any] = {
-            key: (v[i].copy() if v.ndim > 1 else v[i].item()) for key, v in batch.items()
-        }
-        ep = self.episodes[i]
-        d["scenario"] = ep.scenario
-        if stepped is None:
-            d["scenario_values"] = dict(ep.values)
-        elif stepped["failed"][i]:
-            d["failure"] = f"integrator: {STATUS_NAMES[int(stepped['status'][i])]}"
+        d: dict[str, Any] = {"state": self.x[i].copy()}
+        vals = self.rec[i].tolist()
+        d.update(zip(_REC_KEYS, vals))
+        d["saturated"] = vals[_R_SAT] != 0.0
+        d["scenario"] = self.episodes[i].scenario
         return d
 
 
@@ -470,6 +572,7 @@ class AlkylationEnv(gym.Env):
         self.observation_space = self.config.observation_space()
         self.action_space = self.config.action_space()
         self._plant = PlantBatch(1, self.config)
+        self._u_mid, self._u_half = self.config.u_mid, self.config.u_half
         self._trace: list[tuple[float, float, float, float]] = []
         self.episode: Episode | None = None
 
@@ -484,29 +587,39 @@ class AlkylationEnv(gym.Env):
         if episode is None:
             episode = self.scenario.sample(self.np_random, n_steps=self.config.n_steps, dt=self.dt)
         self.episode = episode
-        self._plant.reset_one(0, episode)
-        info = self._plant.info(0)
+        plant = self._plant
+        plant.reset_one(0, episode)
+        info = plant.info(0)
+        info["scenario_values"] = dict(episode.values)
         self._trace = [(0.0, info["temperature"], info["setpoint"], info["coolant"])]
-        return self._plant.observation()[0], info
+        return plant.obs[0].copy(), info
 
     def step(self, action):
         if self.episode is None:
             raise RuntimeError("call reset() before step()")
         a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.size != 1 or not np.all(np.isfinite(a)):
+        if a.size != 1 or not math.isfinite(a[0]):
             raise ValueError(f"action must be one finite number, got {action!r}")
-        u_req = self.config.action_to_coolant(a)
-        stepped = self._plant.step(u_req)
-        info = self._plant.info(0, stepped)
-        cost = stepped["isec"][0] + stepped["penalty"][0]
-        reward = -float(cost) / self.config.reward_scale
-        terminated = bool(stepped["terminated"][0])
-        truncated = bool(stepped["failed"][0])
+        plant = self._plant
+        cfg = self.config
+        # the request [K], as EnvConfig.action_to_coolant computes it
+        u = a[0] if cfg.action_units == "kelvin" else self._u_mid + self._u_half * a[0]
+        if not math.isfinite(u):
+            raise ValueError(f"action must be finite, got coolant request {u!r}")
+        plant._u[0] = u
+        plant._advance()
+        info = plant.info(0)
+        rec = plant.rec[0]
+        reward = -(info["isec"] + info["penalty"]) / cfg.reward_scale
+        terminated = rec[_R_TERMINATED] != 0.0
+        truncated = rec[_R_FAILED] != 0.0
+        if truncated:
+            info["failure"] = plant.failure(0)
         if self.render_mode is not None:
             self._trace.append(
                 (info["time"], info["temperature"], info["setpoint"], info["coolant"])
             )
-        return self._plant.observation()[0], reward, terminated, truncated, info
+        return plant.obs[0].copy(), reward, bool(terminated), bool(truncated), info
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -576,32 +689,19 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         for i in range(self.num_envs):
             self._reset_index(i)
         self._autoreset[:] = False
-        return self._plant.observation(), self._vector_info(
-            None, np.zeros(self.num_envs, dtype=bool)
-        )
+        return self._plant.observation(), self._vector_info()
 
-    def _vector_info(
-        self, stepped: dict[str, np.ndarray] | None, reset_mask: np.ndarray
-    ) -> dict[str, Any]:
+    def _vector_info(self) -> dict[str, Any]:
         """Gymnasium's vector info: arrays with ``_key`` masks (every key set for every env)."""
-        info: dict[str, Any] = self._plant.batch_info(stepped)
-        if stepped is not None and reset_mask.any():
-            fresh = self._plant.batch_info(None)
-            for key, v in info.items():
-                v = v.copy()
-                v[reset_mask] = fresh[key][reset_mask]
-                info[key] = v
-        info["scenario"] = np.array([ep.scenario for ep in self._plant.episodes], dtype=object)
-        if stepped is not None and stepped["failed"].any():
-            reasons = np.array(
-                [
-                    f"integrator: {STATUS_NAMES[int(s)]}" if f else ""
-                    for s, f in zip(stepped["status"], stepped["failed"])
-                ],
-                dtype=object,
+        plant = self._plant
+        info: dict[str, Any] = plant.batch_info()
+        info["scenario"] = plant._scenarios.copy()
+        failed = plant.failed()
+        if failed.any():
+            info["failure"] = np.array(
+                [plant.failure(i) if f else "" for i, f in enumerate(failed)], dtype=object
             )
-            info["failure"] = reasons
-            info["_failure"] = stepped["failed"].copy()
+            info["_failure"] = failed
         everywhere = np.ones(self.num_envs, dtype=bool)
         for key in [k for k in info if not k.startswith("_")]:
             info.setdefault("_" + key, everywhere)
@@ -611,25 +711,27 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         if not self._rngs:
             raise RuntimeError("call reset() before step()")
         a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
-        if a.shape[1] != 1 or not np.all(np.isfinite(a)):
+        if a.shape[1] != 1 or not np.isfinite(a).all():
             raise ValueError(
                 f"actions must be finite with shape ({self.num_envs}, 1), got {np.shape(actions)}"
             )
+        plant = self._plant
         u_req = self.config.action_to_coolant(a)
         resetting = self._autoreset.copy()
         # envs that finished last step are reset now and not stepped (next-step autoreset); they
-        # still pass through the batch with a dummy step whose result is overwritten below
-        stepped = self._plant.step(np.where(resetting, self._plant.u_prev, u_req))
-        rewards = -(stepped["isec"] + stepped["penalty"]) / self.config.reward_scale
-        terminated = stepped["terminated"].copy()
-        truncated = stepped["failed"] | (self._plant.k >= self.config.n_steps)
-        for i in np.nonzero(resetting)[0]:
-            self._reset_index(i)
-        rewards[resetting] = 0.0
-        terminated[resetting] = False
-        truncated[resetting] = False
+        # still pass through the batch with a dummy step whose results the reset overwrites
+        plant._u[:] = np.where(resetting, plant.u_prev, u_req)
+        plant._advance()
+        rec = plant.rec
+        rewards = -(rec[:, _R_ISEC] + rec[:, _R_PENALTY]) / self.config.reward_scale
+        terminated = rec[:, _R_TERMINATED] != 0.0
+        truncated = (rec[:, _R_FAILED] != 0.0) | (plant.k >= self.config.n_steps)
         if resetting.any():
-            stepped["failed"] = stepped["failed"] & ~resetting
-        infos = self._vector_info(stepped, resetting)
+            for i in np.nonzero(resetting)[0]:
+                self._reset_index(i)
+            rewards[resetting] = 0.0
+            terminated[resetting] = False
+            truncated[resetting] = False
+        infos = self._vector_info()
         self._autoreset = terminated | truncated
-        return self._plant.observation(), rewards, terminated, truncated, infos
+        return plant.observation(), rewards, terminated, truncated, infos

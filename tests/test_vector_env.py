@@ -1,0 +1,175 @@
+"""The vector env: N reactors in one batched call, equal to N single envs, Gymnasium's autoreset."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import alkyl_gym  # noqa: F401  (registers Alkylation-v0)
+from alkyl_gym import env as env_module
+from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig
+from alkyl_gym.episode import Episode
+from alkyl_gym.integrator import SolverOptions
+from alkyl_gym.kinetics import T_INDEX
+from alkyl_gym.model import steady_state
+from alkyl_gym.params import DEFAULT_PARAMS
+
+#: the per-reactor info keys that both envs report
+KEYS = (
+    "state",
+    "temperature",
+    "measurement",
+    "setpoint",
+    "time",
+    "heat_generation",
+    "coolant",
+    "coolant_command",
+    "coolant_requested",
+    "saturated",
+    "ise",
+    "isc",
+    "isec",
+    "penalty",
+    "scenario",
+)
+
+
+def _compare_row(vec_info: dict, i: int, info: dict, where: str) -> None:
+    for key in KEYS:
+        v = vec_info[key][i]
+        assert vec_info["_" + key][i], f"{where}: mask of {key}"
+        if key == "state":
+            np.testing.assert_array_equal(v, info[key], err_msg=f"{where}: {key}")
+        else:
+            assert v == info[key], f"{where}: {key}: {v!r} != {info[key]!r}"
+
+
+@pytest.mark.parametrize("scenario", ["nominal", "stress"])
+def test_vector_equals_single_envs_across_autoreset(scenario: str) -> None:
+    n, seed, length = 3, 40, 6
+    cfg = EnvConfig(episode_length=length * 10.0, history=2, safe_band=(263.0, 290.0))
+    vec = AlkylationVectorEnv(num_envs=n, scenario=scenario, config=cfg)
+    singles = [AlkylationEnv(scenario=scenario, config=cfg) for _ in range(n)]
+    obs, vinfo = vec.reset(seed=seed)
+    steps = np.zeros(n, dtype=int)
+    done = np.zeros(n, dtype=bool)
+    for i, env in enumerate(singles):
+        o, info = env.reset(seed=seed + i)
+        np.testing.assert_array_equal(obs[i], o)
+        _compare_row(vinfo, i, info, f"reset env {i}")
+    rng = np.random.default_rng(0)
+    resets = 0
+    for t in range(3 * length + 2):
+        actions = rng.uniform(-1.5, 1.5, (n, 1)).astype(np.float32)
+        obs, rew, term, trunc, vinfo = vec.step(actions)
+        for i, env in enumerate(singles):
+            where = f"step {t} env {i}"
+            if done[i]:  # Gymnasium's next-step autoreset: this step only resets
+                o, info = env.reset()
+                r, te, tr = 0.0, False, False
+                steps[i] = 0
+                resets += 1
+            else:
+                o, r, te, tr, info = env.step(actions[i])
+                steps[i] += 1
+                tr = tr or steps[i] >= length
+            np.testing.assert_array_equal(obs[i], o, err_msg=where)
+            assert (rew[i], term[i], trunc[i]) == (r, te, tr), where
+            _compare_row(vinfo, i, info, where)
+            done[i] = te or tr
+    assert resets >= 2 * n
+
+
+def test_make_vec_steps_all_reactors_in_one_batched_call(monkeypatch) -> None:
+    n = 5
+    vec = gym.make_vec("Alkylation-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    assert isinstance(vec.unwrapped, AlkylationVectorEnv)
+    assert vec.observation_space.shape == (n, 3) and vec.action_space.shape == (n, 1)
+    obs, info = vec.reset(seed=0)
+    assert obs.shape == (n, 3) and obs.dtype == np.float32
+    calls = []
+    batched = env_module._step_plants_parallel
+
+    def counting(*args):
+        calls.append(args[1].shape[0])
+        return batched(*args)
+
+    monkeypatch.setattr(env_module, "_step_plants_parallel", counting)
+    for _ in range(3):
+        obs, rew, term, trunc, info = vec.step(vec.action_space.sample())
+    assert calls == [n, n, n]
+    assert obs.shape == (n, 3) and rew.shape == term.shape == trunc.shape == (n,)
+    assert info["state"].shape == (n, 21) and info["temperature"].shape == (n,)
+    assert np.all(np.isfinite(obs))
+
+
+def test_vector_truncates_at_episode_end_and_resets() -> None:
+    vec = gym.make_vec("Alkylation-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    vec.reset(seed=1)
+    zeros = np.zeros((2, 1), dtype=np.float32)
+    for k in range(359):
+        _, _, term, trunc, _ = vec.step(zeros)
+        assert not (term.any() or trunc.any()), k
+    _, _, term, trunc, info = vec.step(zeros)
+    assert trunc.all() and not term.any()
+    np.testing.assert_array_equal(info["time"], 3600.0)
+    _, rew, term, trunc, info = vec.step(zeros)
+    np.testing.assert_array_equal(info["time"], 0.0)
+    np.testing.assert_array_equal(rew, 0.0)
+    assert not (term.any() or trunc.any())
+
+
+def test_vector_failure_is_masked_per_env() -> None:
+    vec = AlkylationVectorEnv(num_envs=2, solver=SolverOptions(max_steps=1))
+    vec.reset(seed=0)
+    # env 0 starts far from any steady state (its first step is rejected); env 1 sits at one
+    x0 = steady_state(273.7)
+    x0[T_INDEX] = 300.0
+    x0[12:20] = 0.0
+    far = Episode(
+        scenario="far/custom",
+        split="custom",
+        params=DEFAULT_PARAMS,
+        setpoint=np.full(vec.config.n_steps, 283.0),
+        initial_temperature=None,
+        initial_state=x0,
+        initial_coolant=263.15,
+    )
+    vec._plant.reset_one(0, far)
+    hold = vec.config.coolant_to_action(vec._plant.u_prev[1])[0, 0]
+    actions = np.array([[-1.0], [hold]], dtype=np.float32)
+    _, rew, term, trunc, info = vec.step(actions)
+    np.testing.assert_array_equal(trunc, [True, False])
+    np.testing.assert_array_equal(info["_failure"], [True, False])
+    assert info["failure"][0] == "integrator: too many steps" and info["failure"][1] == ""
+    assert not term.any() and np.all(np.isfinite(rew)) and np.all(np.isfinite(info["state"]))
+    # next step: env 0 is autoreset from its scenario, env 1 goes on
+    _, rew, term, trunc, info = vec.step(actions)
+    assert info["time"][0] == 0.0 and rew[0] == 0.0 and info["time"][1] == 20.0
+    assert "failure" not in info
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_vector_non_finite_action_raises(bad: float) -> None:
+    vec = AlkylationVectorEnv(num_envs=2)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        vec.step(np.array([[0.0], [bad]], dtype=np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        vec.step(np.zeros((3, 1), dtype=np.float32))
+
+
+def test_vector_rewards_match_info_and_seeds_list() -> None:
+    vec = AlkylationVectorEnv(num_envs=3, scenario="noisy")
+    obs_a, _ = vec.reset(seed=[5, 6, 7])
+    obs_b, _ = AlkylationVectorEnv(num_envs=3, scenario="noisy").reset(seed=5)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    for _ in range(4):
+        _, rew, _, _, info = vec.step(vec.action_space.sample())
+        np.testing.assert_array_equal(info["isec"], info["ise"] + info["isc"])
+        np.testing.assert_array_equal(
+            rew, -(info["isec"] + info["penalty"]) / vec.config.reward_scale
+        )
+    with pytest.raises(ValueError, match="seeds"):
+        vec.reset(seed=[1, 2])
