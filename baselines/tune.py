@@ -1,0 +1,268 @@
+"""Grid-search the baselines' gains on the training scenarios by mean ISEC; write tuned.json.
+
+``python -m baselines.tune`` (about 3–5 minutes on two cores) evaluates every grid point of every
+controller on ``--episodes`` training episodes of each scenario family, at the env's interval,
+through :func:`alkyl_gym.evaluation.rollout` (all grid points of a family share one vector env).
+The score of a grid point is the mean over families of the mean episode ISEC
+(``Σ info["isec"] + info["penalty"]``). The best point of each controller becomes its default
+in tuned.json, together with the whole table, the command and the date.
+
+For the observer-PI the table also gives the spectral radius of the sampled loop on the
+linearised temperature balance (η held constant), so that an unstable grid point is explained by
+the arithmetic as well as shown by its ISEC and by its coolant still swinging at the end of the
+nominal episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import itertools
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from alkyl_gym.env import AlkylationVectorEnv, EnvConfig
+from alkyl_gym.evaluation import rollout
+from alkyl_gym.params import DEFAULT_PARAMS, ReactorParams
+from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds
+from baselines.controllers import (
+    BaselinePolicy,
+    ConstantCoolant,
+    LinearizingController,
+    ObserverPI,
+    PIController,
+    identify_fopdt,
+    simc_gains,
+)
+from baselines.registry import PAPER_SETTINGS, TUNED_PATH
+
+#: The shipped grid (small enough for a few minutes on two cores).
+GRID: dict[str, dict[str, list[Any]]] = {
+    "observer_pi": {
+        "Kc": [-0.01, -0.02, -0.03, -0.04, -0.08],
+        "L": [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 2.0, 5.0],
+        # 0: the paper's worst case; "nominal": η at the nominal steady state; 1: as in Figs. 4-5
+        "eta_hat0": [0.0, "nominal", 1.0],
+    },
+    "pi_simc": {"tau_c": [2.5, 5.0, 10.0, 20.0, 30.0, 40.0, 60.0, 80.0, 160.0]},
+    "linearizing": {"Kc": [-0.005, -0.01, -0.02, -0.03, -0.05, -0.07, -0.1, -0.2]},
+    "constant": {},
+}
+
+#: Last part of the nominal episodes used to tell a settled loop from a swinging one [s].
+TAIL = 600.0
+
+
+class StackedPolicy:
+    """Several policies side by side in one vector env: policy ``j`` drives rows ``j*n:(j+1)*n``."""
+
+    def __init__(self, policies: Sequence[BaselinePolicy], n_each: int) -> None:
+        self.policies = list(policies)
+        self.n_each = int(n_each)
+        self.uses_info = any(p.uses_info for p in self.policies)
+
+    def _slice_info(self, info: dict[str, Any] | None, sl: slice) -> dict[str, Any] | None:
+        if info is None:
+            return None
+        n = len(self.policies) * self.n_each
+        return {
+            k: (v[sl] if isinstance(v, np.ndarray) and v.ndim and v.shape[0] == n else v)
+            for k, v in info.items()
+        }
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True, info=None):
+        states = state if state is not None else [None] * len(self.policies)
+        actions, new_states = [], []
+        for j, (p, s) in enumerate(zip(self.policies, states)):
+            sl = slice(j * self.n_each, (j + 1) * self.n_each)
+            es = None if episode_start is None else np.asarray(episode_start)[sl]
+            if p.uses_info:
+                a, s = p.predict(obs[sl], s, es, True, info=self._slice_info(info, sl))
+            else:
+                a, s = p.predict(obs[sl], s, es, True)
+            actions.append(a)
+            new_states.append(s)
+        return np.concatenate(actions, axis=0), new_states
+
+
+def sampled_spectral_radius(
+    Kc: float, L: float, dt: float, params: ReactorParams = DEFAULT_PARAMS
+) -> float:
+    """Spectral radius of the observer-PI loop sampled at ``dt`` on ``dT/dt = θ(T_in−T) + η − γ(T−u)``.
+
+    State ``(T_k, x̂2_k, η̂_k)``; the plant and the observer are both integrated exactly over the
+    interval with ``(y_k, u_k)`` held, as :class:`ObserverPI` does. η is held constant (the
+    feed, not the temperature, sets it), so this is the loop's linear part; > 1 means unstable.
+    """
+    ctrl = ObserverPI(Kc=Kc, L=L, config=EnvConfig(dt=dt), params=params, eta_hat0=0.0)
+    th, g = params.theta, params.gamma
+    a = math.exp(-(th + g) * dt)
+    c = (1.0 - a) / (th + g)
+    # u_k = ku_T T_k + ku_eta η̂_k + const
+    ku_T = (g + th + Kc) / g
+    ku_eta = -1.0 / g
+    M = np.zeros((3, 3))
+    M[0, 0] = a + c * g * ku_T
+    M[0, 2] = c * g * ku_eta
+    by, bu = ctrl._by, ctrl._bu
+    M[1:, 1:] = ctrl.Phi + ctrl.Gamma @ np.outer(bu, [0.0, ku_eta])
+    M[1:, 0] = ctrl.Gamma @ (by + bu * ku_T)
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def _points(name: str) -> list[dict[str, Any]]:
+    grid = GRID[name]
+    keys = list(grid)
+    return [dict(zip(keys, vals)) for vals in itertools.product(*(grid[k] for k in keys))]
+
+
+def _build(name: str, point: dict[str, Any], cfg: EnvConfig, model: dict[str, float]):
+    if name == "observer_pi":
+        return ObserverPI(config=cfg, **point)
+    if name == "pi_simc":
+        Kp, tau_i = simc_gains(model["K"], model["tau"], model["delay_total"], point["tau_c"])
+        return PIController(config=cfg, Kp=Kp, tau_i=tau_i, tau_c=point["tau_c"])
+    if name == "linearizing":
+        return LinearizingController(config=cfg, **point)
+    if name == "constant":
+        return ConstantCoolant(config=cfg, **point)
+    raise ValueError(f"no grid for {name!r}")
+
+
+def tune(
+    families: Sequence[str] | None = None,
+    n_episodes: int = 8,
+    controllers: Sequence[str] | None = None,
+    config: EnvConfig | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run the grid search; returns the tuned.json content (without command and date)."""
+    from tqdm import tqdm
+
+    cfg = config or EnvConfig()
+    families = list(families or SCENARIO_FAMILIES)
+    controllers = list(controllers or GRID)
+    unknown = [c for c in controllers if c not in GRID]
+    if unknown:
+        raise ValueError(f"unknown controller(s) {unknown}; known: {list(GRID)}")
+    seeds = episode_seeds("train", n_episodes)
+    model = identify_fopdt(cfg, DEFAULT_PARAMS)
+    entries = [(c, p) for c in controllers for p in _points(c)]
+    policies = [_build(c, p, cfg, model) for c, p in entries]
+    scores = np.zeros((len(entries), len(families)))
+    failures = np.zeros((len(entries), len(families)), dtype=np.int64)
+    tail_std = np.full(len(entries), np.nan)
+    tail_err = np.full(len(entries), np.nan)
+    n_tail = max(1, round(TAIL / cfg.dt))
+    bar = tqdm(total=len(families), desc="tuning", unit="family", disable=not progress)
+    for f, fam in enumerate(families):
+        bar.set_postfix_str(f"{fam}: {len(entries)} points x {n_episodes} episodes")
+        env = AlkylationVectorEnv(
+            num_envs=len(entries) * n_episodes, scenario=fam, split="train", config=cfg
+        )
+        ro = rollout(StackedPolicy(policies, n_episodes), seeds=list(seeds) * len(entries), env=env)
+        cost = np.nansum(ro.traces["isec"] + ro.traces["penalty"], axis=1)
+        bad = ro.terminated | ro.failed
+        scores[:, f] = cost.reshape(len(entries), n_episodes).mean(axis=1)
+        failures[:, f] = bad.reshape(len(entries), n_episodes).sum(axis=1)
+        if fam == "nominal":
+            u = ro.traces["coolant"][:, -n_tail:].reshape(len(entries), n_episodes, n_tail)
+            e = np.abs(ro.traces["temperature"] - ro.traces["setpoint"])[:, -n_tail:]
+            tail_std = np.nanmean(np.nanstd(u, axis=2), axis=1)
+            tail_err = np.nanmax(e.reshape(len(entries), n_episodes, n_tail), axis=(1, 2))
+        bar.update()
+    bar.close()
+    mean = scores.mean(axis=1)
+    tables: dict[str, list[dict[str, Any]]] = {c: [] for c in controllers}
+    for i, (c, p) in enumerate(entries):
+        row: dict[str, Any] = {
+            "params": p,
+            "mean_isec": float(mean[i]),
+            "isec": {fam: float(scores[i, f]) for f, fam in enumerate(families)},
+            "terminated_or_failed": {fam: int(failures[i, f]) for f, fam in enumerate(families)},
+        }
+        if "nominal" in families:
+            row["nominal_tail_coolant_std"] = float(tail_std[i])
+            row["nominal_tail_max_abs_error"] = float(tail_err[i])
+        if c == "observer_pi":
+            row["sampled_spectral_radius"] = sampled_spectral_radius(p["Kc"], p["L"], cfg.dt)
+        tables[c].append(row)
+    defaults: dict[str, dict[str, Any]] = {}
+    for c in controllers:
+        best = min(tables[c], key=lambda r: r["mean_isec"])
+        defaults[c] = dict(best["params"])
+    paper = next(
+        (
+            r
+            for r in tables.get("observer_pi", [])
+            if r["params"] == {k: PAPER_SETTINGS[k] for k in ("Kc", "L", "eta_hat0")}
+        ),
+        None,
+    )
+    return {
+        "dt": cfg.dt,
+        "families": families,
+        "n_episodes": n_episodes,
+        "seeds": list(seeds),
+        "objective": "mean over families of the mean episode ISEC (sum of info isec + penalty)",
+        "step_test_model": model,
+        "defaults": {k: v for k, v in defaults.items() if v},
+        "best_mean_isec": {
+            c: min(r["mean_isec"] for r in tables[c]) for c in controllers if tables[c]
+        },
+        "paper_settings": paper,
+        "grid": {c: GRID[c] for c in controllers},
+        "tables": tables,
+    }
+
+
+def format_table(result: dict[str, Any]) -> str:
+    """A plain-text table of every grid point, best first within each controller."""
+    fams = result["families"]
+    lines = []
+    for c, rows in result["tables"].items():
+        lines.append(f"\n== {c} ==")
+        head = f"{'params':42s} {'mean':>9s} " + " ".join(f"{f[:9]:>9s}" for f in fams)
+        if c == "observer_pi":
+            head += f" {'rho_dt':>7s} {'u_std_end':>9s}"
+        lines.append(head)
+        for r in sorted(rows, key=lambda r: r["mean_isec"]):
+            p = ", ".join(f"{k}={v}" for k, v in r["params"].items()) or "-"
+            s = f"{p:42s} {r['mean_isec']:9.1f} " + " ".join(f"{r['isec'][f]:9.1f}" for f in fams)
+            if c == "observer_pi":
+                s += f" {r['sampled_spectral_radius']:7.3f} {r.get('nominal_tail_coolant_std', math.nan):9.3f}"
+            lines.append(s)
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m baselines.tune", description=__doc__.split("\n")[0]
+    )
+    ap.add_argument("--episodes", type=int, default=8, help="training episodes per family")
+    ap.add_argument("--families", nargs="*", default=None, help="scenario families (default all)")
+    ap.add_argument("--controllers", nargs="*", default=None, help=f"subset of {list(GRID)}")
+    ap.add_argument("--out", type=Path, default=TUNED_PATH, help="output JSON")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    result = tune(args.families, args.episodes, args.controllers, progress=not args.quiet)
+    result = {
+        "command": "python -m baselines.tune " + " ".join(sys.argv[1:] if argv is None else argv),
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        **result,
+    }
+    print(format_table(result))
+    print("\ndefaults:", json.dumps(result["defaults"]))
+    args.out.write_text(json.dumps(result, indent=1) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
