@@ -50,7 +50,7 @@ from agents.policy import (
     AgentPolicy,
     read_run_config,
 )
-from agents.vec_env import AlkylationSB3VecEnv
+from agents.vec_env import AlkylationSB3VecEnv, split_scenarios
 from alkyl_gym import ENV_ID
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds, resolve_scenario
@@ -126,10 +126,14 @@ def check_algo(algo: str) -> None:
 
 
 def check_scenario(scenario: str) -> None:
-    try:
-        resolve_scenario(scenario, "train")
-    except (ValueError, FileNotFoundError, TypeError) as exc:
-        raise TrainingError(str(exc)) from exc
+    parts = split_scenarios(scenario)
+    if not parts:
+        raise TrainingError(f"no scenario in {scenario!r}")
+    for part in parts:
+        try:
+            resolve_scenario(part, "train")
+        except (ValueError, FileNotFoundError, TypeError) as exc:
+            raise TrainingError(str(exc)) from exc
 
 
 def _schedule(value: Any) -> Any:
@@ -229,7 +233,15 @@ class ValidationCallback(BaseCallback):
 
     def evaluate(self) -> float:
         t0 = time.perf_counter()
-        res = episode_costs(policy_of(self.model, self.history), self.scenario, self.seeds)
+        policy = policy_of(self.model, self.history)
+        # a mixture is scored by the mean over its scenarios, each on the same held-out seeds
+        results = [episode_costs(policy, sc, self.seeds) for sc in split_scenarios(self.scenario)]
+        res = {
+            "mean_isec": float(np.mean([r["mean_isec"] for r in results])),
+            "median_isec": float(np.mean([r["median_isec"] for r in results])),
+            "max_isec": float(np.max([r["max_isec"] for r in results])),
+            "terminated": int(sum(r["terminated"] for r in results)),
+        }
         mean = res["mean_isec"]
         improved = mean < self.best
         if improved:
@@ -347,7 +359,8 @@ def train(
             f"need n_envs <= {SEED_STRIDE} and 0 <= seed < {VALIDATION_SEED_START // SEED_STRIDE}, "
             f"got n_envs={hp['n_envs']}, seed={seed}"
         )
-    run = _new_run_folder(Path(out), name or f"{algo}_{Path(scenario).stem}_s{seed}")
+    label = "-".join(Path(str(sc)).stem for sc in split_scenarios(scenario))
+    run = _new_run_folder(Path(out), name or f"{algo}_{label}_s{seed}")
     config = {
         "name": run.name,
         "algo": algo,
@@ -512,7 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", default="sac", help=f"one of {', '.join(ALGOS)}")
     p.add_argument(
         "--scenario", default="nominal",
-        help=f"a scenario family ({', '.join(SCENARIO_FAMILIES)}) or a scenario file; its train split is used",
+        help=f"a scenario family ({', '.join(SCENARIO_FAMILIES)}), a scenario file, or a comma-separated mixture (nominal,load); the train split is used",
     )  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(

@@ -81,6 +81,15 @@ def _frame(obs: np.ndarray, n: int) -> np.ndarray:
     return o[:, :FRAME_SIZE]
 
 
+def split_scenarios(scenario: Any) -> list[Any]:
+    """``"nominal,load"`` or a list -> the scenarios of a mixture; anything else -> ``[scenario]``."""
+    if isinstance(scenario, str) and "," in scenario:
+        return [s.strip() for s in scenario.split(",") if s.strip()]
+    if isinstance(scenario, (list, tuple)):
+        return list(scenario)
+    return [scenario]
+
+
 def window_space(config: EnvConfig, history: int) -> spaces.Box:
     """The observation space of a window of ``history + 1`` frames of ``config``'s observation."""
     single = config.observation_space()
@@ -94,13 +103,15 @@ class AlkylationSB3VecEnv(VecEnv):
 
     Args:
         num_envs: Number of reactors stepped together.
-        scenario: Scenario name, object or file (see :func:`~alkyl_gym.scenarios.resolve_scenario`).
+        scenario: Scenario name, object or file (see :func:`~alkyl_gym.scenarios.resolve_scenario`),
+            or a mixture: a list or a comma-separated string (``"nominal,load"``); the sub-envs
+            are then shared out in blocks, one block per scenario, in order.
         split: ``"train"`` or ``"test"``.
         history: Older frames in the observation window (0: the env's own observation).
         env_kwargs: Further :class:`~alkyl_gym.env.EnvConfig` fields (``reward_scale``, ...);
             ``history`` of the env itself is always 0, the window replaces it.
 
-    Sub-env ``i`` is seeded with ``seed + i`` by ``seed(seed)`` and the following ``reset()``,
+    Sub-env ``i`` (over all blocks) is seeded with ``seed + i`` by ``seed(seed)`` and the following ``reset()``,
     as in SB3's ``DummyVecEnv``; later episodes continue each sub-env's random stream.
     """
 
@@ -115,9 +126,24 @@ class AlkylationSB3VecEnv(VecEnv):
         env_kwargs = dict(env_kwargs)
         if env_kwargs.pop("history", 0):
             raise ValueError("pass the window length as `history` of the adapter, not of the env")
-        self.venv = AlkylationVectorEnv(
-            num_envs=num_envs, scenario=scenario, split=split, history=0, **env_kwargs
-        )
+        scenarios = split_scenarios(scenario)
+        if num_envs < len(scenarios):
+            raise ValueError(
+                f"need at least one sub-env per scenario: {num_envs} sub-envs for {len(scenarios)} "
+                f"scenarios {scenarios!r}"
+            )
+        # a mixture trains on several scenarios at once, the sub-envs shared out in blocks
+        sizes = [
+            num_envs // len(scenarios) + (j < num_envs % len(scenarios))
+            for j in range(len(scenarios))
+        ]
+        self.parts = [
+            AlkylationVectorEnv(num_envs=m, scenario=sc, split=split, history=0, **env_kwargs)
+            for sc, m in zip(scenarios, sizes)
+        ]
+        self.offsets = np.cumsum([0, *sizes])
+        self.scenarios = scenarios
+        self.venv = self.parts[0]
         self.config = self.venv.config
         self.window = ObservationWindow(num_envs, history)
         self.history = int(history)
@@ -126,19 +152,21 @@ class AlkylationSB3VecEnv(VecEnv):
             num_envs, window_space(self.config, self.history), self.venv.single_action_space
         )
         self._actions: np.ndarray | None = None
-        self._obs: np.ndarray | None = None
 
     # --- VecEnv API --------------------------------------------------------------------------
     def reset(self) -> np.ndarray:
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
         if seeds is not None and any(s is None for s in seeds):
             raise ValueError(f"seed all sub-envs or none, got {seeds!r}")
-        obs, info = self.venv.reset(seed=seeds)
-        self.reset_infos = [{"scenario": str(info["scenario"][i])} for i in range(self.num_envs)]
+        obs = []
+        self.reset_infos = []
+        for part, a, b in zip(self.parts, self.offsets[:-1], self.offsets[1:]):
+            o, info = part.reset(seed=None if seeds is None else seeds[a:b])
+            obs.append(o)
+            self.reset_infos += [{"scenario": str(s)} for s in info["scenario"]]
         self._reset_seeds()
         self._reset_options()
-        self._obs = self.window.reset(obs)
-        return self._obs
+        return self.window.reset(np.concatenate(obs))
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
@@ -146,35 +174,49 @@ class AlkylationSB3VecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_async() must come before step_wait()")
-        venv = self.venv
-        obs, rewards, terminated, truncated, info = venv.step(self._actions)
+        n = self.num_envs
+        obs = np.empty((n, self.config.obs_size), dtype=np.float32)
+        rewards = np.empty(n, dtype=np.float32)
+        terminated = np.empty(n, dtype=bool)
+        truncated = np.empty(n, dtype=bool)
+        isec = np.empty(n)
+        failure = np.full(n, "", dtype=object)
+        for part, a, b in zip(self.parts, self.offsets[:-1], self.offsets[1:]):
+            o, r, te, tr, info = part.step(self._actions[a:b])
+            obs[a:b], rewards[a:b], terminated[a:b], truncated[a:b] = o, r, te, tr
+            isec[a:b] = info["isec"]
+            if "failure" in info:
+                failure[a:b] = info["failure"]
         self._actions = None
         dones = terminated | truncated
         window = self.window.push(obs)
-        isec = np.asarray(info["isec"], dtype=np.float64)
         infos: list[dict[str, Any]] = [
             {
                 "isec": float(isec[i]),
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
             }
-            for i in range(self.num_envs)
+            for i in range(n)
         ]
         if dones.any():
-            failure = info.get("failure")
             for i in np.nonzero(dones)[0]:
                 infos[i]["terminal_observation"] = window[i].copy()
-                if failure is not None and failure[i]:
+                if failure[i]:
                     infos[i]["failure"] = str(failure[i])
-                # Same-step autoreset: reset the ended reactor now rather than on the next call
-                # (AlkylationVectorEnv's next-step mode) so that SB3 sees a fresh observation.
-                venv._reset_index(int(i))
-            venv._autoreset[dones] = False
-            window = self.window.reset(venv._plant.observation(), mask=dones)
-        self._obs = window
-        return window, rewards.astype(np.float32), dones, infos
+            for part, a, b in zip(self.parts, self.offsets[:-1], self.offsets[1:]):
+                mask = dones[a:b]
+                if mask.any():
+                    # Same-step autoreset: reset the ended reactors now rather than on the next
+                    # call (AlkylationVectorEnv's next-step mode), so SB3 sees fresh observations.
+                    for i in np.nonzero(mask)[0]:
+                        part._reset_index(int(i))
+                    part._autoreset[mask] = False
+                    obs[a:b] = part._plant.observation()
+            window = self.window.reset(obs, mask=dones)
+        return window, rewards, dones, infos
 
     def close(self) -> None:
-        self.venv.close()
+        for part in self.parts:
+            part.close()
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         if seed is None:
