@@ -516,8 +516,8 @@ class AlkylationEnv(gym.Env):
     | index | observation | unit | scaling |
     |---|---|---|---|
     | 0 | measured reactor temperature y (scenario noise and delay) | K | (y − 283) / 10, clipped to ±10 |
-    | 1 | setpoint T_ref for the coming interval | K | (T_ref − 283) / 10 |
-    | 2 | coolant applied over the last interval (after saturation and rate limit) | K | (u − 275.65) / 12.5 ∈ [−1, 1] |
+    | 1 | setpoint T_ref for the coming interval | K | (T_ref − 283) / 10, clipped to ±10 |
+    | 2 | coolant commanded over the last interval (after saturation and rate limit, before the refrigeration lag) | K | (u − 275.65) / 12.5 ∈ [−1, 1] |
     | 3 … 2+history | previous measurements, newest first | K | as index 0 |
 
     :func:`decode_observation` turns an observation back into kelvin.
@@ -539,13 +539,25 @@ class AlkylationEnv(gym.Env):
     temperature leaves ``safe_band`` (263–303 K), with a penalty (in the reward and in
     ``info["penalty"]``) equal to the cost of staying at the band's edge for the rest of the
     episode, so running away never pays. An integrator failure truncates with
-    ``info["failure"]`` giving the reason.
+    ``info["failure"]`` giving the reason. The penalty is
+    ``(n_steps − k) · dt · (edge − T_ref)²`` after step ``k``, with ``edge`` the bound crossed.
+
+    ## Info
+    At reset and every step: ``state`` (the true 21-vector), ``temperature`` (true T, K),
+    ``measurement`` (y, K), ``setpoint`` (T_ref for the coming interval, K), ``time`` (s),
+    ``heat_generation`` (true η, K/s), ``coolant`` (mean delivered over the last interval, K),
+    ``coolant_command`` (after saturation and rate limit, K), ``coolant_requested`` (K),
+    ``saturated``, ``ise``, ``isc``, ``isec`` (``= ise + isc``), ``penalty`` (unscaled, K² s;
+    ``reward = −(isec + penalty) / reward_scale``), ``scenario``; at reset also
+    ``scenario_values`` (the drawn episode, enough to replay it), after a failure ``failure``.
+    ``reset(options={"episode": Episode(...)})`` runs a given episode instead of drawing one.
 
     ## Arguments
     ``gymnasium.make("Alkylation-v0", scenario="nominal", split="train", render_mode=None,
     history=0, action_units="normalized", rho=0.1, reward_scale=10.0, safe_band=(263, 303),
-    dt=10.0, episode_length=3600.0, u_low=263.15, u_high=288.15, solver=SolverOptions())``;
-    ``scenario`` is a family name, a :class:`~alkyl_gym.scenarios.Scenario` or a YAML/JSON path.
+    dt=10.0, episode_length=3600.0, u_low=263.15, u_high=288.15, solver=SolverOptions())``,
+    or ``config=EnvConfig(...)`` with the same fields; ``scenario`` is a family name, a
+    :class:`~alkyl_gym.scenarios.Scenario` or a YAML/JSON path.
 
     ## Version History
     * v0: initial release.
