@@ -53,8 +53,9 @@ def run_episode(policy, cfg, setpoint, schedule=None, T0=T_REF):
 
 
 # --- the observer-PI ---------------------------------------------------------------------
-def test_nominal_settles_at_setpoint():
-    r = rollout(make_policy("observer_pi_paper"), "nominal", "train", seeds=[0, 1, 2])
+@pytest.mark.parametrize("name", ["observer_pi_paper", "observer_pi"])
+def test_nominal_settles_at_setpoint(name):
+    r = rollout(make_policy(name), "nominal", "train", seeds=[0, 1, 2])
     assert np.all(r.traces["setpoint"] == T_REF)
     assert not r.terminated.any()
     # start 279–287 K; after an hour every episode is within 0.05 K for the last ten minutes
