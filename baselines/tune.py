@@ -253,7 +253,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     result = tune(args.families, args.episodes, args.controllers, progress=not args.quiet)
     result = {
-        "command": "python -m baselines.tune " + " ".join(sys.argv[1:] if argv is None else argv),
+        "command": " ".join(
+            ["python -m baselines.tune", *(sys.argv[1:] if argv is None else argv)]
+        ),
         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         **result,
     }
