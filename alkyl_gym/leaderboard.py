@@ -1,0 +1,781 @@
+"""The leaderboard: every controller on the test split of every scenario family, scored, ranked
+and written out.
+
+:func:`plan` turns names into a validated :class:`Plan` (policies, scenario families, seeds),
+:func:`run` executes it as one job per (policy, scenario), each job one batched
+:func:`~alkyl_gym.evaluation.rollout` over all seeds, spread over a process pool, and
+:func:`write` renders ``leaderboard.md``, ``leaderboard.csv``, ``leaderboard.json`` and the
+plots atomically into a folder. ``evaluate.py`` is the command line over these three.
+
+Every policy runs on the same test seeds (:func:`~alkyl_gym.scenarios.episode_seeds`), so
+ratios to the reference controller (:data:`REFERENCE`, the tuned observer-PI) are paired
+episode by episode (:mod:`alkyl_gym.metrics`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from alkyl_gym.metrics import (
+    BOOTSTRAP_SEED,
+    CONFIDENCE,
+    METRICS,
+    N_RESAMPLES,
+    paired_ratio,
+    summarize,
+    summary_columns,
+)
+
+#: The controller every ratio is taken against: the paper's observer-PI, tuned at dt = 10 s.
+REFERENCE = "observer_pi"
+#: The paper's controller with the paper's own tuning.
+PAPER = "observer_pi_paper"
+SPLIT = "test"
+#: Enough seeds per (policy, family) for the default run to finish in about ten minutes on two
+#: cores (measured: see docs/leaderboard.md); ``--episodes`` raises it for full statistics.
+DEFAULT_EPISODES = 30
+DEFAULT_WORKERS = 2
+QUICK_EPISODES = 3
+QUICK_SCENARIOS = ("nominal", "load")
+#: Columns of ``leaderboard.csv`` and of the rows of ``leaderboard.json``, in order.
+ID_COLUMNS = ("policy", "scenario", "kind", "privileged", "episodes")
+COLUMNS = (*ID_COLUMNS, *summary_columns())
+FILES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json")
+ENV_ID = "Alkylation-v0"
+
+
+# ------------------------------------------------------------------------------ policies
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """How a worker process builds a policy: a baseline by name or an agent from its model path."""
+
+    name: str
+    kind: str  # "baseline" or "agent"
+    path: str | None = None
+
+
+def _baselines() -> list[str]:
+    try:
+        import baselines
+    except ImportError:
+        return []
+    names = getattr(baselines, "available", None)
+    if callable(names):
+        return list(names())
+    return list(getattr(baselines, "POLICIES", {}))
+
+
+def _shipped_agents() -> dict[str, Path]:
+    try:
+        import agents
+    except ImportError:
+        return {}
+    shipped = getattr(agents, "shipped_agents", None)
+    return dict(shipped()) if callable(shipped) else {}
+
+
+def known_policies() -> dict[str, PolicySpec]:
+    """Every policy the leaderboard knows by name: the baselines, then the shipped agents."""
+    known = {name: PolicySpec(name, "baseline") for name in _baselines()}
+    for name, path in _shipped_agents().items():
+        known.setdefault(name, PolicySpec(name, "agent", str(path)))
+    return known
+
+
+def _load_agent(path: str | Path) -> Any:
+    import agents
+
+    return agents.load_policy(Path(path))
+
+
+def _check_agent(spec: PolicySpec) -> None:
+    """Load an agent once up front, so a corrupt file fails before an hour of rollouts."""
+    try:
+        _load_agent(spec.path)
+    except FileNotFoundError as err:
+        raise FileNotFoundError(f"policy {spec.name!r}: no model at {spec.path}: {err}") from None
+    except Exception as err:
+        raise ValueError(
+            f"policy {spec.name!r}: cannot load the model at {spec.path}: {err}"
+        ) from None
+
+
+def resolve_policies(names: Sequence[str] | None = None) -> list[PolicySpec]:
+    """The policies ``names`` refer to (all known ones for ``None``), the reference first.
+
+    A name is a baseline (``baselines.available()``), a shipped agent (``agents.shipped_agents()``)
+    or a path to a saved model or run folder. The reference :data:`REFERENCE` is always included,
+    since every ratio needs it. Agents are loaded once here to check them.
+
+    Raises:
+        ValueError: an unknown name (listing the known ones) or a model that does not load.
+        FileNotFoundError: a path that does not exist.
+    """
+    known = known_policies()
+    if names is None:
+        names = list(known)
+    specs: list[PolicySpec] = []
+    for name in names:
+        if name in known:
+            spec = known[name]
+        elif Path(name).exists():
+            path = Path(name)
+            label = path.stem if path.is_file() else path.name
+            spec = PolicySpec(label, "agent", str(path))
+        elif os.sep in name or name.endswith((".zip", ".pt", ".pkl")):
+            raise FileNotFoundError(f"no model file or run folder at {name!r}")
+        else:
+            import difflib
+
+            close = difflib.get_close_matches(name, list(known), n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ValueError(
+                f"unknown policy {name!r}; {hint}known: {', '.join(known) or '(none)'} "
+                "(or a path to a saved model or run folder)"
+            )
+        if spec.name in {s.name for s in specs}:
+            continue
+        specs.append(spec)
+    if REFERENCE in known and REFERENCE not in {s.name for s in specs}:
+        specs.insert(0, known[REFERENCE])
+    specs.sort(key=lambda s: s.name != REFERENCE)
+    for spec in specs:
+        if spec.kind == "agent":
+            _check_agent(spec)
+    return specs
+
+
+def make_policy(spec: PolicySpec, env: Any) -> Any:
+    """Build the policy of ``spec`` for ``env`` (a baseline reads the env's config and nominal plant)."""
+    if spec.kind == "baseline":
+        import baselines
+
+        return baselines.make_policy(spec.name, env)
+    return _load_agent(spec.path)
+
+
+# ------------------------------------------------------------------------------ scenarios
+
+
+def resolve_scenarios(names: Sequence[str] | None = None) -> list[str]:
+    """The scenario families ``names`` (all built-in families for ``None``), checked.
+
+    Raises:
+        ValueError: an unknown family, listing the known ones.
+        FileNotFoundError: a scenario file that does not exist.
+    """
+    from alkyl_gym.scenarios import SCENARIO_FAMILIES, resolve_scenario
+
+    if names is None:
+        return list(SCENARIO_FAMILIES)
+    out: list[str] = []
+    for name in names:
+        resolve_scenario(name, split=SPLIT)
+        if name not in out:
+            out.append(name)
+    return out
+
+
+def scenario_record(name: str) -> dict[str, Any]:
+    """The test split's full spec and a short hash of it, which changes whenever the spec does."""
+    from alkyl_gym.scenarios import resolve_scenario
+
+    spec = resolve_scenario(name, split=SPLIT).to_dict()
+    blob = json.dumps(spec, sort_keys=True, default=str).encode()
+    return {"sha256": hashlib.sha256(blob).hexdigest()[:16], "spec": spec}
+
+
+# ------------------------------------------------------------------------------ the plan
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What :func:`run` runs: every policy on every scenario's test split, on ``seeds``."""
+
+    policies: tuple[PolicySpec, ...]
+    scenarios: tuple[str, ...]
+    seeds: tuple[int, ...]
+
+
+def plan(
+    policies: Sequence[str] | None = None,
+    scenarios: Sequence[str] | None = None,
+    episodes: int | None = None,
+    quick: bool = False,
+) -> Plan:
+    """A validated :class:`Plan`. ``quick``: few episodes of :data:`QUICK_SCENARIOS` unless given.
+
+    Raises:
+        ValueError: an unknown policy or scenario, a model that does not load, ``episodes < 1``.
+        FileNotFoundError: a model or scenario path that does not exist.
+    """
+    from alkyl_gym.scenarios import episode_seeds
+
+    if episodes is None:
+        episodes = QUICK_EPISODES if quick else DEFAULT_EPISODES
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"`episodes` must be a positive integer, got {episodes!r}")
+    if scenarios is None and quick:
+        scenarios = QUICK_SCENARIOS
+    scen = resolve_scenarios(scenarios)
+    specs = resolve_policies(policies)
+    return Plan(tuple(specs), tuple(scen), tuple(episode_seeds(SPLIT, episodes)))
+
+
+# ------------------------------------------------------------------------------ running
+
+
+@dataclass
+class JobResult:
+    """One (policy, scenario): per-episode metrics and the first seed's trajectory for the plots."""
+
+    policy: str
+    kind: str
+    scenario: str
+    privileged: bool
+    metrics: dict[str, np.ndarray]
+    example: dict[str, np.ndarray]
+    failures: list[str]
+    describe: dict[str, Any]
+    wall_s: float
+
+
+def _worker_init() -> None:
+    # the pool parallelises over jobs: one thread each keeps two workers on two cores
+    with contextlib.suppress(Exception):
+        import numba
+
+        numba.set_num_threads(1)
+    with contextlib.suppress(Exception):
+        import torch
+
+        torch.set_num_threads(1)
+
+
+def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
+    """Run ``spec`` on all ``seeds`` of ``scenario``'s test split in one batched rollout."""
+    from alkyl_gym.env import AlkylationVectorEnv
+    from alkyl_gym.evaluation import rollout
+    from alkyl_gym.metrics import episode_metrics
+
+    start = time.perf_counter()
+    env = AlkylationVectorEnv(num_envs=len(seeds), scenario=scenario, split=SPLIT)
+    try:
+        policy = make_policy(spec, env)
+        result = rollout(policy, seeds=seeds, env=env)
+    except Exception as err:
+        raise RuntimeError(f"{spec.name} on {scenario}: {type(err).__name__}: {err}") from err
+    n = int(result.length[0])
+    tr = result.traces
+    example = {
+        "time": np.concatenate([[0.0], result.time[:n]]),
+        "temperature": np.concatenate([[result.initial_temperature[0]], tr["temperature"][0, :n]]),
+        "setpoint": np.concatenate([[tr["setpoint"][0, 0]], tr["setpoint"][0, :n]]),
+        "coolant": np.concatenate([[result.initial_coolant[0]], tr["coolant"][0, :n]]),
+    }
+    describe = getattr(policy, "describe", None)
+    return JobResult(
+        policy=spec.name,
+        kind=spec.kind,
+        scenario=scenario,
+        privileged=bool(getattr(policy, "uses_info", False)),
+        metrics=episode_metrics(result),
+        example=example,
+        failures=[f for f in result.failure if f],
+        describe=describe() if callable(describe) else {},
+        wall_s=time.perf_counter() - start,
+    )
+
+
+@dataclass
+class Leaderboard:
+    """Scored rows (one per policy and scenario), the plots' trajectories and the run's record."""
+
+    rows: list[dict[str, Any]]
+    examples: dict[tuple[str, str], dict[str, np.ndarray]]
+    meta: dict[str, Any]
+    per_episode: dict[tuple[str, str], dict[str, np.ndarray]] = field(repr=False)
+
+    def row(self, policy: str, scenario: str) -> dict[str, Any]:
+        for r in self.rows:
+            if r["policy"] == policy and r["scenario"] == scenario:
+                return r
+        raise KeyError(f"no row for policy {policy!r} on {scenario!r}")
+
+
+def _jobs(p: Plan) -> list[tuple[PolicySpec, str]]:
+    # agents (torch per step) and hard families first, so the last jobs are short ones
+    order = {"stress": 0, "cascade": 1, "delayed": 2, "startup": 3, "uncertain": 4, "load": 5}
+    jobs = [(spec, s) for spec in p.policies for s in p.scenarios]
+    return sorted(jobs, key=lambda j: (j[0].kind != "agent", order.get(j[1], 9)))
+
+
+def run(
+    p: Plan,
+    workers: int = DEFAULT_WORKERS,
+    progress: bool = True,
+    on_result: Callable[[JobResult], None] | None = None,
+) -> Leaderboard:
+    """Run every job of ``p`` (``workers`` processes; 1: in this process) and aggregate."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"`workers` must be a positive integer, got {workers!r}")
+    from tqdm.auto import tqdm
+
+    started = datetime.now(timezone.utc)
+    t0 = time.perf_counter()
+    jobs = _jobs(p)
+    results: list[JobResult] = []
+    bar = tqdm(total=len(jobs), desc="leaderboard", unit="job", disable=not progress)
+    try:
+        if workers == 1 or len(jobs) == 1:
+            for spec, scen in jobs:
+                bar.set_postfix_str(f"{spec.name} on {scen}")
+                results.append(run_job(spec, scen, p.seeds))
+                bar.update()
+        else:
+            import multiprocessing as mp
+
+            # spawn: numba's thread pool and torch are not fork-safe; kernels are cached on disk
+            ctx = mp.get_context("spawn")
+            with ProcessPoolExecutor(
+                max_workers=min(workers, len(jobs)), mp_context=ctx, initializer=_worker_init
+            ) as pool:
+                futures = {pool.submit(run_job, spec, s, p.seeds): (spec, s) for spec, s in jobs}
+                try:
+                    for fut in as_completed(futures):
+                        res = fut.result()
+                        results.append(res)
+                        bar.set_postfix_str(f"{res.policy} on {res.scenario}")
+                        bar.update()
+                        if on_result is not None:
+                            on_result(res)
+                except BaseException:
+                    for f in futures:
+                        f.cancel()
+                    raise
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    return aggregate(p, results, wall_s=wall, started=started)
+
+
+def aggregate(
+    p: Plan,
+    results: Iterable[JobResult],
+    *,
+    wall_s: float = float("nan"),
+    started: datetime | None = None,
+) -> Leaderboard:
+    """Rows of mean, interval and paired ratio to :data:`REFERENCE`, ranked by ISEC per scenario."""
+    by_key = {(r.policy, r.scenario): r for r in results}
+    rows: list[dict[str, Any]] = []
+    for scen in p.scenarios:
+        ref = by_key.get((REFERENCE, scen))
+        scen_rows = []
+        for spec in p.policies:
+            res = by_key.get((spec.name, scen))
+            if res is None:
+                continue
+            row: dict[str, Any] = {
+                "policy": res.policy,
+                "scenario": scen,
+                "kind": res.kind,
+                "privileged": res.privileged,
+                "episodes": len(p.seeds),
+            }
+            stats = summarize(res.metrics, None if ref is None else ref.metrics)
+            row.update({c: stats.get(c, float("nan")) for c in summary_columns()})
+            scen_rows.append(row)
+        scen_rows.sort(key=lambda r: (r["isec_mean"], r["policy"]))
+        rows.extend(scen_rows)
+    examples = {k: r.example for k, r in by_key.items()}
+    meta = _meta(p, list(by_key.values()), wall_s, started)
+    per_episode = {k: r.metrics for k, r in by_key.items()}
+    return Leaderboard(rows=rows, examples=examples, meta=meta, per_episode=per_episode)
+
+
+# ------------------------------------------------------------------------------ the record
+
+
+def _git(*args: str) -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", *args],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip()
+
+
+def _versions() -> dict[str, str | None]:
+    out: dict[str, str | None] = {"python": platform.python_version()}
+    for pkg in ("alkyl_gym", "numpy", "scipy", "numba", "gymnasium", "stable_baselines3", "torch"):
+        try:
+            out[pkg] = metadata.version(pkg.replace("_", "-"))
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def _meta(
+    p: Plan, results: list[JobResult], wall_s: float, started: datetime | None
+) -> dict[str, Any]:
+    import alkyl_gym
+    from alkyl_gym.env import EnvConfig
+
+    dirty = _git("status", "--porcelain", "--untracked-files=no")
+    first = {}
+    for res in results:
+        first.setdefault(res.policy, res)
+    policies = {
+        spec.name: {
+            "kind": spec.kind,
+            "privileged": first[spec.name].privileged,
+            "path": spec.path,
+            "settings": first[spec.name].describe,
+        }
+        for spec in p.policies
+        if spec.name in first
+    }
+    failures = {f"{r.policy} on {r.scenario}": r.failures for r in results if r.failures}
+    return {
+        "env_id": ENV_ID,
+        "env_version": ENV_ID.rsplit("-", 1)[-1],
+        "alkyl_gym_version": alkyl_gym.__version__,
+        "env_config": dataclasses.asdict(EnvConfig()),
+        "split": SPLIT,
+        "episodes": len(p.seeds),
+        "seeds": list(p.seeds),
+        "scenarios": {s: scenario_record(s) for s in p.scenarios},
+        "policies": policies,
+        "reference": REFERENCE,
+        "metrics": {m.name: {"unit": m.unit, "description": m.description} for m in METRICS},
+        "bootstrap": {
+            "resamples": N_RESAMPLES,
+            "confidence": CONFIDENCE,
+            "seed": BOOTSTRAP_SEED,
+            "method": "percentile; ratios paired on seeds",
+        },
+        "integrator_failures": failures,
+        "git_commit": _git("rev-parse", "HEAD"),
+        "git_dirty": None if dirty is None else bool(dirty),
+        "started_utc": None if started is None else started.isoformat(timespec="seconds"),
+        "wall_time_s": round(wall_s, 2) if math.isfinite(wall_s) else None,
+        "job_time_s": round(sum(r.wall_s for r in results), 2),
+        "command": " ".join(sys.argv),
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "versions": _versions(),
+    }
+
+
+# ------------------------------------------------------------------------------ rendering
+
+
+def _fmt(x: float, ratio: bool = False) -> str:
+    if x is None or not math.isfinite(x):
+        return "–"
+    if ratio:
+        return f"{x:.2f}" if abs(x) < 100 else f"{x:.0f}"
+    ax = abs(x)
+    if ax >= 100:
+        return f"{x:,.0f}"
+    if ax >= 10:
+        return f"{x:.1f}"
+    return f"{x:.2f}"
+
+
+def _ci(row: dict[str, Any], metric: str, ratio: bool = False) -> str:
+    """``value [low, high]`` of ``metric``'s mean, or of its ratio to the reference."""
+    col = f"{metric}_ratio" if ratio else f"{metric}_mean"
+    low = f"{metric}_ratio_ci_low" if ratio else f"{metric}_ci_low"
+    high = f"{metric}_ratio_ci_high" if ratio else f"{metric}_ci_high"
+    return f"{_fmt(row[col], ratio)} [{_fmt(row[low], ratio)}, {_fmt(row[high], ratio)}]"
+
+
+def _label(row: dict[str, Any]) -> str:
+    return f"{row['policy']} †" if row["privileged"] else row["policy"]
+
+
+def _verdict(lb: Leaderboard, scen: str) -> dict[str, Any]:
+    """The best agent on ``scen`` against the observer-PI: wins when the whole interval of the
+    paired ISEC ratio lies below 1, loses when it lies above, a tie otherwise."""
+    rows = [r for r in lb.rows if r["scenario"] == scen]
+    agents = [r for r in rows if r["kind"] == "agent"]
+    fair = [r for r in rows if not r["privileged"]]
+    best = min(fair, key=lambda r: r["isec_mean"]) if fair else None
+    out: dict[str, Any] = {"scenario": scen, "best": best, "agent": None, "verdict": None}
+    if not agents:
+        return out
+    agent = min(agents, key=lambda r: r["isec_mean"])
+    out["agent"] = agent
+    lo, hi = agent["isec_ratio_ci_low"], agent["isec_ratio_ci_high"]
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        out["verdict"] = "no reference"
+    elif hi < 1.0:
+        out["verdict"] = "RL wins"
+    elif lo > 1.0:
+        out["verdict"] = "RL loses"
+    else:
+        out["verdict"] = "tie"
+    paper = lb.per_episode.get((PAPER, scen))
+    if paper is not None:
+        est = paired_ratio(lb.per_episode[(agent["policy"], scen)]["isec"], paper["isec"])
+        out["vs_paper"] = est
+    return out
+
+
+def to_markdown(lb: Leaderboard) -> str:
+    """``leaderboard.md``: who wins per family, the ISEC ratio matrix and a table per family."""
+    m = lb.meta
+    scenarios = list(m["scenarios"])
+    seeds = m["seeds"]
+    lines = [
+        f"# Leaderboard: {m['env_id']}, test splits",
+        "",
+        f"{m['episodes']} episodes per policy and family (test seeds {seeds[0]}–{seeds[-1]}, the "
+        f"same for every policy), commit `{(m['git_commit'] or 'unknown')[:10]}`"
+        f"{' (with uncommitted changes)' if m['git_dirty'] else ''}, {m['started_utc'] or ''}, "
+        f"wall time {_fmt(m['wall_time_s'] or float('nan'))} s on {m['cpu_count']} cores.",
+        "",
+        "ISEC is the paper's index (∫ (T − T_ref)² dt + ρ Σ Δu² dt, plus the termination "
+        "penalty), lower is better. Intervals are 95 % bootstrap intervals over episodes; "
+        f"`× {REFERENCE}` is the ratio of mean ISEC to the tuned observer-PI on the same seeds "
+        "(paired bootstrap). † marks a privileged controller that reads the true state and heat "
+        "generation: a bound on what is reachable, not a competitor.",
+        "",
+        "## Who wins",
+        "",
+    ]
+    has_agents = any(r["kind"] == "agent" for r in lb.rows)
+    if has_agents:
+        lines += [
+            f"| family | best RL agent | its ISEC | × {REFERENCE} | × {PAPER} | verdict | best non-privileged |",
+            "|---|---|---|---|---|---|---|",
+        ]
+    else:
+        lines += [
+            "| family | best non-privileged | its ISEC | × " + REFERENCE + " |",
+            "|---|---|---|---|",
+        ]
+    sentences = []
+    for scen in scenarios:
+        v = _verdict(lb, scen)
+        best = v["best"]
+        best_txt = "–" if best is None else f"{best['policy']} ({_fmt(best['isec_mean'])})"
+        if not has_agents:
+            if best is not None:
+                lines.append(
+                    f"| {scen} | {best['policy']} | {_ci(best, 'isec')} | "
+                    f"{_ci(best, 'isec', True)} |"
+                )
+            continue
+        a = v["agent"]
+        if a is None:
+            lines.append(f"| {scen} | – | – | – | – | no agent | {best_txt} |")
+            continue
+        vp = v.get("vs_paper")
+        vp_txt = (
+            "–"
+            if vp is None
+            else f"{_fmt(vp.value, True)} [{_fmt(vp.ci_low, True)}, {_fmt(vp.ci_high, True)}]"
+        )
+        lines.append(
+            f"| {scen} | {a['policy']} | {_ci(a, 'isec')} | {_ci(a, 'isec', True)} | "
+            f"{vp_txt} | **{v['verdict']}** | {best_txt} |"
+        )
+        ref = next((r for r in lb.rows if r["scenario"] == scen and r["policy"] == REFERENCE), None)
+        ref_txt = "" if ref is None else f" against {_fmt(ref['isec_mean'])} for {REFERENCE}"
+        how = {
+            "RL wins": "RL wins",
+            "RL loses": "RL loses",
+            "tie": "no clear winner (the interval spans 1)",
+        }.get(v["verdict"], v["verdict"])
+        sentences.append(
+            f"- **{scen}**: {how}. The best agent, {a['policy']}, scores ISEC "
+            f"{_fmt(a['isec_mean'])}{ref_txt}: {_fmt(a['isec_ratio'], True)}× "
+            f"(95 % CI {_fmt(a['isec_ratio_ci_low'], True)}–{_fmt(a['isec_ratio_ci_high'], True)})."
+        )
+    if sentences:
+        lines += ["", *sentences]
+    if has_agents:
+        note = (
+            "The verdict compares the best agent on each family with the tuned observer-PI: RL "
+            "wins when the whole 95 % interval of the paired ISEC ratio lies below 1, loses when "
+            "it lies above 1. Picking the best of several agents on the test seeds flatters RL "
+            "slightly."
+        )
+    else:
+        note = "No RL agent took part in this run: the table names the best classical controller."
+    lines += [
+        "",
+        note,
+        "",
+        f"## ISEC relative to {REFERENCE} (lower is better)",
+        "",
+        "| policy | " + " | ".join(scenarios) + " |",
+        "|---|" + "---|" * len(scenarios),
+    ]
+    policies = list(dict.fromkeys(r["policy"] for r in lb.rows))
+    by_key = {(r["policy"], r["scenario"]): r for r in lb.rows}
+    for pol in policies:
+        cells = []
+        label = pol
+        for scen in scenarios:
+            r = by_key.get((pol, scen))
+            if r is None:
+                cells.append("–")
+                continue
+            label = _label(r)
+            cells.append(_ci(r, "isec", True))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    for scen in scenarios:
+        rec = m["scenarios"][scen]
+        desc = rec["spec"].get("description", "")
+        lines += [
+            "",
+            f"### {scen}",
+            "",
+            *([desc, ""] if desc else []),
+            f"| # | policy | ISEC [K² s] | × {REFERENCE} | IAE [K s] | max abs error [K] | "
+            "time in ±1 K | settling [s] | saturated | terminated |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        rank = 0
+        for r in (r for r in lb.rows if r["scenario"] == scen):
+            rank += 1
+            lines.append(
+                f"| {rank} | {_label(r)} | {_ci(r, 'isec')} | {_ci(r, 'isec', True)} | "
+                f"{_fmt(r['iae_mean'])} | {_fmt(r['max_abs_error_mean'])} | "
+                f"{100 * r['time_in_band_mean']:.0f} % | {_fmt(r['settling_time_mean'])} | "
+                f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % |"
+            )
+    if m.get("integrator_failures"):
+        lines += ["", "Integrator failures (episodes cut short):", ""]
+        lines += [f"- {k}: {len(v)}× {v[0]}" for k, v in m["integrator_failures"].items()]
+    lines += [
+        "",
+        "Columns other than ISEC are episode means. Settling: the time after which |T − T_ref| "
+        "stays within 0.5 K (the episode length if it never does). Definitions: "
+        "`alkyl_gym/metrics.py`; the full record (seeds, scenario specs, versions, every interval): "
+        "`leaderboard.json`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        x = float(x)
+        return x if math.isfinite(x) else None
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if x is None or isinstance(x, (str, int)):
+        return x
+    return str(x)
+
+
+def to_json(lb: Leaderboard) -> str:
+    """``leaderboard.json``: ``{"meta": ..., "columns": [...], "rows": [...]}``; NaN is ``null``."""
+    doc = {"meta": lb.meta, "columns": list(COLUMNS), "rows": lb.rows}
+    return json.dumps(_jsonable(doc), indent=1, allow_nan=False) + "\n"
+
+
+def to_csv(lb: Leaderboard) -> str:
+    """``leaderboard.csv``: one row per (policy, scenario), the columns of :data:`COLUMNS`."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(COLUMNS), lineterminator="\n")
+    writer.writeheader()
+    for r in lb.rows:
+        writer.writerow({c: r[c] for c in COLUMNS})
+    return buf.getvalue()
+
+
+# ------------------------------------------------------------------------------ writing
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _umask()
+
+
+def _stage(path: Path, data: bytes, staged: list[tuple[Path, Path]]) -> None:
+    """Write ``data`` to a temporary file beside ``path``, recorded in ``staged`` (temporary,
+    final) before a byte is written, so that the caller can always clean it up."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    staged.append((Path(tmp), path))
+    with os.fdopen(fd, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give it an ordinary file's mode
+
+
+def write(lb: Leaderboard, out: str | Path, plots: bool = True) -> list[Path]:
+    """Write the leaderboard files (and the plots) into ``out``, atomically.
+
+    Everything is rendered and staged in temporary files in ``out`` first; only when all of them
+    are complete are they moved over the old ones (``os.replace``), so an interrupted or failed
+    run leaves the previous leaderboard as it was. Returns the paths written.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    staged: list[tuple[Path, Path]] = []
+    try:
+        texts = {"leaderboard.md": to_markdown(lb), "leaderboard.csv": to_csv(lb)}
+        texts["leaderboard.json"] = to_json(lb)
+        for name, text in texts.items():
+            _stage(out / name, text.encode(), staged)
+        if plots:
+            from alkyl_gym import leaderboard_plots
+
+            for name, png in leaderboard_plots.render_all(lb).items():
+                _stage(out / name, png, staged)
+    except BaseException:
+        for tmp, _ in staged:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        raise
+    for tmp, final in staged:
+        os.replace(tmp, final)
+    return [final for _, final in staged]

@@ -1,0 +1,81 @@
+"""Score every controller on the test splits and write the leaderboard.
+
+    python evaluate.py                                  # baselines + shipped agents, all families
+    python evaluate.py --quick                          # smoke test: few episodes, two families
+    python evaluate.py --policies observer_pi runs/sac_load/best --scenarios load --episodes 200
+
+Writes ``leaderboard.md`` (also printed), ``leaderboard.csv``, ``leaderboard.json`` and plots to
+``--out``. The library behind it is :mod:`alkyl_gym.leaderboard`; docs/leaderboard.md explains
+how to read the result.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from alkyl_gym import leaderboard
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="evaluate.py",
+        description="Leaderboard of Alkylation-v0 controllers on the test splits.",
+    )
+    p.add_argument(
+        "--policies",
+        nargs="+",
+        metavar="NAME_OR_PATH",
+        help="baseline or shipped agent names, or model paths (default: all); "
+        f"{leaderboard.REFERENCE} is always added as the reference",
+    )
+    p.add_argument(
+        "--scenarios", nargs="+", metavar="FAMILY", help="scenario families (default: all)"
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        help=f"test seeds per policy and family (default {leaderboard.DEFAULT_EPISODES}, "
+        f"--quick {leaderboard.QUICK_EPISODES})",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=leaderboard.DEFAULT_WORKERS,
+        help="worker processes (default %(default)s; 1 runs in this process)",
+    )
+    p.add_argument("--out", type=Path, default=Path("results"), help="output folder (%(default)s)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"every policy, {leaderboard.QUICK_EPISODES} episodes of "
+        f"{', '.join(leaderboard.QUICK_SCENARIOS)}: a smoke test",
+    )
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    try:
+        plan = leaderboard.plan(args.policies, args.scenarios, args.episodes, quick=args.quick)
+    except (ValueError, FileNotFoundError) as err:
+        parser.error(str(err))
+    try:
+        board = leaderboard.run(plan, workers=args.workers, progress=not args.no_progress)
+    except RuntimeError as err:
+        print(f"evaluate.py: error: {err}", file=sys.stderr)
+        return 1
+    paths = leaderboard.write(board, args.out, plots=not args.no_plots)
+    print(leaderboard.to_markdown(board))
+    print(f"wrote {len(paths)} files to {args.out}/", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

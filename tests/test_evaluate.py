@@ -1,0 +1,199 @@
+"""evaluate.py end to end (``--quick``), its bad-input errors, and the leaderboard's aggregation
+and atomic writing on synthetic results."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from alkyl_gym import leaderboard as lb
+from alkyl_gym.metrics import METRIC_NAMES
+from alkyl_gym.scenarios import episode_seeds
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import evaluate  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("quick")
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "evaluate.py"), "--quick", "--no-progress", "--out", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out, proc
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_quick_writes_the_three_files_with_the_documented_columns(quick):
+    out, proc = quick
+    for name in lb.FILES:
+        assert (out / name).is_file(), name
+    with open(out / "leaderboard.csv", newline="") as f:
+        header = next(csv.reader(f))
+    assert header == list(lb.COLUMNS)
+    doc = json.loads((out / "leaderboard.json").read_text())
+    assert doc["columns"] == list(lb.COLUMNS)
+    assert all(set(r) == set(lb.COLUMNS) for r in doc["rows"])
+    meta = doc["meta"]
+    for key in ("env_id", "env_version", "seeds", "scenarios", "git_commit", "wall_time_s"):
+        assert meta[key] is not None, key
+    assert set(meta["scenarios"]) == set(lb.QUICK_SCENARIOS)
+    assert all(len(rec["sha256"]) == 16 for rec in meta["scenarios"].values())
+    assert meta["seeds"] == episode_seeds("test", lb.QUICK_EPISODES)
+    assert all(r["episodes"] == lb.QUICK_EPISODES for r in doc["rows"])
+    assert meta["versions"]["numpy"] == np.__version__
+    # every known policy on every quick family
+    rows = _rows(out / "leaderboard.csv")
+    pairs = {(r["policy"], r["scenario"]) for r in rows}
+    assert pairs == {(p, s) for p in lb.known_policies() for s in lb.QUICK_SCENARIOS}
+    # the markdown is printed too, and the figures are there
+    md = (out / "leaderboard.md").read_text()
+    assert "## Who wins" in md and md.strip() in proc.stdout
+    assert (out / "isec_ratio.png").stat().st_size > 1000
+    for s in lb.QUICK_SCENARIOS:
+        assert (out / f"trajectories_{s}.png").stat().st_size > 1000
+
+
+def test_privileged_controller_is_marked(quick):
+    out, _ = quick
+    rows = {r["policy"]: r for r in _rows(out / "leaderboard.csv") if r["scenario"] == "load"}
+    assert rows["linearizing"]["privileged"] == "True"
+    assert rows[lb.REFERENCE]["privileged"] == "False"
+    assert "linearizing †" in (out / "leaderboard.md").read_text()
+
+
+def test_constant_coolant_loses_to_the_observer_pi_under_load(quick):
+    out, _ = quick
+    rows = {r["policy"]: r for r in _rows(out / "leaderboard.csv") if r["scenario"] == "load"}
+    const, ref = rows["constant"], rows[lb.REFERENCE]
+    assert float(const["isec_mean"]) > float(ref["isec_mean"])
+    assert float(const["isec_ratio_ci_low"]) > 1.0
+    assert float(ref["isec_ratio"]) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--policies", "no_such_policy"], "unknown policy 'no_such_policy'"),
+        (["--scenarios", "no_such_family"], "unknown scenario 'no_such_family'"),
+        (["--policies", "runs/missing/model.zip"], "no model file or run folder"),
+        (["--episodes", "0"], "`episodes` must be a positive integer"),
+        (["--workers", "0"], "--workers must be >= 1"),
+    ],
+    ids=["policy", "scenario", "missing-model", "episodes", "workers"],
+)
+def test_bad_input_exits_nonzero_with_a_message(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        evaluate.main([*argv, "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err
+    if "unknown" in message:  # the known names are listed
+        assert "known:" in err
+        assert (lb.REFERENCE in err) if "policy" in message else ("load" in err)
+    assert not list(tmp_path.iterdir())
+
+
+def test_corrupt_model_file_exits_nonzero(capsys, tmp_path):
+    bad = tmp_path / "corrupt.zip"
+    bad.write_bytes(b"this is not a model")
+    with pytest.raises(SystemExit) as exc:
+        evaluate.main(["--policies", str(bad), "--out", str(tmp_path / "out")])
+    assert exc.value.code == 2
+    assert "cannot load the model" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ synthetic results
+
+
+def _result(policy: str, scenario: str, isec, kind: str = "baseline", privileged=False):
+    isec = np.asarray(isec, dtype=float)
+    metrics = {m: np.zeros_like(isec) for m in METRIC_NAMES}
+    metrics["isec"] = isec
+    metrics["ise"] = isec
+    t = np.linspace(0.0, 3600.0, 5)
+    example = {
+        "time": t,
+        "temperature": 283 + 0 * t,
+        "setpoint": 283 + 0 * t,
+        "coolant": 274 + t * 0,
+    }
+    return lb.JobResult(policy, kind, scenario, privileged, metrics, example, [], {}, 0.1)
+
+
+def _board(factor: float = 2.0) -> lb.Leaderboard:
+    seeds = (1, 2, 3, 4)
+    ref = np.array([10.0, 100.0, 20.0, 50.0])
+    specs = (
+        lb.PolicySpec(lb.REFERENCE, "baseline"),
+        lb.PolicySpec("agent_x", "agent", "x.zip"),
+        lb.PolicySpec("oracle", "baseline"),
+    )
+    p = lb.Plan(specs, ("load",), seeds)
+    results = [
+        _result(lb.REFERENCE, "load", ref),
+        _result("agent_x", "load", factor * ref, kind="agent"),
+        _result("oracle", "load", 0.1 * ref, privileged=True),
+    ]
+    return lb.aggregate(p, results, wall_s=1.0)
+
+
+def test_aggregate_ranks_and_pairs_ratios():
+    board = _board(2.0)
+    assert [r["policy"] for r in board.rows] == ["oracle", lb.REFERENCE, "agent_x"]
+    agent = board.row("agent_x", "load")
+    assert agent["isec_mean"] == pytest.approx(90.0)
+    # twice the reference on every seed: every paired resample gives exactly 2
+    assert agent["isec_ratio"] == pytest.approx(2.0)
+    assert agent["isec_ratio_ci_low"] == pytest.approx(2.0)
+    assert agent["isec_ratio_ci_high"] == pytest.approx(2.0)
+    # unpaired, the interval of the mean itself is wide
+    assert agent["isec_ci_high"] - agent["isec_ci_low"] > 50.0
+    md = lb.to_markdown(board)
+    assert "**RL loses**" in md and "oracle †" in md
+    assert "**RL wins**" in lb.to_markdown(_board(0.5))
+    assert "**tie**" in lb.to_markdown(_board(1.0))
+
+
+def test_write_is_atomic(tmp_path, monkeypatch):
+    old, new = _board(2.0), _board(0.5)
+    lb.write(old, tmp_path, plots=False)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert set(before) == set(lb.FILES)
+    assert oct((tmp_path / "leaderboard.md").stat().st_mode & 0o777) != "0o600"
+
+    real_stage = lb._stage
+
+    def interrupted(path, data, staged):
+        if path.name == "leaderboard.csv":  # half the file, then the run is interrupted
+            real_stage(path, data[: len(data) // 2], staged)
+            raise KeyboardInterrupt
+        return real_stage(path, data, staged)
+
+    monkeypatch.setattr(lb, "_stage", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        lb.write(new, tmp_path, plots=False)
+    after = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert after == before  # nothing replaced, no temporary file left behind
+
+    monkeypatch.setattr(lb, "_stage", real_stage)
+    lb.write(new, tmp_path, plots=False)
+    assert (tmp_path / "leaderboard.md").read_bytes() != before["leaderboard.md"]
+    assert sorted(os.listdir(tmp_path)) == sorted(lb.FILES)
