@@ -226,12 +226,13 @@ class AlkylationSB3VecEnv(VecEnv):
         return list(self._seeds)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        value = (
-            getattr(self, attr_name)
-            if attr_name == "render_mode"
-            else getattr(self.venv, attr_name)
-        )
-        return [value for _ in self._get_indices(indices)]
+        if attr_name == "render_mode":
+            return [self.render_mode for _ in self._get_indices(indices)]
+        out = []
+        for i in self._get_indices(indices):
+            j = int(np.searchsorted(self.offsets, i, side="right")) - 1
+            out.append(getattr(self.parts[j], attr_name))
+        return out
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         raise AttributeError(

@@ -1,0 +1,56 @@
+"""Ship a run: ``python -m agents.export runs/sac_load_s0 --name sac_load``.
+
+Copies the run's best model (or ``--final``), its VecNormalize statistics, config and validation
+log into ``agents/trained/<name>/`` and lists it in ``agents/trained/index.yml``, which
+:func:`agents.shipped_agents` reads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+import yaml
+
+from agents import INDEX_FILE, TRAINED_DIR
+from agents.policy import load_policy, read_run_config
+from agents.training import export
+
+
+def ship(run: str, name: str, best: bool = True) -> None:
+    dest = export(run, TRAINED_DIR / name, best=best)
+    load_policy(dest)  # refuse to list what does not load
+    config = read_run_config(dest)
+    index = yaml.safe_load(INDEX_FILE.read_text()) if INDEX_FILE.is_file() else None
+    index = index or {"agents": {}}
+    index["agents"][name] = {
+        "path": name,
+        "algo": config["algo"],
+        "scenario": config["scenario"],
+        "seed": config["seed"],
+        "timesteps": config.get("num_timesteps"),
+        "wall_time_s": config.get("wall_time_s"),
+        "best_validation_isec": round(float(config.get("best_validation_isec", float("nan"))), 2),
+        "command": config["command"],
+    }
+    INDEX_FILE.write_text(yaml.safe_dump(index, sort_keys=False))
+    print(f"shipped {run} as {dest}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m agents.export", description=__doc__.splitlines()[0])
+    p.add_argument("run", help="a run folder written by train.py")
+    p.add_argument("--name", required=True, help="the agent's name on the leaderboard")
+    p.add_argument("--final", action="store_true", help="ship the final model, not the best one")
+    args = p.parse_args(argv)
+    try:
+        ship(args.run, args.name, best=not args.final)
+    except ValueError as exc:
+        print(f"export: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

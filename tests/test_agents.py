@@ -1,0 +1,208 @@
+"""Agents: the SB3 VecEnv adapter, train.py end to end on tiny budgets, loading and the shipped models."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import agents
+from agents import load_policy, shipped_agents
+from agents.policy import AgentPolicy
+from agents.training import ALGOS, main
+from agents.vec_env import AlkylationSB3VecEnv, ObservationWindow
+from alkyl_gym.evaluation import rollout
+
+# tiny budgets: one validation at the end, on two episodes
+TINY = ["--n-envs", "2", "--no-progress", "--verbose", "0"]
+TINY_HP = {
+    "ppo": ["n_steps=32", "batch_size=32", "n_epochs=2"],
+    "sac": ["learning_starts=32", "batch_size=32"],
+    "td3": ["learning_starts=32", "batch_size=32"],
+}
+COMMON_HP = ["eval_freq=0", "eval_episodes=2", "checkpoint_freq=64"]
+
+
+def _train(tmp_path, algo: str, seed: int = 0, steps: int = 96, name: str | None = None) -> int:
+    argv = ["--algo", algo, "--scenario", "nominal", "--seed", str(seed), "--timesteps", str(steps)]
+    argv += ["--out", str(tmp_path), *TINY, "--hyperparams", *TINY_HP[algo], *COMMON_HP]
+    if name:
+        argv += ["--name", name]
+    return main(argv)
+
+
+# --- the VecEnv adapter --------------------------------------------------------------------------
+def test_adapter_matches_dummy_vec_env_semantics():
+    """Same seeds and actions: the batched adapter gives what SB3's DummyVecEnv over the single env
+    gives, including terminal_observation, TimeLimit.truncated and the same-step reset."""
+    n, steps = 3, 5
+    kwargs = {"episode_length": 10.0 * steps}
+    ours = AlkylationSB3VecEnv(n, "load", **kwargs)
+    ref = DummyVecEnv(
+        [lambda: gym.make("Alkylation-v0", scenario="load", max_episode_steps=steps, **kwargs)] * n
+    )
+    ours.seed(7)
+    ref.seed(7)
+    np.testing.assert_array_equal(ours.reset(), ref.reset())
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(2 * steps + 2):
+        a = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+        o1, r1, d1, i1 = ours.step(a)
+        o2, r2, d2, i2 = ref.step(a)
+        np.testing.assert_array_equal(d1, d2)
+        np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(r1, r2, rtol=1e-6)
+        for a_info, b_info in zip(i1, i2):
+            assert a_info["TimeLimit.truncated"] == b_info["TimeLimit.truncated"]
+            assert ("terminal_observation" in a_info) == ("terminal_observation" in b_info)
+            if "terminal_observation" in a_info:
+                ended += 1
+                np.testing.assert_allclose(
+                    a_info["terminal_observation"], b_info["terminal_observation"], atol=1e-6
+                )
+                assert a_info["TimeLimit.truncated"]
+    assert ended == 2 * n  # every sub-env ended twice, at steps 5 and 10
+
+
+def test_adapter_window_and_mixture():
+    env = AlkylationSB3VecEnv(4, "nominal,startup", history=2, episode_length=30.0)
+    assert env.observation_space.shape == (9,)
+    assert env.get_attr("scenario")[0].name == "nominal"
+    assert env.get_attr("scenario")[3].name == "startup"
+    env.seed(0)
+    obs = env.reset()
+    # at a start the window repeats the first frame
+    np.testing.assert_array_equal(obs[:, :3], obs[:, 3:6])
+    prev = obs.copy()
+    obs, _, dones, infos = env.step(np.zeros((4, 1), dtype=np.float32))
+    np.testing.assert_array_equal(obs[:, 3:6], prev[:, :3])  # the newest frame moved back
+    obs, _, dones, infos = env.step(np.zeros((4, 1), dtype=np.float32))
+    obs, _, dones, infos = env.step(np.zeros((4, 1), dtype=np.float32))
+    assert dones.all()
+    for i in range(4):
+        term = infos[i]["terminal_observation"]
+        assert term.shape == (9,) and not np.array_equal(term[:3], term[3:6])
+        np.testing.assert_array_equal(obs[i, :3], obs[i, 6:9])  # fresh window after the reset
+
+
+def test_observation_window_resets_masked_rows():
+    w = ObservationWindow(2, 1)
+    w.reset(np.array([[1, 1, 1], [2, 2, 2]], dtype=np.float32))
+    v = w.push(np.array([[3, 3, 3], [4, 4, 4]], dtype=np.float32))
+    np.testing.assert_array_equal(v, [[3, 3, 3, 1, 1, 1], [4, 4, 4, 2, 2, 2]])
+    v = w.reset(np.array([[5, 5, 5], [6, 6, 6]], dtype=np.float32), mask=np.array([False, True]))
+    np.testing.assert_array_equal(v, [[3, 3, 3, 1, 1, 1], [6, 6, 6, 6, 6, 6]])
+
+
+# --- train.py end to end -------------------------------------------------------------------------
+@pytest.mark.parametrize("algo", sorted(ALGOS))
+def test_train_save_load_predict(tmp_path, algo):
+    assert _train(tmp_path, algo) == 0
+    run = tmp_path / f"{algo}_nominal_s0"
+    config = yaml.safe_load((run / "config.yml").read_text())
+    assert config["algo"] == algo and config["seed"] == 0 and config["num_timesteps"] >= 96
+    assert config["hyperparams"]["n_envs"] == 2 and "stable_baselines3" in config["versions"]
+    assert (run / "command.txt").read_text().startswith("python train.py --algo " + algo)
+    for f in ("model.zip", "vecnormalize.pkl", "best/model.zip", "logs/progress.csv"):
+        assert (run / f).is_file(), f
+    assert len((run / "logs" / "validation.csv").read_text().splitlines()) >= 2
+    assert list((run / "checkpoints").glob("*.zip"))
+    policy = load_policy(run)
+    assert isinstance(policy, AgentPolicy) and policy.obs_mean is not None
+    r = rollout(policy, "nominal", "test", [10_000_000, 10_000_001])
+    assert r.length.tolist() == [360, 360] or r.terminated.any()
+    assert np.isfinite(r.traces["coolant"][:, : r.length.min()]).all()
+    actions, state = policy.predict(np.zeros((3, 3), dtype=np.float32))
+    assert actions.shape == (3, 1) and np.all(np.abs(actions) <= 1.0)
+    assert state.shape == (3, policy.history + 1, 3)
+
+
+def test_seeded_run_repeats_exactly(tmp_path):
+    assert _train(tmp_path, "sac", seed=3, name="a") == 0
+    assert _train(tmp_path, "sac", seed=3, name="b") == 0
+    assert _train(tmp_path, "sac", seed=4, name="c") == 0
+    pa, pb, pc = (load_policy(tmp_path / k) for k in "abc")
+    sa, sb, sc = (p.model.policy.state_dict() for p in (pa, pb, pc))
+    for key in sa:
+        np.testing.assert_array_equal(sa[key].numpy(), sb[key].numpy(), err_msg=key)
+    assert any(not np.array_equal(sa[k].numpy(), sc[k].numpy()) for k in sa)  # the seed matters
+    np.testing.assert_array_equal(pa.obs_mean, pb.obs_mean)
+    obs = np.random.default_rng(0).normal(size=(5, 3)).astype(np.float32)
+    np.testing.assert_array_equal(pa.predict(obs)[0], pb.predict(obs)[0])
+
+
+def test_resume_continues_step_count(tmp_path):
+    assert _train(tmp_path, "td3", steps=64, name="r") == 0
+    run = tmp_path / "r"
+    before = yaml.safe_load((run / "config.yml").read_text())["num_timesteps"]
+    assert main(["--resume", str(run), "--timesteps", "64", "--no-progress", "--verbose", "0"]) == 0
+    config = yaml.safe_load((run / "config.yml").read_text())
+    assert config["num_timesteps"] == before + 64
+    assert len((run / "command.txt").read_text().splitlines()) == 2
+    assert len(config["resumes"]) == 1
+    assert load_policy(run).model.num_timesteps == before + 64
+
+
+# --- errors -------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--algo", "dqn"], "unknown algorithm 'dqn'"),
+        (["--algo", "sac", "--scenario", "nominl"], "did you mean 'nominal'"),
+        (["--resume", "{tmp}/nope", "--timesteps", "10"], "not a run folder"),
+        (["--resume", "{tmp}", "--timesteps", "10"], "no config.yml"),
+        (["--hyperparams", "gamma"], "key=value"),
+    ],
+    ids=["algo", "scenario", "resume-missing", "resume-not-run", "hyperparams"],
+)
+def test_bad_input_exits_non_zero(tmp_path, capsys, argv, message):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    assert main([*argv, "--out", str(tmp_path), "--no-progress"]) != 0
+    assert message in capsys.readouterr().err
+
+
+def test_load_policy_rejects_corrupt_and_foreign_folders(tmp_path):
+    assert _train(tmp_path, "ppo", steps=64, name="run") == 0
+    run = tmp_path / "run"
+    (run / "model.zip").write_bytes(b"not a zip at all")
+    with pytest.raises(ValueError, match="corrupt model file"):
+        load_policy(run)
+    (run / "model.zip").write_bytes((run / "best" / "model.zip").read_bytes()[:200])
+    with pytest.raises(ValueError, match="corrupt model file"):
+        load_policy(run)
+    with pytest.raises(ValueError, match="not a run folder"):
+        load_policy(tmp_path)
+    with pytest.raises(ValueError, match="not a run folder"):
+        load_policy(tmp_path / "missing")
+    assert load_policy(run, best=True).history == 4  # the intact best model still loads
+
+
+def test_policy_window_state_follows_episodes():
+    class Echo:  # stands in for an SB3 model: returns the first entry of each window's oldest frame
+        def predict(self, obs, deterministic=True):
+            return obs[:, -3:-2], None
+
+    p = AgentPolicy(Echo(), history=1)
+    o = lambda v: np.full((2, 3), v, dtype=np.float32)  # noqa: E731
+    a, s = p.predict(o(0.1), None, np.ones(2, dtype=bool))
+    np.testing.assert_allclose(a[:, 0], 0.1)
+    a, s = p.predict(o(0.2), s, np.zeros(2, dtype=bool))
+    np.testing.assert_allclose(a[:, 0], 0.1)  # the older frame is the previous observation
+    a, s = p.predict(o(0.3), s, np.array([False, True]))
+    np.testing.assert_allclose(a[:, 0], [0.2, 0.3])  # a new episode forgets the old one
+
+
+# --- shipped agents -----------------------------------------------------------------------------
+def test_shipped_agents_load_and_control():
+    shipped = shipped_agents()
+    assert shipped, f"no agents listed in {agents.INDEX_FILE}"
+    for name, run in shipped.items():
+        policy = load_policy(run)
+        config = yaml.safe_load((run / "config.yml").read_text())
+        assert config["command"].startswith("python train.py"), name
+        assert (run / "model.zip").stat().st_size < 2_000_000, name
+        r = rollout(policy, "nominal", "test", [10_000_000])
+        assert not r.terminated.any() and r.length[0] == 360, name
