@@ -352,7 +352,9 @@ class PlantBatch:
             ],
             dtype=np.float64,
         )  # fmt: skip
-        self._kernel = _step_plants if n == 1 else None
+        # a batch of one skips the thread pool; the kernels are looked up by name at each step
+        # (so that pickles hold no compiled function)
+        self._serial = n == 1
 
     # views of the per-reactor scalars, for readers of the plant
     u_prev = property(lambda self: self.s[:, _S_UPREV])
@@ -430,7 +432,7 @@ class PlantBatch:
         self._advance()
 
     def _advance(self) -> None:
-        kernel = self._kernel or _step_plants_parallel
+        kernel = _step_plants if self._serial else _step_plants_parallel
         kernel(
             self._u, self.x, self.k, self.s, self.setpoint, self.noise, self.T_buffer,
             self.y_hist, self.base_p, self._sched, self._p, self._c, self.rec, self.obs,

@@ -5,13 +5,15 @@ repeat so that a busy machine slows both alike:
 
 - single env: µs per ``AlkylationEnv.step`` (raw) and through ``gymnasium.make`` (TimeLimit,
   OrderEnforcing, PassiveEnvChecker), against :func:`alkyl_gym.integrator.advance` per step
-  (warm-started, the same coolant sequence);
-- vector env: µs per env-step of :class:`AlkylationVectorEnv` at N = 1, 16, 256, against
+  (warm-started, the same coolant sequence) and the bare compiled ``_kernels.integrate``;
+- vector env: µs per env-step of :class:`AlkylationVectorEnv` at N = 1, 16, 256, next to
   :func:`alkyl_gym.integrator.advance_batch` per reactor-step at the same N;
+- the workload: a new random coolant every interval (normalised action uniform in −0.6…0.2),
+  from the scenario's start; ratios are medians of the per-round ratios to ``advance``;
 - reset: mean µs of ``reset(seed=s)`` over many distinct seeds (the issue wants well under 1 ms),
   split into the scenario draw, the steady-state solve (``coolant_for_temperature``) and the rest.
 
-Timings are medians over repeats. Run::
+Timings are medians (and the best) over repeats. Run::
 
     python benchmarks/bench_env.py            # about a minute on 2 cores
     python benchmarks/bench_env.py --quick
@@ -33,6 +35,7 @@ import numba
 import numpy as np
 
 import alkyl_gym  # noqa: F401  (registers Alkylation-v0)
+from alkyl_gym import _kernels as _k
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig
 from alkyl_gym.integrator import advance, advance_batch
 from alkyl_gym.model import coolant_for_temperature
@@ -46,27 +49,31 @@ def _actions(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     return rng.uniform(-0.6, 0.2, shape).astype(np.float32)
 
 
-def _median_interleaved(fns: dict[str, Callable[[], float]], repeats: int) -> dict[str, float]:
-    """Median of each function's return value (µs per unit), the functions taking turns."""
-    samples: dict[str, list[float]] = {k: [] for k in fns}
-    for _ in range(repeats):
-        for k, fn in fns.items():
-            samples[k].append(fn())
-    return {k: float(np.median(v)) for k, v in samples.items()}
-
-
-def bench_single(repeats: int) -> dict[str, float]:
+def _single_fns() -> dict[str, Callable[[], float]]:
+    """Timed blocks (µs per step) of the engine and of the single env, one coolant sequence."""
     rng = np.random.default_rng(0)
     actions = _actions(rng, (BLOCK, 1))
     raw = AlkylationEnv()
     made = gym.make("Alkylation-v0")
     cfg = raw.config
-    coolants = cfg.u_mid + cfg.u_half * actions[:, 0].astype(np.float64)
+    coolants = (cfg.u_mid + cfg.u_half * actions[:, 0].astype(np.float64)).tolist()
+    _, info = raw.reset(seed=1)
+    x_start, params = info["state"], raw.episode.params
+    p = params.packed
+
+    def kernel() -> float:
+        x, h, out = x_start.copy(), cfg.dt, np.empty(x_start.size + 1)
+        sv = cfg.solver
+        t0 = time.perf_counter()
+        for u in coolants:
+            _, _, _, h = _k.integrate(
+                x, u, p, cfg.dt, 283.0, sv.rtol, sv.atol, h, sv.max_steps, out
+            )
+            x[:] = out[:-1]
+        return (time.perf_counter() - t0) / BLOCK * 1e6
 
     def engine() -> float:
-        _, info = raw.reset(seed=1)
-        x, h = info["state"], None
-        params = raw.episode.params
+        x, h = x_start, None
         t0 = time.perf_counter()
         for u in coolants:
             res = advance(x, u, params, cfg.dt, h0=h)
@@ -84,24 +91,27 @@ def bench_single(repeats: int) -> dict[str, float]:
 
         return run
 
-    return _median_interleaved(
-        {"advance": engine, "env.step": stepper(raw), "make(...).step": stepper(made)}, repeats
-    )
+    return {
+        "advance": engine,
+        "bare _kernels.integrate": kernel,
+        "AlkylationEnv.step": stepper(raw),
+        "gymnasium.make(...).step": stepper(made),
+    }
 
 
-def bench_vector(n: int, repeats: int) -> dict[str, float]:
+def _vector_fns(n: int) -> dict[str, Callable[[], float]]:
+    """Timed blocks (µs per env-step) of ``advance_batch`` and of the vector env at N = ``n``."""
     rng = np.random.default_rng(n)
     steps = max(10, min(100, 3000 // n))
     actions = _actions(rng, (steps, n, 1))
     vec = AlkylationVectorEnv(num_envs=n)
     cfg = vec.config
     coolants = cfg.u_mid + cfg.u_half * actions[:, :, 0].astype(np.float64)
+    vec.reset(seed=3)
+    x_start, params = vec._plant.x.copy(), vec._plant.base_p.copy()
 
     def engine() -> float:
-        vec.reset(seed=3)
-        x = vec._plant.x.copy()
-        params = vec._plant.base_p.copy()
-        h = np.full(n, cfg.dt)
+        x, h = x_start, np.full(n, cfg.dt)
         t0 = time.perf_counter()
         for u in coolants:
             x = advance_batch(x, u, params, cfg.dt, h=h).x
@@ -115,32 +125,55 @@ def bench_vector(n: int, repeats: int) -> dict[str, float]:
             step(a)
         return (time.perf_counter() - t0) / (steps * n) * 1e6
 
-    return _median_interleaved({"advance_batch": engine, "vector env": env}, repeats)
+    return {f"N={n}: advance_batch": engine, f"N={n}: AlkylationVectorEnv.step": env}
 
 
-def bench_reset(n_seeds: int, scenario: str) -> dict[str, float]:
-    """Mean µs per reset over ``n_seeds`` fresh seeds, and the same episodes' parts."""
+def bench_steps(repeats: int) -> tuple[dict[str, tuple[float, float]], dict[str, float]]:
+    """(median, best) µs per env-step, and the medians of the per-round ratios to ``advance``.
+
+    Every round times every function once, so a burst of load on a shared machine hits the
+    reference and the env alike.
+    """
+    fns = _single_fns()
+    for n in SIZES:
+        fns.update(_vector_fns(n))
+    samples: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            samples[k].append(fn())
+    ref = np.asarray(samples["advance"])
+    stats = {k: (float(np.median(v)), float(np.min(v))) for k, v in samples.items()}
+    ratio = {k: float(np.median(np.asarray(v) / ref)) for k, v in samples.items()}
+    return stats, ratio
+
+
+def bench_reset(n_seeds: int, scenario: str, rounds: int = 5) -> dict[str, tuple[float, float]]:
+    """Mean µs per reset over fresh seeds, and its parts: (median, best) over ``rounds`` blocks."""
     env = AlkylationEnv(scenario=scenario)
     env.reset(seed=10**6)  # compile and warm the per-parameter caches once
-    seeds = range(n_seeds)
-    t0 = time.perf_counter()
-    for s in seeds:
-        env.reset(seed=s)
-    total = (time.perf_counter() - t0) / n_seeds * 1e6
-    rngs = [np.random.default_rng(s) for s in range(10**5, 10**5 + n_seeds)]
-    t0 = time.perf_counter()
-    episodes = [env.scenario.sample(r, n_steps=env.config.n_steps, dt=env.dt) for r in rngs]
-    sample = (time.perf_counter() - t0) / n_seeds * 1e6
-    t0 = time.perf_counter()
-    for ep in episodes:
-        if ep.initial_temperature is not None:
-            coolant_for_temperature(ep.initial_temperature, ep.params)
-    solve = (time.perf_counter() - t0) / n_seeds * 1e6
-    t0 = time.perf_counter()
-    for ep in episodes:  # the steady states are cached now: what is left is the env's own work
-        env.reset(options={"episode": ep})
-    own = (time.perf_counter() - t0) / n_seeds * 1e6
-    return {"reset(seed)": total, "scenario.sample": sample, "steady state": solve, "env": own}
+    per = max(1, n_seeds // rounds)
+    parts: dict[str, list[float]] = {"reset(seed)": [], "scenario.sample": [], "steady state": []}
+    parts["env"] = []
+    for r in range(rounds):
+        t0 = time.perf_counter()
+        for s in range(r * per, (r + 1) * per):
+            env.reset(seed=s)
+        parts["reset(seed)"].append((time.perf_counter() - t0) / per * 1e6)
+        # the same work in pieces, on other fresh seeds (nothing cached yet)
+        rngs = [np.random.default_rng(s) for s in range(10**5 + r * per, 10**5 + (r + 1) * per)]
+        t0 = time.perf_counter()
+        episodes = [env.scenario.sample(g, n_steps=env.config.n_steps, dt=env.dt) for g in rngs]
+        parts["scenario.sample"].append((time.perf_counter() - t0) / per * 1e6)
+        t0 = time.perf_counter()
+        for ep in episodes:
+            if ep.initial_temperature is not None:
+                coolant_for_temperature(ep.initial_temperature, ep.params)
+        parts["steady state"].append((time.perf_counter() - t0) / per * 1e6)
+        t0 = time.perf_counter()
+        for ep in episodes:  # steady states cached now: what is left is the env's own work
+            env.reset(options={"episode": ep})
+        parts["env"].append((time.perf_counter() - t0) / per * 1e6)
+    return {k: (float(np.median(v)), float(np.min(v))) for k, v in parts.items()}
 
 
 def profile_single(steps: int = 3000) -> str:
@@ -172,24 +205,19 @@ def main() -> None:
         f"numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads), "
         f"dt = {EnvConfig().dt} s, medians of {repeats} repeats"
     )
-    print("\n| what | µs per step | × engine |\n|---|---:|---:|")
-    single = bench_single(repeats)
-    ref = single["advance"]
-    for k, v in single.items():
-        print(f"| single: {k} | {v:.1f} | {v / ref:.2f} |")
-    for n in SIZES:
-        res = bench_vector(n, repeats)
-        ref = res["advance_batch"]
-        for k, v in res.items():
-            print(f"| N={n}: {k} (per env-step) | {v:.1f} | {v / ref:.2f} |")
-    print("\n| scenario | reset(seed) µs | scenario.sample | steady state | env's own |")
+    print("\n| what | µs per env-step (median) | best round | × `advance` |")
+    print("|---|---:|---:|---:|")
+    stats, ratio = bench_steps(repeats)
+    for k, (med, best) in stats.items():
+        print(f"| {k} | {med:.1f} | {best:.1f} | {ratio[k]:.2f} |")
+    print(
+        "\n| scenario | reset(seed) µs (median / best) | scenario.sample | steady state | env's own |"
+    )
     print("|---|---:|---:|---:|---:|")
     for scenario in ("nominal", "uncertain", "load"):
         r = bench_reset(n_seeds, scenario)
-        print(
-            f"| {scenario} | {r['reset(seed)']:.0f} | {r['scenario.sample']:.0f} "
-            f"| {r['steady state']:.0f} | {r['env']:.0f} |"
-        )
+        cells = " | ".join(f"{med:.0f} / {best:.0f}" for med, best in r.values())
+        print(f"| {scenario} | {cells} |")
     if args.profile:
         print("\n" + profile_single())
 
