@@ -300,6 +300,12 @@ def versions() -> dict[str, str]:
             cwd=Path(__file__).resolve().parent,
         ).stdout.strip()  # fmt: skip
         out["commit"] = commit
+        # the files that differed from that commit when the run started (others edit this tree)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+            text=True, check=True, cwd=Path(__file__).resolve().parent,
+        ).stdout.split("\n")  # fmt: skip
+        out["modified"] = ", ".join(line[3:] for line in dirty if line.strip()) or "none"
     except Exception:
         out["commit"] = "unknown"
     return out
