@@ -185,6 +185,8 @@ _R_SAT = _REC_KEYS.index("saturated")
 _R_ISEC, _R_PENALTY = _REC_KEYS.index("isec"), _REC_KEYS.index("penalty")
 _R_TERMINATED, _R_FAILED, _R_STATUS = range(len(_REC_KEYS), len(_REC_KEYS) + 3)
 _N_REC = len(_REC_KEYS) + 3
+#: The vector env's ``_key`` masks (every key is set for every env; ``_failure`` is its own).
+_MASK_KEYS = tuple("_" + key for key in ("state", *_REC_KEYS, "scenario"))
 
 
 @nb.njit(cache=True, nogil=True)
@@ -717,8 +719,8 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
             )
             info["_failure"] = failed
         everywhere = np.ones(self.num_envs, dtype=bool)
-        for key in [k for k in info if not k.startswith("_")]:
-            info.setdefault("_" + key, everywhere)
+        for key in _MASK_KEYS:
+            info[key] = everywhere
         return info
 
     def step(self, actions):
@@ -734,7 +736,7 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         resetting = self._autoreset.copy()
         # envs that finished last step are reset now and not stepped (next-step autoreset); they
         # still pass through the batch with a dummy step whose results the reset overwrites
-        plant._u[:] = np.where(resetting, plant.u_prev, u_req)
+        plant._u[:] = np.where(resetting, plant.u_prev, u_req) if resetting.any() else u_req
         plant._advance()
         rec = plant.rec
         rewards = -(rec[:, _R_ISEC] + rec[:, _R_PENALTY]) / self.config.reward_scale
