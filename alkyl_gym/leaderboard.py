@@ -52,9 +52,10 @@ REFERENCE = "observer_pi"
 #: The paper's controller with the paper's own tuning.
 PAPER = "observer_pi_paper"
 SPLIT = "test"
-#: Enough seeds per (policy, family) for the default run to finish in about ten minutes on two
-#: cores (measured: see docs/leaderboard.md); ``--episodes`` raises it for full statistics.
-DEFAULT_EPISODES = 30
+#: Seeds per (policy, family) of the default run: the run takes about a minute for the five
+#: baselines on two cores (each job is one batched rollout, nearly as fast for 100 seeds as for
+#: 10); ``--episodes`` raises it for full statistics (docs/leaderboard.md).
+DEFAULT_EPISODES = 100
 DEFAULT_WORKERS = 2
 QUICK_EPISODES = 3
 QUICK_SCENARIOS = ("nominal", "load")
@@ -123,6 +124,17 @@ def _check_agent(spec: PolicySpec) -> None:
         ) from None
 
 
+def _agent_label(path: Path) -> str:
+    """A run's name from its folder or model file: ``runs/sac_load_s0/best/model.zip`` is
+    ``sac_load_s0_best``."""
+    folder = path.resolve()
+    if folder.is_file():
+        folder = folder.parent
+    if folder.name == "best":
+        return f"{folder.parent.name}_best"
+    return folder.name
+
+
 def resolve_policies(names: Sequence[str] | None = None) -> list[PolicySpec]:
     """The policies ``names`` refer to (all known ones for ``None``), the reference first.
 
@@ -142,9 +154,7 @@ def resolve_policies(names: Sequence[str] | None = None) -> list[PolicySpec]:
         if name in known:
             spec = known[name]
         elif Path(name).exists():
-            path = Path(name)
-            label = path.stem if path.is_file() else path.name
-            spec = PolicySpec(label, "agent", str(path))
+            spec = PolicySpec(_agent_label(Path(name)), "agent", str(name))
         elif os.sep in name or name.endswith((".zip", ".pt", ".pkl")):
             raise FileNotFoundError(f"no model file or run folder at {name!r}")
         else:
@@ -685,7 +695,7 @@ def to_markdown(lb: Leaderboard) -> str:
         "",
         "Columns other than ISEC are episode means. Settling: the time after which |T − T_ref| "
         "stays within 0.5 K (the episode length if it never does). Definitions: "
-        "`alkyl_gym/metrics.py`; the full record (seeds, scenario specs, versions, every interval): "
+        "`alkyl_gym/metrics.py`; the full record (seeds, scenario specs, controller settings, versions, commit): "
         "`leaderboard.json`.",
         "",
     ]

@@ -61,6 +61,8 @@ def trajectory_figure(lb: Leaderboard, scenario: str) -> Figure:
     """T and coolant against time for several controllers on the first test seed of ``scenario``."""
     fig = _figure(7.5, 5.5)
     ax_t, ax_u = fig.subplots(2, 1, sharex=True)
+    from alkyl_gym.leaderboard import REFERENCE
+
     seed = lb.meta["seeds"][0]
     privileged = {r["policy"]: r["privileged"] for r in lb.rows if r["scenario"] == scenario}
     colors = _colors(lb)
@@ -73,8 +75,9 @@ def trajectory_figure(lb: Leaderboard, scenario: str) -> Figure:
         label = f"{pol} †" if privileged.get(pol) else pol
         style = {
             "color": colors.get(pol, "0.5"),
-            "lw": 1.3,
+            "lw": 1.8 if pol == REFERENCE else 1.2,
             "ls": "--" if privileged.get(pol) else "-",
+            "zorder": 3 if pol == REFERENCE else 2,
         }
         ax_t.plot(t, ex["temperature"], label=label, **style)
         ax_u.step(t, ex["coolant"], where="post", **style)
@@ -95,51 +98,53 @@ def trajectory_figure(lb: Leaderboard, scenario: str) -> Figure:
 
 
 def isec_ratio_figure(lb: Leaderboard) -> Figure:
-    """Mean ISEC / the observer-PI's, per family and policy, with 95 % intervals, log scale."""
+    """Mean ISEC / the observer-PI's with 95 % paired intervals, log scale: one panel per family,
+    the policies in the same order in every panel."""
+    from matplotlib.ticker import FuncFormatter
+
     from alkyl_gym.leaderboard import REFERENCE
 
     scenarios = list(lb.meta["scenarios"])
-    policies = [p for p in dict.fromkeys(r["policy"] for r in lb.rows) if p != REFERENCE]
+    policies = [p for p in lb.meta["policies"] if p != REFERENCE]
     privileged = {r["policy"]: r["privileged"] for r in lb.rows}
-    n_pol = max(len(policies), 1)
-    fig = _figure(7.5, 1.0 + 0.32 * n_pol * len(scenarios) + 0.4)
-    ax = fig.subplots()
-    height = 0.8 / n_pol
+    labels = [f"{p} †" if privileged.get(p) else p for p in policies]
+    n_cols = 2 if len(scenarios) > 1 else 1
+    n_rows = math.ceil(len(scenarios) / n_cols)
+    panel_h = 0.6 + 0.22 * max(len(policies), 1)
+    fig = _figure(8.0, 0.5 + panel_h * n_rows)
+    axes = np.atleast_1d(fig.subplots(n_rows, n_cols, sharex=True, sharey=True, squeeze=False))
     by_key = {(r["policy"], r["scenario"]): r for r in lb.rows}
     colors = _colors(lb)
-    for j, pol in enumerate(policies):
-        ys, xs, lo, hi = [], [], [], []
-        for i, scen in enumerate(scenarios):
+    for k, ax in enumerate(axes.flat):
+        if k >= len(scenarios):
+            ax.set_visible(False)
+            continue
+        scen = scenarios[k]
+        for j, pol in enumerate(policies):
             r = by_key.get((pol, scen))
             if r is None or not _finite(r["isec_ratio"]):
                 continue
-            ys.append(i - 0.4 + height * (j + 0.5))
-            xs.append(r["isec_ratio"])
-            lo.append(r["isec_ratio"] - _or(r["isec_ratio_ci_low"], r["isec_ratio"]))
-            hi.append(_or(r["isec_ratio_ci_high"], r["isec_ratio"]) - r["isec_ratio"])
-        if not xs:
-            continue
-        label = f"{pol} †" if privileged.get(pol) else pol
-        ax.errorbar(
-            xs,
-            ys,
-            xerr=[lo, hi],
-            fmt="s" if privileged.get(pol) else "o",
-            ms=4,
-            capsize=2,
-            color=colors.get(pol, "0.5"),
-            label=label,
-        )
-    ax.axvline(1.0, color="k", lw=1.0, label=f"{REFERENCE} (= 1)")
-    ax.set_xscale("log")
-    from matplotlib.ticker import FuncFormatter
-
-    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
-    ax.set_yticks(range(len(scenarios)), scenarios)
-    ax.set_ylim(len(scenarios) - 0.5, -0.5)
-    ax.set_xlabel(f"mean ISEC / {REFERENCE}'s (95 % paired bootstrap interval), log scale")
-    ax.grid(axis="x", which="both", color="0.9")
-    ax.legend(loc="best", fontsize=7)
+            x = r["isec_ratio"]
+            err = [[x - _or(r["isec_ratio_ci_low"], x)], [_or(r["isec_ratio_ci_high"], x) - x]]
+            ax.errorbar(
+                [x],
+                [j],
+                xerr=err,
+                fmt="s" if privileged.get(pol) else "o",
+                ms=4,
+                capsize=2,
+                color=colors.get(pol, "0.5"),
+            )
+        ax.axvline(1.0, color="k", lw=1.0)
+        ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+        ax.grid(axis="x", which="both", color="0.9")
+        ax.set_title(scen, fontsize=9)
+        ax.set_yticks(range(len(policies)), labels, fontsize=8)
+        ax.set_ylim(len(policies) - 0.5, -0.5)
+    fig.supxlabel(
+        f"mean ISEC / {REFERENCE}'s (1 = as good), 95 % paired bootstrap interval", fontsize=9
+    )
     fig.tight_layout()
     return fig
 
