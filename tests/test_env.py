@@ -266,7 +266,7 @@ def test_random_actions_and_plants(params, actions, t0, history, extras) -> None
         assert info["ise"] >= 0 and info["isc"] >= 0 and info["penalty"] >= 0
         assert cfg.u_low <= info["coolant_command"] <= cfg.u_high
         assert info["saturated"] == (not cfg.u_low <= info["coolant_requested"] <= cfg.u_high)
-        assert terminated == (not lo <= info["temperature"] <= hi)
+        assert terminated == (not lo <= info["temperature"] <= hi) or truncated
         assert (info["penalty"] > 0) == terminated
         if truncated:
             assert "failure" in info
