@@ -260,17 +260,24 @@ def plan(
 
 @dataclass
 class JobResult:
-    """One (policy, scenario): per-episode metrics and the first seed's trajectory for the plots."""
+    """One (policy, scenario): per-episode metrics and the first seed's trajectory for the plots.
+
+    ``seeds`` are the seeds run: those asked for less ``skipped``, the seeds whose episode the
+    env cannot start (a property of the scenario and the seed, never of the policy, so every
+    policy of a family skips the same ones and the pairing holds).
+    """
 
     policy: str
     kind: str
     scenario: str
     privileged: bool
+    seeds: list[int]
     metrics: dict[str, np.ndarray]
     example: dict[str, np.ndarray]
     failures: list[str]
     describe: dict[str, Any]
     wall_s: float
+    skipped: dict[int, str] = field(default_factory=dict)
 
 
 def _worker_init() -> None:
@@ -285,22 +292,57 @@ def _worker_init() -> None:
         torch.set_num_threads(1)
 
 
-def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
-    """Run ``spec`` on all ``seeds`` of ``scenario``'s test split in one batched rollout."""
+def _rollout(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> tuple[Any, Any]:
     from alkyl_gym.env import AlkylationVectorEnv
     from alkyl_gym.evaluation import rollout
+
+    env = AlkylationVectorEnv(num_envs=len(seeds), scenario=scenario, split=SPLIT)
+    policy = make_policy(spec, env)
+    return policy, rollout(policy, seeds=seeds, env=env)
+
+
+def unstartable_seeds(scenario: str, seeds: Sequence[int]) -> dict[int, str]:
+    """The seeds of ``scenario``'s test split whose episode the env cannot start (no steady
+    state holds the drawn initial temperature), with the reason."""
+    from alkyl_gym.env import AlkylationEnv
+    from alkyl_gym.model import SteadyStateError
+
+    env = AlkylationEnv(scenario=scenario, split=SPLIT)
+    bad: dict[int, str] = {}
+    for seed in seeds:
+        try:
+            env.reset(seed=int(seed))
+        except SteadyStateError as err:
+            bad[int(seed)] = str(err)
+    return bad
+
+
+def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
+    """Run ``spec`` on all ``seeds`` of ``scenario``'s test split in one batched rollout.
+
+    Seeds the env cannot start are found (only when a reset fails), skipped and reported.
+    """
     from alkyl_gym.metrics import episode_metrics
+    from alkyl_gym.model import SteadyStateError
 
     start = time.perf_counter()
-    env = AlkylationVectorEnv(num_envs=len(seeds), scenario=scenario, split=SPLIT)
+    seeds = [int(s) for s in seeds]
+    skipped: dict[int, str] = {}
     try:
-        policy = make_policy(spec, env)
-        result = rollout(policy, seeds=seeds, env=env)
+        try:
+            policy, result = _rollout(spec, scenario, seeds)
+        except SteadyStateError:
+            skipped = unstartable_seeds(scenario, seeds)
+            kept = [s for s in seeds if s not in skipped]
+            if not skipped or not kept:
+                raise
+            policy, result = _rollout(spec, scenario, kept)
     except Exception as err:
         raise RuntimeError(f"{spec.name} on {scenario}: {type(err).__name__}: {err}") from err
     n = int(result.length[0])
     tr = result.traces
     example = {
+        "seed": np.asarray(result.seeds[0]),
         "time": np.concatenate([[0.0], result.time[:n]]),
         "temperature": np.concatenate([[result.initial_temperature[0]], tr["temperature"][0, :n]]),
         "setpoint": np.concatenate([[tr["setpoint"][0, 0]], tr["setpoint"][0, :n]]),
@@ -312,11 +354,13 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
         kind=spec.kind,
         scenario=scenario,
         privileged=bool(getattr(policy, "uses_info", False)),
+        seeds=list(result.seeds),
         metrics=episode_metrics(result),
         example=example,
         failures=[f for f in result.failure if f],
         describe=describe() if callable(describe) else {},
         wall_s=time.perf_counter() - start,
+        skipped=skipped,
     )
 
 
@@ -409,12 +453,16 @@ def aggregate(
             res = by_key.get((spec.name, scen))
             if res is None:
                 continue
+            if ref is not None and ref.seeds != res.seeds:
+                raise ValueError(
+                    f"{res.policy} and {REFERENCE} on {scen} ran different seeds: cannot pair them"
+                )
             row: dict[str, Any] = {
                 "policy": res.policy,
                 "scenario": scen,
                 "kind": res.kind,
                 "privileged": res.privileged,
-                "episodes": len(p.seeds),
+                "episodes": len(res.seeds),
             }
             stats = summarize(res.metrics, None if ref is None else ref.metrics)
             row.update({c: stats.get(c, float("nan")) for c in summary_columns()})
@@ -476,6 +524,10 @@ def _meta(
         if spec.name in first
     }
     failures = {f"{r.policy} on {r.scenario}": r.failures for r in results if r.failures}
+    skipped: dict[str, dict[str, str]] = {}
+    for r in results:
+        for seed, why in r.skipped.items():
+            skipped.setdefault(r.scenario, {})[str(seed)] = why
     return {
         "env_id": ENV_ID,
         "env_version": ENV_ID.rsplit("-", 1)[-1],
@@ -495,6 +547,7 @@ def _meta(
             "method": "percentile; ratios paired on seeds",
         },
         "integrator_failures": failures,
+        "skipped_seeds": skipped,
         "git_commit": _git("rev-parse", "HEAD"),
         "git_dirty": None if dirty is None else bool(dirty),
         "started_utc": None if started is None else started.isoformat(timespec="seconds"),
@@ -688,6 +741,12 @@ def to_markdown(lb: Leaderboard) -> str:
                 f"{100 * r['time_in_band_mean']:.0f} % | {_fmt(r['settling_time_mean'])} | "
                 f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % |"
             )
+    if m.get("skipped_seeds"):
+        lines += ["", "Seeds skipped for every policy (the env cannot start their episode):", ""]
+        lines += [
+            f"- {scen}: " + "; ".join(f"{seed} ({why})" for seed, why in seeds_.items())
+            for scen, seeds_ in m["skipped_seeds"].items()
+        ]
     if m.get("integrator_failures"):
         lines += ["", "Integrator failures (episodes cut short):", ""]
         lines += [f"- {k}: {len(v)}× {v[0]}" for k, v in m["integrator_failures"].items()]

@@ -63,7 +63,7 @@ def trajectory_figure(lb: Leaderboard, scenario: str) -> Figure:
     ax_t, ax_u = fig.subplots(2, 1, sharex=True)
     from alkyl_gym.leaderboard import REFERENCE
 
-    seed = lb.meta["seeds"][0]
+    seed = None
     privileged = {r["policy"]: r["privileged"] for r in lb.rows if r["scenario"] == scenario}
     colors = _colors(lb)
     setpoint_drawn = False
@@ -72,6 +72,7 @@ def trajectory_figure(lb: Leaderboard, scenario: str) -> Figure:
         if ex is None:
             continue
         t = np.asarray(ex["time"]) / 60.0
+        seed = int(ex["seed"]) if seed is None and "seed" in ex else seed
         label = f"{pol} †" if privileged.get(pol) else pol
         style = {
             "color": colors.get(pol, "0.5"),

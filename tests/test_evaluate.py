@@ -135,11 +135,12 @@ def _result(policy: str, scenario: str, isec, kind: str = "baseline", privileged
         "setpoint": 283 + 0 * t,
         "coolant": 274 + t * 0,
     }
-    return lb.JobResult(policy, kind, scenario, privileged, metrics, example, [], {}, 0.1)
+    seeds = list(range(1, len(isec) + 1))
+    return lb.JobResult(policy, kind, scenario, privileged, seeds, metrics, example, [], {}, 0.1)
 
 
 def _board(factor: float = 2.0) -> lb.Leaderboard:
-    seeds = (1, 2, 3, 4)
+    seeds = (1, 2, 3, 4)  # as _result numbers them
     ref = np.array([10.0, 100.0, 20.0, 50.0])
     specs = (
         lb.PolicySpec(lb.REFERENCE, "baseline"),
@@ -197,3 +198,25 @@ def test_write_is_atomic(tmp_path, monkeypatch):
     lb.write(new, tmp_path, plots=False)
     assert (tmp_path / "leaderboard.md").read_bytes() != before["leaderboard.md"]
     assert sorted(os.listdir(tmp_path)) == sorted(lb.FILES)
+
+
+def test_unstartable_seeds_are_skipped_and_reported(monkeypatch):
+    from alkyl_gym.model import SteadyStateError
+
+    real = lb._rollout
+
+    def rollout(spec, scenario, seeds):
+        if 13 in seeds:  # as the env does when no steady state holds the drawn start
+            raise SteadyStateError("no physical steady state holds T=999 K")
+        return real(spec, scenario, seeds)
+
+    monkeypatch.setattr(lb, "_rollout", rollout)
+    monkeypatch.setattr(lb, "unstartable_seeds", lambda scenario, seeds: {13: "no steady state"})
+    res = lb.run_job(lb.PolicySpec("constant", "baseline"), "nominal", [1, 13, 2])
+    assert res.seeds == [1, 2] and res.skipped == {13: "no steady state"}
+    assert res.metrics["isec"].shape == (2,)
+    p = lb.Plan((lb.PolicySpec("constant", "baseline"),), ("nominal",), (1, 13, 2))
+    board = lb.aggregate(p, [res])
+    assert board.rows[0]["episodes"] == 2
+    assert board.meta["skipped_seeds"] == {"nominal": {"13": "no steady state"}}
+    assert "13 (no steady state)" in lb.to_markdown(board)
