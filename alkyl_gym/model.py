@@ -94,10 +94,12 @@ def _newton(
     return None
 
 
-def _integrate_to_steady(x0: np.ndarray, u: float, params: ReactorParams) -> np.ndarray:
-    """The robust fallback: march (L-stable Rodas3, large steps) for 100 residence times."""
+def _integrate_to_steady(
+    x0: np.ndarray, u: float, params: ReactorParams, residence_times: float = 100.0
+) -> np.ndarray:
+    """The robust fallback: march (L-stable Rodas3, large steps) for many residence times."""
     out = np.empty(N_STATES + 1)
-    horizon = 100.0 / params.theta
+    horizon = residence_times / params.theta
     status, *_ = _k.integrate(x0, u, params.packed, horizon, 0.0, 1e-8, 1e-14, 1.0, 10**6, out)
     if status != _k.OK:
         raise SteadyStateError(
@@ -113,9 +115,16 @@ def _steady_state_cached(u: float, params: ReactorParams) -> np.ndarray:
     jac = lambda z: _k.jac_kernel(z, u, params.packed)  # noqa: E731
     x = _newton(res, jac, guess)
     if x is None or not _is_physical(x):
-        x = _newton(res, jac, _integrate_to_steady(guess, u, params))
+        marched = _integrate_to_steady(guess, u, params)
+        x = _newton(res, jac, marched)
         if x is None or not _is_physical(x):
-            raise SteadyStateError(f"no physical steady state found at u={u!r} K")
+            # near a fold the approach is slow and Newton ill-conditioned: march much longer
+            marched = _integrate_to_steady(marched, u, params, residence_times=2000.0)
+            x = _newton(res, jac, marched)
+            if x is None or not _is_physical(x):
+                x = marched
+            if not _is_physical(x) or abs(res(x)[T_INDEX]) > 1e-8:
+                raise SteadyStateError(f"no physical steady state found at u={u!r} K")
     x.flags.writeable = False
     return x
 
@@ -210,21 +219,43 @@ def _nominal_grid() -> np.ndarray:
     return np.array(states)
 
 
+def _isothermal_state(T: float, params: ReactorParams, guess: np.ndarray) -> np.ndarray:
+    """Species at steady state with the reactor held at T: march with a jacket so strong (γ = 1e6)
+    that T stays within ~1e-7 K of the coolant. Robust where Newton is not (near the starvation
+    fold the species subsystem is strongly nonlinear); Newton then polishes the result."""
+    iso = params.replace(gamma=1.0e6)
+    x0 = guess.copy()
+    x0[T_INDEX] = T
+    out = np.empty(N_STATES + 1)
+    horizon = 200.0 / params.theta
+    status, *_ = _k.integrate(x0, T, iso.packed, horizon, 0.0, 1e-8, 1e-14, 1.0, 10**6, out)
+    if status != _k.OK:
+        raise SteadyStateError(
+            f"isothermal integration at T={T!r} K failed ({_k.STATUS_NAMES[status]})"
+        )
+    x = out[:N_STATES].copy()
+    x[T_INDEX] = T
+    return x
+
+
 @lru_cache(maxsize=4096)
 def _coolant_cached(T: float, params: ReactorParams) -> tuple[float, np.ndarray]:
-    # Newton from the nearest nominal state first: cheap, and it converges for the scenarios'
-    # parameter ranges; then from this plant's own long-run state; then via the forward problem.
+    # Newton from the nearest nominal state first: cheap, and it converges for most of the
+    # scenarios' parameter ranges; then from an isothermal march, which always gets close.
     near = _nominal_grid()[int(np.argmin(np.abs(_GRID - T)))]
     sol = _solve_coolant(T, params, near)
     if sol is None:
-        sol = _solve_coolant(T, params, _default_guess(params))
-    if sol is None:
-        guess = _default_guess(params)
-        eta0 = params.beta * _k.rates_kernel(guess, params.packed).sum()
-        u_est = T - (params.theta * (params.T_in - T) + eta0) / params.gamma
-        sol = _solve_coolant(T, params, steady_state(u_est, params))
-    if sol is None:
-        raise SteadyStateError(f"no physical steady state holds T={T!r} K")
+        # march from this plant's own operating state (the converting branch where the species
+        # subsystem is bistable, as it is near the kLaV starvation fold)
+        x_iso = _isothermal_state(T, params, _default_guess(params))
+        sol = _solve_coolant(T, params, x_iso)
+        if sol is None:
+            # Newton cannot polish (ill-conditioned near a fold): the march is the answer,
+            # to its own tolerance, with the coolant from the energy balance
+            eta = params.beta * _k.rates_kernel(x_iso, params.packed).sum()
+            sol = (T - (params.theta * (params.T_in - T) + eta) / params.gamma, x_iso)
     u, x = sol
+    if not _is_physical(x):
+        raise SteadyStateError(f"no physical steady state holds T={T!r} K")
     x.flags.writeable = False
-    return u, x
+    return float(u), x
