@@ -584,6 +584,14 @@ def _ci(row: dict[str, Any], metric: str, ratio: bool = False) -> str:
     return f"{_fmt(row[col], ratio)} [{_fmt(row[low], ratio)}, {_fmt(row[high], ratio)}]"
 
 
+def _setting(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, dict):
+        return "(" + ", ".join(f"{k}={_setting(x)}" for k, x in v.items()) + ")"
+    return str(v)
+
+
 def _label(row: dict[str, Any]) -> str:
     return f"{row['policy']} †" if row["privileged"] else row["policy"]
 
@@ -741,6 +749,13 @@ def to_markdown(lb: Leaderboard) -> str:
                 f"{100 * r['time_in_band_mean']:.0f} % | {_fmt(r['settling_time_mean'])} | "
                 f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % |"
             )
+    lines += ["", "## Controllers", "", "| policy | kind | settings |", "|---|---|---|"]
+    for name, rec in m["policies"].items():
+        kind = rec["kind"] + (", privileged †" if rec["privileged"] else "")
+        settings = ", ".join(f"{k}={_setting(v)}" for k, v in (rec["settings"] or {}).items())
+        if rec.get("path"):
+            settings = f"`{rec['path']}`" + (f"; {settings}" if settings else "")
+        lines.append(f"| {name} | {kind} | {settings or '–'} |")
     if m.get("skipped_seeds"):
         lines += ["", "Seeds skipped for every policy (the env cannot start their episode):", ""]
         lines += [
