@@ -30,6 +30,7 @@ def ship(run: str, name: str, best: bool = True) -> None:
         "scenario": config["scenario"],
         "seed": config["seed"],
         "timesteps": config.get("num_timesteps"),
+        "model_timesteps": config.get("shipped_model_timesteps", config.get("num_timesteps")),
         "wall_time_s": config.get("wall_time_s"),
         "best_validation_isec": round(float(config.get("best_validation_isec", float("nan"))), 2),
         "command": config["command"],

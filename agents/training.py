@@ -515,6 +515,11 @@ def export(run: str | Path, dest: str | Path, best: bool = True) -> Path:
     if (src / VECNORMALIZE_FILE).is_file():
         shutil.copy2(src / VECNORMALIZE_FILE, dest / VECNORMALIZE_FILE)
     config["shipped_model"] = "best (lowest validation ISEC)" if src != run else "final"
+    log = run / "logs" / "validation.csv"
+    if src != run and log.is_file():
+        rows = [r for r in csv.DictReader(log.open()) if r["best"] == "1"]
+        if rows:
+            config["shipped_model_timesteps"] = int(rows[-1]["timesteps"])
     (dest / CONFIG_FILE).write_text(yaml.safe_dump(config, sort_keys=False))
     if (run / "logs" / "validation.csv").is_file():
         shutil.copy2(run / "logs" / "validation.csv", dest / "validation.csv")
