@@ -52,10 +52,10 @@ REFERENCE = "observer_pi"
 #: The paper's controller with the paper's own tuning.
 PAPER = "observer_pi_paper"
 SPLIT = "test"
-#: Seeds per (policy, family) of the default run: the run takes about a minute for the five
-#: baselines on two cores (each job is one batched rollout, nearly as fast for 100 seeds as for
-#: 10); ``--episodes`` raises it for full statistics (docs/leaderboard.md).
-DEFAULT_EPISODES = 100
+#: Seeds per (policy, family) of the default run: about 70 s for the five baselines and two
+#: agents on two cores (a job is one batched rollout, so seeds are cheap); ``--episodes 2000``
+#: gives the full statistics (docs/leaderboard.md).
+DEFAULT_EPISODES = 300
 DEFAULT_WORKERS = 2
 QUICK_EPISODES = 3
 QUICK_SCENARIOS = ("nominal", "load")
@@ -317,6 +317,20 @@ def unstartable_seeds(scenario: str, seeds: Sequence[int]) -> dict[int, str]:
     return bad
 
 
+def _describe(policy: Any) -> dict[str, Any]:
+    """A controller's settings: its ``describe()``, or an agent's algorithm and window."""
+    describe = getattr(policy, "describe", None)
+    if callable(describe):
+        return dict(describe())
+    out: dict[str, Any] = {}
+    model = getattr(policy, "model", None)
+    if model is not None:
+        out["algo"] = type(model).__name__
+    if hasattr(policy, "history"):
+        out["history"] = policy.history
+    return out
+
+
 def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
     """Run ``spec`` on all ``seeds`` of ``scenario``'s test split in one batched rollout.
 
@@ -348,7 +362,6 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
         "setpoint": np.concatenate([[tr["setpoint"][0, 0]], tr["setpoint"][0, :n]]),
         "coolant": np.concatenate([[result.initial_coolant[0]], tr["coolant"][0, :n]]),
     }
-    describe = getattr(policy, "describe", None)
     return JobResult(
         policy=spec.name,
         kind=spec.kind,
@@ -358,7 +371,7 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
         metrics=episode_metrics(result),
         example=example,
         failures=[f for f in result.failure if f],
-        describe=describe() if callable(describe) else {},
+        describe=_describe(policy),
         wall_s=time.perf_counter() - start,
         skipped=skipped,
     )
@@ -403,33 +416,34 @@ def run(
     jobs = _jobs(p)
     results: list[JobResult] = []
     bar = tqdm(total=len(jobs), desc="leaderboard", unit="job", disable=not progress)
+
+    def done(res: JobResult) -> None:
+        results.append(res)
+        bar.set_postfix_str(f"{res.policy} on {res.scenario}")
+        bar.update()
+        if on_result is not None:
+            on_result(res)
+
     try:
         if workers == 1 or len(jobs) == 1:
             for spec, scen in jobs:
-                bar.set_postfix_str(f"{spec.name} on {scen}")
-                results.append(run_job(spec, scen, p.seeds))
-                bar.update()
+                done(run_job(spec, scen, p.seeds))
         else:
             import multiprocessing as mp
 
             # spawn: numba's thread pool and torch are not fork-safe; kernels are cached on disk
-            ctx = mp.get_context("spawn")
-            with ProcessPoolExecutor(
-                max_workers=min(workers, len(jobs)), mp_context=ctx, initializer=_worker_init
-            ) as pool:
-                futures = {pool.submit(run_job, spec, s, p.seeds): (spec, s) for spec, s in jobs}
-                try:
-                    for fut in as_completed(futures):
-                        res = fut.result()
-                        results.append(res)
-                        bar.set_postfix_str(f"{res.policy} on {res.scenario}")
-                        bar.update()
-                        if on_result is not None:
-                            on_result(res)
-                except BaseException:
-                    for f in futures:
-                        f.cancel()
-                    raise
+            pool = ProcessPoolExecutor(
+                max_workers=min(workers, len(jobs)),
+                mp_context=mp.get_context("spawn"),
+                initializer=_worker_init,
+            )
+            try:
+                futures = [pool.submit(run_job, spec, s, p.seeds) for spec, s in jobs]
+                for fut in as_completed(futures):
+                    done(fut.result())
+            finally:
+                # on an error or Ctrl-C, drop the queued jobs instead of running them out
+                pool.shutdown(wait=True, cancel_futures=True)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
@@ -582,6 +596,16 @@ def _ci(row: dict[str, Any], metric: str, ratio: bool = False) -> str:
     low = f"{metric}_ratio_ci_low" if ratio else f"{metric}_ci_low"
     high = f"{metric}_ratio_ci_high" if ratio else f"{metric}_ci_high"
     return f"{_fmt(row[col], ratio)} [{_fmt(row[low], ratio)}, {_fmt(row[high], ratio)}]"
+
+
+def _shown_path(path: str) -> str:
+    """``path`` relative to the repository when it lies inside it (the table reads the same on
+    every checkout)."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        return str(Path(path).resolve().relative_to(root))
+    except ValueError:
+        return path
 
 
 def _setting(v: Any) -> str:
@@ -754,7 +778,7 @@ def to_markdown(lb: Leaderboard) -> str:
         kind = rec["kind"] + (", privileged †" if rec["privileged"] else "")
         settings = ", ".join(f"{k}={_setting(v)}" for k, v in (rec["settings"] or {}).items())
         if rec.get("path"):
-            settings = f"`{rec['path']}`" + (f"; {settings}" if settings else "")
+            settings = f"`{_shown_path(rec['path'])}`" + (f"; {settings}" if settings else "")
         lines.append(f"| {name} | {kind} | {settings or '–'} |")
     if m.get("skipped_seeds"):
         lines += ["", "Seeds skipped for every policy (the env cannot start their episode):", ""]

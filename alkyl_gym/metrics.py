@@ -37,6 +37,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -132,9 +133,12 @@ class Estimate:
     ci_high: float
 
 
+@lru_cache(maxsize=4)
 def _resample_indices(n: int, n_resamples: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return rng.integers(0, n, size=(n_resamples, n))
+    # the same resamples for every metric and policy of a leaderboard: drawn once, read-only
+    idx = np.random.default_rng(seed).integers(0, n, size=(n_resamples, n))
+    idx.flags.writeable = False
+    return idx
 
 
 def _interval(samples: np.ndarray, confidence: float) -> tuple[float, float]:
