@@ -752,6 +752,7 @@ def to_markdown(lb: Leaderboard) -> str:
             label = _label(r)
             cells.append(_ci(r, "isec", True))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "## Per family"]
     for scen in scenarios:
         rec = m["scenarios"][scen]
         desc = rec["spec"].get("description", "")

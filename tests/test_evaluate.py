@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -118,6 +119,21 @@ def test_corrupt_model_file_exits_nonzero(capsys, tmp_path):
         evaluate.main(["--policies", str(bad), "--out", str(tmp_path / "out")])
     assert exc.value.code == 2
     assert "cannot load the model" in capsys.readouterr().err
+
+
+def test_corrupt_model_in_a_run_folder_exits_nonzero(capsys, tmp_path):
+    shipped = lb.known_policies()
+    agent = next((s for s in shipped.values() if s.kind == "agent"), None)
+    if agent is None:
+        pytest.skip("no shipped agent to copy")
+    run = tmp_path / "run"
+    shutil.copytree(agent.path, run)
+    (run / "model.zip").write_bytes(b"PK\x03\x04 truncated")
+    with pytest.raises(SystemExit) as exc:
+        evaluate.main(["--policies", str(run), "--out", str(tmp_path / "out")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "cannot load the model" in err and "corrupt" in err
 
 
 # ------------------------------------------------------------------ synthetic results
