@@ -21,3 +21,15 @@ agents:
     best_validation_isec: 363.54
     command: python train.py --algo ppo --scenario nominal,load,uncertain,noisy,delayed,cascade,startup,stress
       --seed 0 --timesteps 1000000 --history 8 --name ppo_all_h8_s0 --out runs/ --no-progress
+  sac_mixed:
+    path: sac_mixed
+    algo: sac
+    scenario: nominal,load,uncertain,startup
+    seed: 0
+    timesteps: 150000
+    model_timesteps: 100000
+    wall_time_s: 242.3
+    best_validation_isec: 343.5
+    command: python train.py --algo sac --scenario nominal,load,uncertain,startup
+      --seed 0 --timesteps 150000 --hyperparams gradient_steps=1 eval_freq=10000 --name
+      sac_mixed_150k_s0 --out runs/ --no-progress
