@@ -580,8 +580,8 @@ def _meta(
 def _fmt(x: float, ratio: bool = False) -> str:
     if x is None or not math.isfinite(x):
         return "–"
-    if ratio:
-        return f"{x:.2f}" if abs(x) < 100 else f"{x:.0f}"
+    if ratio:  # three decimals near 1, where wins and losses are decided
+        return f"{x:.3f}" if abs(x) < 10 else f"{x:.1f}" if abs(x) < 100 else f"{x:.0f}"
     ax = abs(x)
     if ax >= 100:
         return f"{x:,.0f}"
@@ -714,10 +714,17 @@ def to_markdown(lb: Leaderboard) -> str:
             "RL loses": "RL loses",
             "tie": "no clear winner (the interval spans 1)",
         }.get(v["verdict"], v["verdict"])
+        paper_txt = (
+            ""
+            if vp is None
+            else f" Against the paper's own tuning ({PAPER}) it scores {_fmt(vp.value, True)}× "
+            f"({_fmt(vp.ci_low, True)}–{_fmt(vp.ci_high, True)})."
+        )
         sentences.append(
             f"- **{scen}**: {how}. The best agent, {a['policy']}, scores ISEC "
             f"{_fmt(a['isec_mean'])}{ref_txt}: {_fmt(a['isec_ratio'], True)}× "
             f"(95 % CI {_fmt(a['isec_ratio_ci_low'], True)}–{_fmt(a['isec_ratio_ci_high'], True)})."
+            f"{paper_txt}"
         )
     if sentences:
         lines += ["", *sentences]
