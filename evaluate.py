@@ -71,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as err:
         print(f"evaluate.py: error: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"evaluate.py: interrupted; nothing in {args.out}/ was changed", file=sys.stderr)
+        return 130
     paths = leaderboard.write(board, args.out, plots=not args.no_plots)
     print(leaderboard.to_markdown(board))
     print(f"wrote {len(paths)} files to {args.out}/", file=sys.stderr)
