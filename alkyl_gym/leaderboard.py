@@ -577,12 +577,14 @@ def _meta(
 # ------------------------------------------------------------------------------ rendering
 
 
-def _fmt(x: float, ratio: bool = False) -> str:
+def _fmt(x: float, ratio: bool = False, like: float | None = None) -> str:
+    """``x`` to a precision set by its size (or by ``like``'s, so that an interval's bounds read
+    as its value does)."""
     if x is None or not math.isfinite(x):
         return "–"
+    ax = abs(x if like is None or not math.isfinite(like) else like)
     if ratio:  # three decimals near 1, where wins and losses are decided
-        return f"{x:.3f}" if abs(x) < 10 else f"{x:.1f}" if abs(x) < 100 else f"{x:.0f}"
-    ax = abs(x)
+        return f"{x:.3f}" if ax < 10 else f"{x:.1f}" if ax < 100 else f"{x:.0f}"
     if ax >= 100:
         return f"{x:,.0f}"
     if ax >= 10:
@@ -595,7 +597,8 @@ def _ci(row: dict[str, Any], metric: str, ratio: bool = False) -> str:
     col = f"{metric}_ratio" if ratio else f"{metric}_mean"
     low = f"{metric}_ratio_ci_low" if ratio else f"{metric}_ci_low"
     high = f"{metric}_ratio_ci_high" if ratio else f"{metric}_ci_high"
-    return f"{_fmt(row[col], ratio)} [{_fmt(row[low], ratio)}, {_fmt(row[high], ratio)}]"
+    v = row[col]
+    return f"{_fmt(v, ratio)} [{_fmt(row[low], ratio, v)}, {_fmt(row[high], ratio, v)}]"
 
 
 def _shown_path(path: str) -> str:
@@ -701,7 +704,8 @@ def to_markdown(lb: Leaderboard) -> str:
         vp_txt = (
             "–"
             if vp is None
-            else f"{_fmt(vp.value, True)} [{_fmt(vp.ci_low, True)}, {_fmt(vp.ci_high, True)}]"
+            else f"{_fmt(vp.value, True)} [{_fmt(vp.ci_low, True, vp.value)}, "
+            f"{_fmt(vp.ci_high, True, vp.value)}]"
         )
         lines.append(
             f"| {scen} | {a['policy']} | {_ci(a, 'isec')} | {_ci(a, 'isec', True)} | "
@@ -718,12 +722,13 @@ def to_markdown(lb: Leaderboard) -> str:
             ""
             if vp is None
             else f" Against the paper's own tuning ({PAPER}) it scores {_fmt(vp.value, True)}× "
-            f"({_fmt(vp.ci_low, True)}–{_fmt(vp.ci_high, True)})."
+            f"({_fmt(vp.ci_low, True, vp.value)}–{_fmt(vp.ci_high, True, vp.value)})."
         )
         sentences.append(
             f"- **{scen}**: {how}. The best agent, {a['policy']}, scores ISEC "
             f"{_fmt(a['isec_mean'])}{ref_txt}: {_fmt(a['isec_ratio'], True)}× "
-            f"(95 % CI {_fmt(a['isec_ratio_ci_low'], True)}–{_fmt(a['isec_ratio_ci_high'], True)})."
+            f"(95 % CI {_fmt(a['isec_ratio_ci_low'], True, a['isec_ratio'])}–"
+            f"{_fmt(a['isec_ratio_ci_high'], True, a['isec_ratio'])})."
             f"{paper_txt}"
         )
     if sentences:
