@@ -462,12 +462,19 @@ def _learn(
             )
         )  # fmt: skip
     t0 = time.perf_counter()
-    model.learn(
-        total_timesteps=int(hp["n_timesteps"]),
-        callback=CallbackList(callbacks),
-        reset_num_timesteps=reset,
-        progress_bar=progress_bar,
-    )
+    interrupted = False
+    try:
+        model.learn(
+            total_timesteps=int(hp["n_timesteps"]),
+            callback=CallbackList(callbacks),
+            reset_num_timesteps=reset,
+            progress_bar=progress_bar,
+        )
+    except KeyboardInterrupt:
+        # keep what was learnt: save below, so that --resume can continue from here
+        interrupted = True
+    finally:
+        logger.close()
     wall = time.perf_counter() - t0
     save_model(model, run)
     if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
@@ -477,6 +484,13 @@ def _learn(
     config["best_validation_isec"] = float(validation.best)
     _write_config(run, config)
     env.close()
+    if interrupted:
+        print(
+            f"{run}: interrupted at {model.num_timesteps} steps; model saved, continue with "
+            f"`python train.py --resume {run}`",
+            file=sys.stderr,
+        )
+        raise KeyboardInterrupt
     if verbose:
         print(
             f"{run}: {model.num_timesteps} steps in {wall:.0f} s; best validation ISEC "
@@ -583,4 +597,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TrainingError as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        return 130
     return 0

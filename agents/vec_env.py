@@ -207,10 +207,7 @@ class AlkylationSB3VecEnv(VecEnv):
                 if mask.any():
                     # Same-step autoreset: reset the ended reactors now rather than on the next
                     # call (AlkylationVectorEnv's next-step mode), so SB3 sees fresh observations.
-                    for i in np.nonzero(mask)[0]:
-                        part._reset_index(int(i))
-                    part._autoreset[mask] = False
-                    obs[a:b] = part._plant.observation()
+                    obs[a:b] = part.reset_done(mask)
             window = self.window.reset(obs, mask=dones)
         return window, rewards, dones, infos
 

@@ -688,9 +688,29 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         """The model a controller may know: the scenario's nominal plant (before uncertainty)."""
         return nominal_params(self.scenario)
 
+    @property
+    def episodes(self) -> list[Episode | None]:
+        """The episode each sub-env is running (its drawn scenario instance)."""
+        return list(self._plant.episodes)
+
     def _reset_index(self, i: int) -> None:
         ep = self.scenario.sample(self._rngs[i], n_steps=self.config.n_steps, dt=self.dt)
         self._plant.reset_one(i, ep)
+
+    def reset_done(self, mask: np.ndarray) -> np.ndarray:
+        """Reset the sub-envs in ``mask`` now (same-step autoreset), from their own RNG streams.
+
+        For adapters with SB3's semantics (reset in the step that ended the episode): call it
+        after a ``step`` whose ``terminated | truncated`` is ``mask``. Those sub-envs are then not
+        reset again on the next step. Returns the batch observation.
+        """
+        mask = np.asarray(mask, dtype=bool).reshape(self.num_envs)
+        if not self._rngs:
+            raise RuntimeError("call reset() before reset_done()")
+        for i in np.nonzero(mask)[0]:
+            self._reset_index(int(i))
+        self._autoreset[mask] = False
+        return self._plant.observation()
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         if seed is None:

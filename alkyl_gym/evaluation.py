@@ -104,7 +104,7 @@ def rollout(
     failure = [""] * n
     initial_temperature = np.asarray(info["temperature"], dtype=np.float64).copy()
     initial_coolant = np.asarray(info["coolant"], dtype=np.float64).copy()
-    scenario_values = [dict(ep.values) for ep in env._plant.episodes]
+    scenario_values = [dict(ep.values) for ep in env.episodes]
     scenario_name = str(info["scenario"][0])
     state = None
     episode_start = np.ones(n, dtype=bool)
