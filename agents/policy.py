@@ -121,7 +121,7 @@ def load_policy(path: str | Path, best: bool = False) -> AgentPolicy:
     """Load a run folder written by ``train.py`` as a policy.
 
     Args:
-        path: The run folder (or its ``model.zip``).
+        path: The run folder, its ``best/`` folder, or either's ``model.zip``.
         best: Load the best model kept by validation (``best/``) instead of the final one.
 
     Raises:
@@ -135,6 +135,9 @@ def load_policy(path: str | Path, best: bool = False) -> AgentPolicy:
         model_path, run = path, path.parent
         if run.name == BEST_DIR and not (run / CONFIG_FILE).is_file():
             run = run.parent
+    elif path.name == BEST_DIR and not (path / CONFIG_FILE).is_file():
+        # a run's best/ folder: the model validation kept, with the run's config one level up
+        run, model_path = path.parent, path / MODEL_FILE
     else:
         run = path
         model_path = path / BEST_DIR / MODEL_FILE if best else path / MODEL_FILE

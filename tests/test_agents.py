@@ -118,6 +118,11 @@ def test_train_save_load_predict(tmp_path, algo):
     actions, state = policy.predict(np.zeros((3, 3), dtype=np.float32))
     assert actions.shape == (3, 1) and np.all(np.abs(actions) <= 1.0)
     assert state.shape == (3, policy.history + 1, 3)
+    # the run's best/ folder loads as the best model, the same as best=True
+    obs = np.random.default_rng(0).uniform(-0.5, 0.5, (8, 3)).astype(np.float32)
+    by_folder, _ = load_policy(run / "best").predict(obs)
+    by_flag, _ = load_policy(run, best=True).predict(obs)
+    np.testing.assert_array_equal(by_folder, by_flag)
 
 
 def test_seeded_run_repeats_exactly(tmp_path):
