@@ -57,6 +57,7 @@ if ENV_ID not in _gym.registry:
         id=ENV_ID,
         entry_point="alkyl_gym.env:AlkylationEnv",
         vector_entry_point="alkyl_gym.env:AlkylationVectorEnv",
-        max_episode_steps=360,
+        # no max_episode_steps: the env truncates at its own episode_length / dt (360 steps by
+        # default), which a fixed TimeLimit would contradict for any other dt or episode_length
     )
 __all__ += ["ENV_ID", "AlkylationEnv", "AlkylationVectorEnv", "EnvConfig", "decode_observation"]

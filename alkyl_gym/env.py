@@ -8,6 +8,7 @@ is a batch of N, so the two cannot drift apart.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -104,7 +105,14 @@ class EnvConfig:
 
     def action_space(self) -> spaces.Box:
         if self.action_units == "kelvin":
-            return spaces.Box(self.u_low, self.u_high, shape=(1,), dtype=np.float32)
+            # float32 bounds inside [u_low, u_high], so that a request at the bound is not
+            # reported as saturated (float32(263.15) is 263.1499939)
+            low, high = np.float32(self.u_low), np.float32(self.u_high)
+            if float(low) < self.u_low:
+                low = np.nextafter(low, np.float32(np.inf))
+            if float(high) > self.u_high:
+                high = np.nextafter(high, np.float32(-np.inf))
+            return spaces.Box(low, high, shape=(1,), dtype=np.float32)
         return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
     def action_to_coolant(self, action: np.ndarray) -> np.ndarray:
@@ -243,7 +251,8 @@ def _step_row(i, u_req, x, k, s, setpoint, noise, T_buf, y_hist, base_p, sched, 
     u_sat = min(max(u_req, c[_C_ULOW]), c[_C_UHIGH])
     sm = s[i, _S_STEPMAX]
     u_cmd = min(max(u_sat, u_prev - sm), u_prev + sm)
-    # first-order refrigeration lag: the integrator holds the exact interval mean
+    # first-order refrigeration lag: the integrator holds the lagged coolant's exact interval
+    # mean (an approximation of the exponential approach within the interval; tau >= 10 s)
     gap = s[i, _S_UDEL] - u_cmd
     u_eff = u_cmd + gap * s[i, _S_LAGMEAN]
     s[i, _S_UDEL] = u_cmd + gap * s[i, _S_LAGDECAY]
@@ -539,7 +548,8 @@ class AlkylationEnv(gym.Env):
     t = 0.
 
     ## Episode End
-    Truncation after 3600 s (360 steps, ``max_episode_steps``). Termination when the true
+    Truncation after ``episode_length`` = 3600 s (360 steps), by the env itself, so that it holds
+    for any ``dt`` (``gymnasium.make``'s ``max_episode_steps`` may still cut it shorter). Termination when the true
     temperature leaves ``safe_band`` (263–303 K), with a penalty (in the reward and in
     ``info["penalty"]``) equal to the cost of staying at the band's edge for the rest of the
     episode, so running away never pays. An integrator failure truncates with
@@ -628,8 +638,10 @@ class AlkylationEnv(gym.Env):
         rec = plant.rec[0]
         reward = -(info["isec"] + info["penalty"]) / cfg.reward_scale
         terminated = rec[_R_TERMINATED] != 0.0
-        truncated = rec[_R_FAILED] != 0.0
-        if truncated:
+        failed = rec[_R_FAILED] != 0.0
+        # the env ends its episodes itself, at episode_length / dt (no fixed TimeLimit)
+        truncated = failed or (not terminated and plant.k[0] >= cfg.n_steps)
+        if failed:
             info["failure"] = plant.failure(0)
         if self.render_mode is not None:
             self._trace.append(
@@ -715,8 +727,8 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         if seed is None:
             seeds = [None] * self.num_envs
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
+        elif isinstance(seed, numbers.Integral):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
         else:
             seeds = list(seed)
             if len(seeds) != self.num_envs:

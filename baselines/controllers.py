@@ -299,9 +299,9 @@ def identify_fopdt(
         raise ValueError(f"step {step!r} K from {u0:.3f} K leaves the coolant bounds")
     T = [float(info["temperature"])]
     for _ in range(n):
-        _, _, term, trunc, info = env.step(np.array([u0 + step]))
+        _, _, term, _, info = env.step(np.array([u0 + step]))
         T.append(float(info["temperature"]))
-        if term or trunc:
+        if term or "failure" in info:
             raise RuntimeError("step test left the safe band or failed")
     T_arr = np.asarray(T)
     t = dt * np.arange(n + 1)

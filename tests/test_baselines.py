@@ -42,7 +42,8 @@ def run_episode(policy, cfg, setpoint, schedule=None, T0=T_REF):
         kw = {"info": {"state": info["state"][None, :]}} if policy.uses_info else {}
         action, state = policy.predict(obs, state, np.array([k == 0]), True, **kw)
         obs, _, term, trunc, info = env.step(action)
-        assert not (term or trunc), f"episode ended at step {k}"
+        # the episode ends (truncates) at its last interval and not before
+        assert not term and trunc == (k == cfg.n_steps - 1), f"episode ended at step {k}"
         out["T"].append(info["temperature"])
         out["eta"].append(info["heat_generation"])
         out["u"].append(info["coolant"])

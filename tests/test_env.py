@@ -140,7 +140,7 @@ def test_make_without_import_in_fresh_process() -> None:
         "env = gym.make('alkyl_gym:Alkylation-v0')\n"
         "obs, info = env.reset(seed=0)\n"
         "obs, r, te, tr, info = env.step(env.action_space.sample())\n"
-        "assert env.spec.max_episode_steps == 360 and env.unwrapped.dt == 10.0\n"
+        "assert env.unwrapped.config.n_steps == 360 and env.unwrapped.dt == 10.0\n"
         "print('ok', obs.shape)\n"
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -148,7 +148,7 @@ def test_make_without_import_in_fresh_process() -> None:
     assert res.stdout.strip() == "ok (3,)"
 
 
-def test_make_registers_time_limit() -> None:
+def test_make_ends_the_episode_at_3600_s() -> None:
     env = gym.make("Alkylation-v0")
     env.reset(seed=3)
     steps = 0
@@ -158,6 +158,26 @@ def test_make_registers_time_limit() -> None:
         steps += 1
     assert truncated and not terminated and steps == N_STEPS
     assert env.unwrapped.dt * steps == EnvConfig().episode_length
+
+
+def test_episode_length_and_dt_set_the_end() -> None:
+    # the bare env ends the episode at episode_length itself, without gymnasium's TimeLimit
+    env = AlkylationEnv(episode_length=600.0)
+    env.reset(seed=0)
+    steps, truncated = 0, False
+    while not truncated:
+        _, _, terminated, truncated, _ = env.step(np.zeros(1, dtype=np.float32))
+        assert not terminated
+        steps += 1
+    assert steps == 60
+    # through gymnasium.make, another dt keeps the 3600 s episode
+    env = gym.make("Alkylation-v0", dt=5.0)
+    env.reset(seed=0)
+    steps, truncated = 0, False
+    while not truncated:
+        _, _, _, truncated, _ = env.step(np.zeros(1, dtype=np.float32))
+        steps += 1
+    assert steps == 720
 
 
 # --- determinism and pickling -----------------------------------------------------------------
@@ -308,8 +328,15 @@ def test_saturation_flagged_and_clipped(action: float, expected: float) -> None:
 
 def test_kelvin_actions() -> None:
     env = AlkylationEnv(action_units="kelvin")
-    assert env.action_space.low[0] == np.float32(263.15)
-    assert env.action_space.high[0] == np.float32(288.15)
+    # the float32 bounds lie inside the coolant range, within one float32 ulp of it
+    low, high = env.action_space.low[0], env.action_space.high[0]
+    assert 263.15 <= low <= np.nextafter(np.float32(263.15), np.float32(300))
+    assert np.nextafter(np.float32(288.15), np.float32(0)) <= high <= 288.15
+    env.reset(seed=0)
+    for bound in (env.action_space.low, env.action_space.high):
+        _, _, _, _, info = env.step(bound)
+        assert not info["saturated"], bound  # a request at the action bound is not saturated
+        assert abs(info["coolant_command"] - float(bound[0])) < 1e-9
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([270.0], dtype=np.float32))
     assert info["coolant_requested"] == 270.0 and info["coolant_command"] == 270.0

@@ -112,7 +112,7 @@ def _startup(split: str) -> dict:
 def _stress(split: str) -> dict:
     train = split == "train"
     unc = _uncertain(split)["uncertainty"]
-    # the approach to the kLaV starvation regime (≈ 4.5e-4 1/s): train stays above 5e-4,
+    # the approach to the kLaV starvation regime (≈ 4.79e-4 1/s at the defaults): train stays above 5e-4,
     # test goes past it to 4e-4
     unc = Uncertainty(
         A_factor=unc.A_factor,

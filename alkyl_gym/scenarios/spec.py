@@ -104,7 +104,7 @@ class Uncertainty:
     distribution (drawn independently for each of the 17 reactions) or a list of 17, in Table A.1's
     order. Shifted activation energies are floored at 0 (the hydride transfers have ``E = 0``).
     ``beta_factor``, ``gamma_factor`` (fouling: < 1) and ``kLaV_factor`` multiply those parameters.
-    Below ``kLaV`` ≈ 4.5e-4 1/s the chain starves and the reactor falls to low conversion.
+    Below ``kLaV`` ≈ 4.79e-4 1/s (at the defaults) the chain starves and the reactor falls to low conversion.
     """
 
     A_factor: Dist | tuple[Dist, ...] = ONE
