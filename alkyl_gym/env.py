@@ -52,6 +52,14 @@ class EnvConfig:
     solver: SolverOptions = field(default_factory=SolverOptions)
 
     def __post_init__(self) -> None:
+        for name in ("dt", "episode_length", "u_low", "u_high", "rho", "reward_scale"):
+            v = getattr(self, name)
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+                raise ValueError(f"`{name}` must be a real number, got {v!r}")
+        if len(tuple(self.safe_band)) != 2:
+            raise ValueError(f"`safe_band` must be (low, high), got {self.safe_band!r}")
+        if not isinstance(self.solver, SolverOptions):
+            raise ValueError(f"`solver` must be a SolverOptions, got {self.solver!r}")
         for name in ("dt", "episode_length", "reward_scale"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):

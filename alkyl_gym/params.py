@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -45,7 +46,7 @@ class ReactorParams:
     def __post_init__(self) -> None:
         for name in (*_POSITIVE, *_NONNEGATIVE):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
                 raise ValueError(f"`{name}` must be a real number, got {value!r}")
             if not math.isfinite(value):
                 raise ValueError(f"`{name}` must be finite, got {value!r}")
@@ -55,7 +56,12 @@ class ReactorParams:
                 raise ValueError(f"`{name}` must be >= 0 (a concentration), got {value!r}")
             object.__setattr__(self, name, float(value))
         for name in ("A", "E"):
-            values = tuple(float(v) for v in getattr(self, name))
+            try:
+                values = tuple(float(v) for v in getattr(self, name))
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"`{name}` must be {N_REACTIONS} real numbers, got {getattr(self, name)!r}"
+                ) from None
             if len(values) != N_REACTIONS:
                 raise ValueError(f"`{name}` must have {N_REACTIONS} entries, got {len(values)}")
             for rx, v in zip(REACTION_NAMES, values):

@@ -500,3 +500,17 @@ def test_config_validation_and_unknown_arguments() -> None:
 def test_nominal_params_is_the_scenario_nominal() -> None:
     assert AlkylationEnv().nominal_params == DEFAULT_PARAMS
     assert alkyl_gym.ENV_ID == "Alkylation-v0"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"dt": "10"}, "dt"),
+        ({"safe_band": (1.0, 2.0, 3.0)}, "safe_band"),
+        ({"solver": 3}, "solver"),
+    ],
+    ids=["dt_string", "band_three", "solver_int"],
+)
+def test_config_type_errors_name_the_field(kwargs: dict, field: str) -> None:
+    with pytest.raises(ValueError, match=f"`{field}`"):
+        EnvConfig(**kwargs)

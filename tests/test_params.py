@@ -174,3 +174,12 @@ def test_from_packed_validates() -> None:
     p[5] = -0.01  # gamma
     with pytest.raises(ValueError, match="`gamma`"):
         ReactorParams.from_packed(p)
+
+
+def test_numpy_scalars_are_accepted_and_non_numbers_named() -> None:
+    p = ReactorParams(theta=np.float32(1e-3), x_h=np.int64(800))
+    assert isinstance(p.theta, float) and p.x_h == 800.0
+    with pytest.raises(ValueError, match="`A` must be 17 real numbers"):
+        ReactorParams(A=("x",) * 17)
+    with pytest.raises(ValueError, match="`gamma` must be a real number"):
+        ReactorParams(gamma=np.True_)
