@@ -12,14 +12,15 @@ metric               unit    definition
                              edge for the rest of the episode) so that running away never pays
 ``ise``              K² s    Σ ``info["ise"]``: the solver's ∫ (T − T_ref)² dt, no penalty
 ``isc``              K² s    Σ ``info["isc"]``: ρ Σ (u_k − u_{k−1})² dt, no penalty
-``iae``              K s     Σ |e_k| dt, from the samples (rectangle rule, not the solver); a
-                             terminated episode keeps its last |e| for the intervals not run
+``iae``              K s     Σ |e_k| dt, from the samples (rectangle rule, not the solver); an
+                             episode cut short (terminated, or an integrator failure) keeps its
+                             last |e| for the intervals not run
 ``max_abs_error``    K       max |e_k| over the samples run
 ``time_in_band``     –       fraction of the N samples with |e_k| ≤ 1 K (the plant's operating
                              spec); samples after a termination count as outside
 ``settling_time``    s       the time of the last sample outside ±0.5 K (0 if every sample is
                              inside): from then on the error stays within 0.5 K. An episode that
-                             ends outside the band, or terminates, never settled and scores the
+                             ends outside the band, terminates or fails never settled and scores the
                              episode length N dt. With a setpoint step (``startup``) this is the
                              settling after the last step.
 ``saturated``        –       fraction of the intervals run with the coolant request saturated
@@ -100,14 +101,17 @@ def episode_metrics(rollout: Rollout) -> dict[str, np.ndarray]:
     def total(key: str) -> np.ndarray:
         return np.where(ran, tr[key], 0.0).sum(axis=1)
 
-    iae = np.nansum(err, axis=1) * dt + np.where(terminated, last_err * not_run * dt, 0.0)
+    # an episode cut short (left the band, or the integrator failed) keeps its last error for
+    # the rest of the episode and never settles, so that ending early never scores better
+    cut = terminated | failed
+    iae = np.nansum(err, axis=1) * dt + np.where(cut, last_err * not_run * dt, 0.0)
     in_band = (np.where(ran, err, np.inf) <= BAND).sum(axis=1) / n_steps
     # index of the last sample outside the settling band, -1 if none
     outside = np.where(ran, err > SETTLING_BAND, False)
     last_out = np.where(outside.any(axis=1), n_steps - 1 - np.argmax(outside[:, ::-1], axis=1), -1)
     settling = (last_out + 1) * dt
     settling = np.where(last_out == -1, 0.0, settling)
-    never = terminated | (last_err > SETTLING_BAND)
+    never = cut | (last_err > SETTLING_BAND)
     settling = np.where(never, n_steps * dt, settling)
     saturated = np.where(ran, tr["saturated"], 0.0).sum(axis=1) / length
     return {

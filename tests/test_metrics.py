@@ -19,7 +19,7 @@ from alkyl_gym.metrics import (
 DT = 10.0
 
 
-def make_rollout(errors, *, length=None, terminated=None, **traces) -> Rollout:
+def make_rollout(errors, *, length=None, terminated=None, failed=None, **traces) -> Rollout:
     """A rollout whose temperature is 283 K + ``errors`` (rows: episodes); other traces given or 0."""
     errors = np.atleast_2d(np.asarray(errors, dtype=float))
     n, steps = errors.shape
@@ -38,7 +38,7 @@ def make_rollout(errors, *, length=None, terminated=None, **traces) -> Rollout:
         traces=tr,
         length=length,
         terminated=np.zeros(n, bool) if terminated is None else np.asarray(terminated),
-        failed=np.zeros(n, bool),
+        failed=np.zeros(n, bool) if failed is None else np.asarray(failed),
         failure=[""] * n,
         initial_temperature=np.full(n, 283.0),
         initial_coolant=np.full(n, 273.7),
@@ -137,3 +137,13 @@ def test_summarize_columns():
     assert list(no_ref) == summary_columns(with_ratio=False)
     assert not any(k.endswith("_ratio") for k in no_ref)
     assert set(RATIO_METRICS) < set(METRIC_NAMES)
+
+
+def test_integrator_failure_never_scores_better_than_running_on():
+    # failed after 2 of 4 intervals with a small error: held for the rest, never settled
+    r = make_rollout([[0.2, 0.2, 0.0, 0.0]], length=[2], failed=[True])
+    m = episode_metrics(r)
+    assert m["failed"][0] == 1.0 and m["terminated"][0] == 0.0
+    assert m["iae"][0] == pytest.approx(4 * 0.2 * DT)
+    assert m["settling_time"][0] == 4 * DT
+    assert m["time_in_band"][0] == pytest.approx(2 / 4)
