@@ -31,6 +31,7 @@ from alkyl_gym.env import AlkylationVectorEnv, EnvConfig
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.params import DEFAULT_PARAMS, ReactorParams
 from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds
+from baselines import analysis
 from baselines.controllers import (
     BaselinePolicy,
     ConstantCoolant,
@@ -94,26 +95,13 @@ class StackedPolicy:
 def sampled_spectral_radius(
     Kc: float, L: float, dt: float, params: ReactorParams = DEFAULT_PARAMS
 ) -> float:
-    """Spectral radius of the observer-PI loop sampled at ``dt`` on ``dT/dt = θ(T_in−T) + η − γ(T−u)``.
+    """Spectral radius of the observer-PI loop sampled at ``dt`` (> 1: unstable).
 
-    State ``(T_k, x̂2_k, η̂_k)``; the plant and the observer are both integrated exactly over the
-    interval with ``(y_k, u_k)`` held, as :class:`ObserverPI` does. η is held constant (the
-    feed, not the temperature, sets it), so this is the loop's linear part; > 1 means unstable.
+    The loop of :func:`baselines.analysis.sampled_loop`: ``dT/dt = θ(T_in−T) + η − γ(T−u)`` with
+    η held constant (the feed, not the temperature, sets it), plant and observer integrated
+    exactly over each interval with ``(y_k, u_k)`` held, as :class:`ObserverPI` does.
     """
-    ctrl = ObserverPI(Kc=Kc, L=L, config=EnvConfig(dt=dt), params=params, eta_hat0=0.0)
-    th, g = params.theta, params.gamma
-    a = math.exp(-(th + g) * dt)
-    c = (1.0 - a) / (th + g)
-    # u_k = ku_T T_k + ku_eta η̂_k + const
-    ku_T = (g + th + Kc) / g
-    ku_eta = -1.0 / g
-    M = np.zeros((3, 3))
-    M[0, 0] = a + c * g * ku_T
-    M[0, 2] = c * g * ku_eta
-    by, bu = ctrl._by, ctrl._bu
-    M[1:, 1:] = ctrl.Phi + ctrl.Gamma @ np.outer(bu, [0.0, ku_eta])
-    M[1:, 0] = ctrl.Gamma @ (by + bu * ku_T)
-    return float(np.max(np.abs(np.linalg.eigvals(M))))
+    return analysis.spectral_radius(Kc, L, dt, params)
 
 
 def _points(name: str) -> list[dict[str, Any]]:
