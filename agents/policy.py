@@ -11,7 +11,7 @@ from __future__ import annotations
 import pickle
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import yaml
@@ -72,7 +72,8 @@ class AgentPolicy:
     def normalize(self, window: np.ndarray) -> np.ndarray:
         if self.obs_mean is None:
             return window.astype(np.float32)
-        z = (window - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
+        obs_var = cast(np.ndarray, self.obs_var)  # given together with obs_mean
+        z = (window - self.obs_mean) / np.sqrt(obs_var + self.epsilon)
         return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def predict(

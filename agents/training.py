@@ -31,7 +31,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import yaml
@@ -40,6 +40,8 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from agents.policy import (
@@ -184,8 +186,9 @@ def policy_of(model: BaseAlgorithm, history: int, name: str = "agent") -> AgentP
     """The model with its env's current VecNormalize statistics, as the leaderboard will see it."""
     vn = model.get_vec_normalize_env()
     if vn is not None and vn.norm_obs:
+        rms = cast(RunningMeanStd, vn.obs_rms)  # a Box observation: one RunningMeanStd
         return AgentPolicy(
-            model, history, vn.obs_rms.mean.copy(), vn.obs_rms.var.copy(), vn.clip_obs,
+            model, history, rms.mean.copy(), rms.var.copy(), vn.clip_obs,
             vn.epsilon, name=name,
         )  # fmt: skip
     return AgentPolicy(model, history, name=name)
@@ -328,7 +331,9 @@ def _set_threads(hp: dict[str, Any]) -> None:
     torch.set_num_threads(int(hp["torch_threads"]))
     # one numba thread: on a shared two-core machine the batched engine's OpenMP region waits
     # on a busy core and runs several times slower than a single thread
-    numba.set_num_threads(min(int(hp["numba_threads"]), numba.config.NUMBA_NUM_THREADS))
+    # numba.config sets NUMBA_NUM_THREADS at import (from the environment); its stubs lack it
+    max_threads: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+    numba.set_num_threads(min(int(hp["numba_threads"]), max_threads))
 
 
 def _jsonable(hp: dict[str, Any]) -> dict[str, Any]:
@@ -433,7 +438,7 @@ def _learn(
                 f"cannot resume: corrupt model file {str(run / MODEL_FILE)!r}: {exc}"
             ) from exc
         if (run / REPLAY_BUFFER_FILE).is_file() and hasattr(model, "replay_buffer"):
-            model.load_replay_buffer(run / REPLAY_BUFFER_FILE)
+            cast(OffPolicyAlgorithm, model).load_replay_buffer(run / REPLAY_BUFFER_FILE)
         # a fresh, reproducible episode stream for the continuation
         model.set_random_seed(seed + model.num_timesteps)
         env.seed(seed * SEED_STRIDE + model.num_timesteps)
@@ -441,7 +446,7 @@ def _learn(
     else:
         model = cls(
             hp["policy"], env, seed=seed, device="cpu", verbose=0,
-            **algo_kwargs(algo, hp, env.action_space.shape[0]),
+            **algo_kwargs(algo, hp, cast("tuple[int, ...]", env.action_space.shape)[0]),
         )  # fmt: skip
         env.seed(seed * SEED_STRIDE)
         reset = True
@@ -453,7 +458,7 @@ def _learn(
     best = float(config.get("best_validation_isec", np.inf))
     validation = ValidationCallback(run, scenario, hp, best=best)
     validation.verbose = verbose
-    callbacks = [validation]
+    callbacks: list[BaseCallback] = [validation]
     if int(hp["checkpoint_freq"]) > 0:
         callbacks.append(
             CheckpointCallback(
@@ -478,7 +483,7 @@ def _learn(
     wall = time.perf_counter() - t0
     save_model(model, run)
     if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
-        model.save_replay_buffer(run / REPLAY_BUFFER_FILE)
+        cast(OffPolicyAlgorithm, model).save_replay_buffer(run / REPLAY_BUFFER_FILE)
     config["num_timesteps"] = int(model.num_timesteps)
     config["wall_time_s"] = round(float(config.get("wall_time_s", 0.0)) + wall, 1)
     config["best_validation_isec"] = float(validation.best)

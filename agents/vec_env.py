@@ -17,7 +17,7 @@ trained policy runs on the env as the leaderboard makes it, keeping its window i
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -161,7 +161,8 @@ class AlkylationSB3VecEnv(VecEnv):
         obs = []
         self.reset_infos = []
         for part, a, b in zip(self.parts, self.offsets[:-1], self.offsets[1:]):
-            o, info = part.reset(seed=None if seeds is None else seeds[a:b])
+            # all seeded or none (checked above)
+            o, info = part.reset(seed=None if seeds is None else cast("list[int]", seeds[a:b]))
             obs.append(o)
             self.reset_infos += [{"scenario": str(s)} for s in info["scenario"]]
         self._reset_seeds()

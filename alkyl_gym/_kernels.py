@@ -8,6 +8,8 @@ parameter vector ``p`` (``params.N_PARAMS``,). The public, validated API is in
 
 from __future__ import annotations
 
+from typing import TypedDict
+
 import numba as nb
 import numpy as np
 
@@ -59,7 +61,14 @@ for _j in range(NR):
     if STOICH[IC4, _j] < 0:
         _ZOTHER[_j] = _REACT[_j, 0] if _REACT[_j, 1] == IC4 else _REACT[_j, 1]
 
-_JIT = dict(cache=True, nogil=True)
+
+class _JitOptions(TypedDict):
+    cache: bool
+    nogil: bool
+
+
+# typed, so that ``nb.njit(**_JIT)`` matches numba's keyword-only overload
+_JIT: _JitOptions = {"cache": True, "nogil": True}
 
 
 @nb.njit(**_JIT)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numba as nb
@@ -392,9 +392,12 @@ class PlantBatch:
             raise ValueError(f"episode has {episode.n_steps} intervals, the env needs {ns}")
         if episode.initial_state is not None:
             x0 = episode.initial_state
-            u0 = float(episode.initial_coolant)
+            # Episode guarantees a coolant with an initial state, a temperature without one
+            u0 = float(cast(float, episode.initial_coolant))
         else:
-            u0, x0 = coolant_for_temperature(episode.initial_temperature, episode.params)
+            u0, x0 = coolant_for_temperature(
+                cast(float, episode.initial_temperature), episode.params
+            )
         self.episodes[i] = episode
         self._scenarios[i] = episode.scenario
         self.x[i] = x0
@@ -485,7 +488,7 @@ class PlantBatch:
         vals = self.rec[i].tolist()
         d.update(zip(_REC_KEYS, vals))
         d["saturated"] = vals[_R_SAT] != 0.0
-        d["scenario"] = self.episodes[i].scenario
+        d["scenario"] = cast(Episode, self.episodes[i]).scenario  # set by reset_one
         return d
 
 
@@ -734,11 +737,12 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         if seed is None:
-            seeds = [None] * self.num_envs
+            seeds: list[int | None] = [None] * self.num_envs
         elif isinstance(seed, numbers.Integral):
             seeds = [int(seed) + i for i in range(self.num_envs)]
         else:
-            seeds = list(seed)
+            # a sequence: mypy does not narrow ``int`` out through ``numbers.Integral``
+            seeds = list(cast("list[int]", seed))
             if len(seeds) != self.num_envs:
                 raise ValueError(f"need {self.num_envs} seeds, got {len(seeds)}")
         self._rngs = [seeding.np_random(s)[0] for s in seeds]

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 
 from alkyl_gym.env import AlkylationVectorEnv, EnvConfig
+from alkyl_gym.episode import Episode
 from alkyl_gym.scenarios import Scenario
 
 #: Per-step fields recorded from ``info`` (arrays of shape (n_episodes, n_steps)).
@@ -42,6 +43,20 @@ class Policy(Protocol):
         state: Any = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]: ...
+
+
+class _InfoPolicy(Protocol):
+    """A policy with ``uses_info = True``: ``predict`` also takes the env's info dict."""
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+        *,
+        info: dict[str, Any],
     ) -> tuple[np.ndarray, Any]: ...
 
 
@@ -104,13 +119,16 @@ def rollout(
     failure = [""] * n
     initial_temperature = np.asarray(info["temperature"], dtype=np.float64).copy()
     initial_coolant = np.asarray(info["coolant"], dtype=np.float64).copy()
-    scenario_values = [dict(ep.values) for ep in env.episodes]
+    # every sub-env runs an episode after reset
+    scenario_values = [dict(ep.values) for ep in cast("list[Episode]", env.episodes)]
     scenario_name = str(info["scenario"][0])
     state = None
     episode_start = np.ones(n, dtype=bool)
     for t in range(n_steps):
         if uses_info:
-            action, state = policy.predict(obs, state, episode_start, True, info=info)
+            action, state = cast(_InfoPolicy, policy).predict(
+                obs, state, episode_start, True, info=info
+            )
         else:
             action, state = policy.predict(
                 obs, state=state, episode_start=episode_start, deterministic=True

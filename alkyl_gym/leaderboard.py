@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -115,7 +115,7 @@ def _load_agent(path: str | Path) -> Any:
 def _check_agent(spec: PolicySpec) -> None:
     """Load an agent once up front, so a corrupt file fails before an hour of rollouts."""
     try:
-        _load_agent(spec.path)
+        _load_agent(cast(str, spec.path))  # an agent spec always has a path
     except FileNotFoundError as err:
         raise FileNotFoundError(f"policy {spec.name!r}: no model at {spec.path}: {err}") from None
     except Exception as err:
@@ -184,7 +184,7 @@ def make_policy(spec: PolicySpec, env: Any) -> Any:
         import baselines
 
         return baselines.make_policy(spec.name, env)
-    return _load_agent(spec.path)
+    return _load_agent(cast(str, spec.path))  # an agent spec always has a path
 
 
 # ------------------------------------------------------------------------------ scenarios
@@ -524,7 +524,7 @@ def _meta(
     from alkyl_gym.env import EnvConfig
 
     dirty = _git("status", "--porcelain", "--untracked-files=no")
-    first = {}
+    first: dict[str, JobResult] = {}
     for res in results:
         first.setdefault(res.policy, res)
     policies = {

@@ -39,7 +39,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -217,7 +217,7 @@ def summarize(
     """One flat row of aggregates: ``{m}_mean``, ``{m}_ci_low``, ``{m}_ci_high`` for every metric
     and, with a ``reference`` on the same seeds, ``{m}_ratio``, ``{m}_ratio_ci_low`` and
     ``{m}_ratio_ci_high`` for the cost metrics (:data:`RATIO_METRICS`)."""
-    kw = dict(n_resamples=n_resamples, confidence=confidence, seed=seed)
+    kw: dict[str, Any] = dict(n_resamples=n_resamples, confidence=confidence, seed=seed)
     row: dict[str, float] = {}
     for name in METRIC_NAMES:
         est = bootstrap_mean(per_episode[name], **kw)

@@ -7,6 +7,7 @@ import math
 import numbers
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -86,7 +87,7 @@ class ReactorParams:
         p.flags.writeable = False
         return p
 
-    def replace(self, **changes: object) -> ReactorParams:
+    def replace(self, **changes: Any) -> ReactorParams:
         """Shorthand for :func:`dataclasses.replace`."""
         return dataclasses.replace(self, **changes)
 

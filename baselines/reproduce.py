@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import matplotlib
 
@@ -23,6 +24,7 @@ import numpy as np
 
 from alkyl_gym.env import AlkylationVectorEnv, EnvConfig
 from alkyl_gym.params import DEFAULT_PARAMS
+from alkyl_gym.scenarios.distributions import Fixed
 from alkyl_gym.scenarios.spec import Scenario
 from baselines import analysis as an
 from baselines.controllers import ObserverPI, nominal_heat_generation
@@ -35,7 +37,9 @@ DPI = 100
 
 #: The paper gives no initial condition: start at the nominal steady state holding 283 K.
 PAPER_SCENARIO = Scenario(
-    name="paper", description="nominal plant at the 283 K steady state", initial_temperature=283.0
+    name="paper",
+    description="nominal plant at the 283 K steady state",
+    initial_temperature=Fixed(283.0),
 )
 
 
@@ -68,7 +72,7 @@ def run_grid(
         for i, pol in enumerate(policies):
             a, states[i] = pol.predict(obs[i : i + 1], states[i], np.array([k == 0]))
             actions[i] = a[0]
-            eta_hat[i, k] = ObserverPI.eta_hat(states[i])[0]
+            eta_hat[i, k] = ObserverPI.eta_hat(cast(np.ndarray, states[i]))[0]
         obs, _, term, trunc, info = env.step(actions)
         T[:, k + 1] = info["temperature"]
         u[:, k] = info["coolant"]

@@ -16,6 +16,7 @@ the others.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -182,7 +183,12 @@ Dist = Fixed | Uniform | LogUniform | RandInt | Mixture
 ZERO = Fixed(0.0)
 ONE = Fixed(1.0)
 
-_KINDS = {"uniform": Uniform, "loguniform": LogUniform, "randint": RandInt}
+# RandInt takes the float pair too: it checks the values are whole and converts them
+_KINDS: dict[str, Callable[..., Dist]] = {
+    "uniform": Uniform,
+    "loguniform": LogUniform,
+    "randint": RandInt,
+}
 
 
 def as_dist(spec: object, path: str) -> Dist:

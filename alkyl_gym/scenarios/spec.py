@@ -203,7 +203,9 @@ class Scenario:
             )
         if not isinstance(self.description, str):
             raise ValueError(f"`description` must be a string, got {self.description!r}")
-        params = dict(self.params.items() if isinstance(self.params, Mapping) else self.params)
+        params: dict[str, Any] = dict(
+            self.params.items() if isinstance(self.params, Mapping) else self.params
+        )
         _check_keys("params", params, _SCALAR_PARAMS)
         try:
             ReactorParams(**params)
@@ -243,7 +245,8 @@ class Scenario:
     @property
     def nominal_params(self) -> ReactorParams:
         """The plant a controller may know: :attr:`params` applied, before uncertainty and profiles."""
-        return ReactorParams(**dict(self.params))
+        params: dict[str, Any] = dict(self.params)
+        return ReactorParams(**params)
 
     def draw(self, rng: np.random.Generator, *, n_steps: int, dt: float) -> dict[str, Any]:
         """Every random value of one episode, as a JSON-ready dict (the episode's ``values``)."""
