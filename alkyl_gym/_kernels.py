@@ -440,10 +440,16 @@ STATUS_NAMES = {
 
 
 @nb.njit(**_JIT)
+def heat_generation(x, p, k, r):
+    """η = β Σ r_j [K/s] at state ``x``; ``k`` and ``r`` (NR,) are scratch."""
+    rates(x, p, k, r)
+    return p[P_BETA] * r.sum()
+
+
+@nb.njit(**_JIT)
 def heat_generation_batch(X, P, out):
     """η = β Σ r_j [K/s] for each row of ``X`` (N, 21) with parameters ``P`` (N, N_PARAMS)."""
     k = np.empty(NR)
     r = np.empty(NR)
     for i in range(X.shape[0]):
-        rates(X[i], P[i], k, r)
-        out[i] = P[i, P_BETA] * r.sum()
+        out[i] = heat_generation(X[i], P[i], k, r)

@@ -24,7 +24,7 @@ from alkyl_gym.episode import Episode
 from alkyl_gym.integrator import STATUS_NAMES, SolverOptions
 from alkyl_gym.kinetics import N_STATES, T_INDEX
 from alkyl_gym.model import coolant_for_temperature
-from alkyl_gym.params import DEFAULT_PARAMS, N_PARAMS, P_BETA, ReactorParams
+from alkyl_gym.params import DEFAULT_PARAMS, N_PARAMS, ReactorParams
 from alkyl_gym.scenarios import Scenario, resolve_scenario
 
 #: Observations scale temperatures as (T - TEMP_CENTER) / TEMP_SCALE.
@@ -221,12 +221,6 @@ def _observe(i, y, sp, u_prev, y_hist, c, obs):
 
 
 @nb.njit(cache=True, nogil=True)
-def _heat_generation(x, p, kbuf, rbuf):
-    _k.rates(x, p, kbuf, rbuf)
-    return p[P_BETA] * rbuf.sum()
-
-
-@nb.njit(cache=True, nogil=True)
 def _reset_row(i, x, s, setpoint, noise, T_buf, y_hist, p, c, rec, obs):
     """Measurement, heat generation, info record and observation of reactor ``i`` at t = 0."""
     T = x[i, T_INDEX]
@@ -238,7 +232,7 @@ def _reset_row(i, x, s, setpoint, noise, T_buf, y_hist, p, c, rec, obs):
         y_hist[i, j] = y
     kbuf = np.empty(_k.NR)
     rbuf = np.empty(_k.NR)
-    eta = _heat_generation(x[i], p[i], kbuf, rbuf)
+    eta = _k.heat_generation(x[i], p[i], kbuf, rbuf)
     s[i, _S_ETA] = eta
     sp = setpoint[i, 0]
     u_prev = s[i, _S_UPREV]
@@ -296,7 +290,7 @@ def _step_row(i, u_req, x, k, s, setpoint, noise, T_buf, y_hist, base_p, sched, 
         penalty = max(ns - kk, 0) * dt * (edge - sp) ** 2
     kbuf = np.empty(_k.NR)
     rbuf = np.empty(_k.NR)
-    eta = _heat_generation(x[i], p[i], kbuf, rbuf)
+    eta = _k.heat_generation(x[i], p[i], kbuf, rbuf)
     s[i, _S_ETA] = eta
     nb_ = T_buf.shape[1]
     for j in range(nb_ - 1):

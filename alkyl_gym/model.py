@@ -53,7 +53,9 @@ def reaction_rates(x: np.ndarray, params: ReactorParams = DEFAULT_PARAMS) -> np.
 
 def heat_generation(x: np.ndarray, params: ReactorParams = DEFAULT_PARAMS) -> float:
     """η = β Σ_j r_j [K/s], the heat generation that the paper's observer estimates."""
-    return float(params.beta * reaction_rates(x, params).sum())
+    k = np.empty(_k.NR)
+    r = np.empty(_k.NR)
+    return float(_k.heat_generation(_state(x), params.packed, k, r))
 
 
 def isobutane_feed(x: np.ndarray, params: ReactorParams = DEFAULT_PARAMS) -> float:
