@@ -381,7 +381,12 @@ def integrate(x, u, p, dt, t_ref, rtol, atol, h0, max_steps, out):
                 if not np.isfinite(err):
                     finite = False
                     err = 1e10
-            fac = min(_FAC_MAX, max(_FAC_MIN, _FAC_SAFE / err ** (1.0 / _ELO)))
+            # err == 0 exactly (a zero feed at the coolant temperature: nothing moves) is the
+            # best possible step, not a division by zero
+            if err > 0.0:
+                fac = min(_FAC_MAX, max(_FAC_MIN, _FAC_SAFE / err ** (1.0 / _ELO)))
+            else:
+                fac = _FAC_MAX
             hnew = h * fac
             if err <= 1.0:
                 rhs_into(ynew, u, p, kk, rr, fs)

@@ -371,3 +371,22 @@ def test_solver_options_refuse_bad_values(kwargs: dict) -> None:
     (name,) = kwargs
     with pytest.raises(ValueError, match=f"`{name}`"):
         SolverOptions(**kwargs)
+
+
+def test_zero_error_estimate_is_the_best_step_not_a_division_by_zero() -> None:
+    """A shut-down plant (no feed, empty reactor at the coolant temperature) integrates (issue 15).
+
+    Nothing moves, so the embedded error estimate is exactly 0: the step-size rule divided by it.
+    """
+    x0 = np.zeros(N_STATES)
+    x0[T_INDEX] = 283.0
+    shut = DEFAULT_PARAMS.replace(x12_in=0.0, x_h=0.0, T_in=283.0)
+    res = advance(x0, 283.0, shut, 10.0)
+    np.testing.assert_array_equal(res.x, x0)
+    assert res.ise == pytest.approx(0.0, abs=1e-20)  # the Hermite weights sum to 1 within rounding
+    batch = advance_batch(x0[None], 283.0, shut.packed, 10.0)
+    assert batch.status.tolist() == [OK]
+    np.testing.assert_array_equal(batch.x[0], x0)
+    # a warmer feed: T moves towards the feed/coolant balance, the species stay empty
+    res = advance(x0, 283.0, shut.replace(T_in=290.0), 10.0)
+    assert 283.0 < res.x[T_INDEX] < 290.0 and np.all(res.x[:N_SPECIES] == 0.0)
