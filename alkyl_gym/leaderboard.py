@@ -280,7 +280,29 @@ class JobResult:
     skipped: dict[int, str] = field(default_factory=dict)
 
 
-def _worker_init() -> None:
+#: How often a worker checks that the process that started it is still alive [s].
+WATCHDOG_PERIOD = 0.5
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Exit this process as soon as ``parent`` is gone (its children are re-parented then).
+
+    A killed ``evaluate.py`` (SIGKILL, or ``timeout``'s SIGTERM) runs no cleanup, and its
+    workers would go on running their jobs for minutes, blocked on a pipe nobody reads.
+    Polling ``getppid`` covers every way the parent dies, on every POSIX system.
+    """
+    while os.getppid() == parent:
+        time.sleep(WATCHDOG_PERIOD)
+    os._exit(1)
+
+
+def _worker_init(parent: int | None = None) -> None:
+    if parent is not None:
+        import threading
+
+        threading.Thread(
+            target=_exit_with_parent, args=(parent,), name="parent-watchdog", daemon=True
+        ).start()
     # the pool parallelises over jobs: one thread each keeps two workers on two cores
     with contextlib.suppress(Exception):
         import numba
@@ -436,18 +458,37 @@ def run(
                 max_workers=min(workers, len(jobs)),
                 mp_context=mp.get_context("spawn"),
                 initializer=_worker_init,
+                initargs=(os.getpid(),),
             )
             try:
                 futures = [pool.submit(run_job, spec, s, p.seeds) for spec, s in jobs]
                 for fut in as_completed(futures):
                     done(fut.result())
+            except BaseException:
+                # an error or an interrupt: drop the queued jobs and stop the running ones now
+                # rather than wait minutes for them
+                _stop_workers(pool)
+                raise
             finally:
-                # on an error or Ctrl-C, drop the queued jobs instead of running them out
                 pool.shutdown(wait=True, cancel_futures=True)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
     return aggregate(p, results, wall_s=wall, started=started)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued jobs of ``pool`` and terminate its workers."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if callable(terminate):
+        terminate()
+        return
+    # before Python 3.14 only the private table knows them (and shutdown() clears it)
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.terminate()
 
 
 def aggregate(

@@ -236,3 +236,73 @@ def test_unstartable_seeds_are_skipped_and_reported(monkeypatch):
     assert board.rows[0]["episodes"] == 2
     assert board.meta["skipped_seeds"] == {"nominal": {"13": "no steady state"}}
     assert "13 (no steady state)" in lb.to_markdown(board)
+
+
+# ------------------------------------------------------------------ a killed run
+
+
+def _children(pid: int) -> set[int]:
+    """The processes whose parent is ``pid`` (from /proc; Linux)."""
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(stat.parent.name))
+    return out
+
+
+def _alive(pids: set[int]) -> set[int]:
+    alive = set()
+    for pid in pids:
+        try:
+            state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":  # a zombie has exited; only its (re-)parent has not reaped it yet
+            alive.add(pid)
+    return alive
+
+
+def _wait_for(predicate, timeout: float) -> bool:
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.2)
+    return predicate()
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM"])
+def test_killed_run_takes_its_workers_with_it(sig, tmp_path):
+    """``kill`` or ``timeout`` on evaluate.py: no worker outlives it, nothing is written (issue 15)."""
+    import signal
+
+    out = tmp_path / "out"
+    argv = [sys.executable, str(ROOT / "evaluate.py"), "--quick", "--episodes", "100"]
+    proc = subprocess.Popen(
+        [*argv, "--no-progress", "--no-plots", "--workers", "2", "--out", str(out)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        # the two workers and the resource tracker: the jobs (100 episodes) are still running
+        assert _wait_for(lambda: len(_children(proc.pid)) >= 3, 90), "no workers started"
+        workers = _children(proc.pid)
+        proc.send_signal(getattr(signal, sig))
+        err = proc.communicate(timeout=30)[1]
+        assert _wait_for(lambda: not _alive(workers), 10), f"orphans: {_alive(workers)}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    if sig == "SIGTERM":  # handled like Ctrl-C
+        assert proc.returncode == 130, err
+        assert "interrupted" in err
+    assert not out.exists() or not list(out.iterdir())
