@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import tempfile
 import threading
 from pathlib import Path
 
@@ -91,8 +92,19 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt:
         print(f"evaluate.py: interrupted; nothing in {args.out}/ was changed", file=sys.stderr)
         return 130
-    paths = leaderboard.write(board, args.out, plots=not args.no_plots)
     print(leaderboard.to_markdown(board))
+    try:
+        paths = leaderboard.write(board, args.out, plots=not args.no_plots)
+    except Exception as err:
+        # the run is in memory and may have taken an hour: never lose it to a failed write
+        rescue = Path(tempfile.mkdtemp(prefix="alkyl_gym_leaderboard_"))
+        leaderboard.write(board, rescue, plots=False)
+        print(
+            f"evaluate.py: error: cannot write the leaderboard to {args.out}/ "
+            f"({type(err).__name__}: {err}); the tables are in {rescue}/",
+            file=sys.stderr,
+        )
+        return 1
     print(f"wrote {len(paths)} files to {args.out}/", file=sys.stderr)
     return 0
 

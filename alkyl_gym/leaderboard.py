@@ -23,6 +23,7 @@ import json
 import math
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -197,15 +198,35 @@ def resolve_scenarios(names: Sequence[str] | None = None) -> list[str]:
         ValueError: an unknown family, listing the known ones.
         FileNotFoundError: a scenario file that does not exist.
     """
-    from alkyl_gym.scenarios import SCENARIO_FAMILIES, resolve_scenario
+    return list(_scenario_sources(names))
+
+
+def scenario_name(name: str) -> str:
+    """``name`` as it may appear in a file name: letters, digits, ``_``, ``-`` and ``.`` only."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._-")
+    return safe or "scenario"
+
+
+def _scenario_sources(names: Sequence[str] | None) -> dict[str, str]:
+    """``{shown name: what the env is given}`` for ``names``: a family is shown as itself, a
+    scenario file by its ``name`` field, sanitised (:func:`scenario_name`) and made unique, so
+    that a path never ends up in a column or an output file name."""
+    from alkyl_gym.scenarios import FILE_SUFFIXES, SCENARIO_FAMILIES, resolve_scenario
 
     if names is None:
-        return list(SCENARIO_FAMILIES)
-    out: list[str] = []
-    for name in names:
-        resolve_scenario(name, split=SPLIT)
-        if name not in out:
-            out.append(name)
+        return {name: name for name in SCENARIO_FAMILIES}
+    out: dict[str, str] = {}
+    for source in names:
+        if source in out.values():
+            continue
+        scen = resolve_scenario(source, split=SPLIT)
+        is_file = str(source).lower().endswith(FILE_SUFFIXES)
+        base = scenario_name(scen.name if is_file else str(source))
+        label, k = base, 1
+        while label in out or (label in SCENARIO_FAMILIES and label != source):
+            k += 1
+            label = f"{base}_{k}"
+        out[label] = source
     return out
 
 
@@ -226,8 +247,14 @@ class Plan:
     """What :func:`run` runs: every policy on every scenario's test split, on ``seeds``."""
 
     policies: tuple[PolicySpec, ...]
-    scenarios: tuple[str, ...]
+    scenarios: tuple[str, ...]  # the names shown (a family, or a scenario file's name)
     seeds: tuple[int, ...]
+    #: (shown name, path) of the scenarios read from a file
+    files: tuple[tuple[str, str], ...] = ()
+
+    def source(self, scenario: str) -> str:
+        """What the env is given for the scenario shown as ``scenario``: a family or a path."""
+        return dict(self.files).get(scenario, scenario)
 
 
 def plan(
@@ -250,9 +277,10 @@ def plan(
         raise ValueError(f"`episodes` must be a positive integer, got {episodes!r}")
     if scenarios is None and quick:
         scenarios = QUICK_SCENARIOS
-    scen = resolve_scenarios(scenarios)
+    scen = _scenario_sources(scenarios)
+    files = tuple((name, src) for name, src in scen.items() if name != src)
     specs = resolve_policies(policies)
-    return Plan(tuple(specs), tuple(scen), tuple(episode_seeds(SPLIT, episodes)))
+    return Plan(tuple(specs), tuple(scen), tuple(episode_seeds(SPLIT, episodes)), files)
 
 
 # ------------------------------------------------------------------------------ running
@@ -353,9 +381,12 @@ def _describe(policy: Any) -> dict[str, Any]:
     return out
 
 
-def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
+def run_job(
+    spec: PolicySpec, scenario: str, seeds: Sequence[int], name: str | None = None
+) -> JobResult:
     """Run ``spec`` on all ``seeds`` of ``scenario``'s test split in one batched rollout.
 
+    ``name`` is the scenario's name in the result (default ``scenario``, which may be a path).
     Seeds the env cannot start are found (only when a reset fails), skipped and reported.
     """
     from alkyl_gym.metrics import episode_metrics
@@ -374,7 +405,9 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
                 raise
             policy, result = _rollout(spec, scenario, kept)
     except Exception as err:
-        raise RuntimeError(f"{spec.name} on {scenario}: {type(err).__name__}: {err}") from err
+        raise RuntimeError(
+            f"{spec.name} on {name or scenario}: {type(err).__name__}: {err}"
+        ) from err
     n = int(result.length[0])
     tr = result.traces
     example = {
@@ -387,7 +420,7 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
     return JobResult(
         policy=spec.name,
         kind=spec.kind,
-        scenario=scenario,
+        scenario=name or scenario,
         privileged=bool(getattr(policy, "uses_info", False)),
         seeds=list(result.seeds),
         metrics=episode_metrics(result),
@@ -449,7 +482,7 @@ def run(
     try:
         if workers == 1 or len(jobs) == 1:
             for spec, scen in jobs:
-                done(run_job(spec, scen, p.seeds))
+                done(run_job(spec, p.source(scen), p.seeds, scen))
         else:
             import multiprocessing as mp
 
@@ -461,7 +494,7 @@ def run(
                 initargs=(os.getpid(),),
             )
             try:
-                futures = [pool.submit(run_job, spec, s, p.seeds) for spec, s in jobs]
+                futures = [pool.submit(run_job, spec, p.source(s), p.seeds, s) for spec, s in jobs]
                 for fut in as_completed(futures):
                     done(fut.result())
             except BaseException:
@@ -591,7 +624,7 @@ def _meta(
         "split": SPLIT,
         "episodes": len(p.seeds),
         "seeds": list(p.seeds),
-        "scenarios": {s: scenario_record(s) for s in p.scenarios},
+        "scenarios": {s: scenario_record(p.source(s)) for s in p.scenarios},
         "policies": policies,
         "reference": REFERENCE,
         "metrics": {m.name: {"unit": m.unit, "description": m.description} for m in METRICS},

@@ -306,3 +306,57 @@ def test_killed_run_takes_its_workers_with_it(sig, tmp_path):
         assert proc.returncode == 130, err
         assert "interrupted" in err
     assert not out.exists() or not list(out.iterdir())
+
+
+# ------------------------------------------------------------------ scenario files
+
+
+def _scenario_file(folder: Path, name: str = "my scenario") -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "my.yaml"
+    path.write_text(f"name: {name}\ninitial_temperature: 284.0\n")
+    return path
+
+
+def test_scenario_file_in_a_folder_is_named_by_its_scenario(tmp_path, capsys):
+    """A path with folders once broke the plots' file names after the whole run (issue 15)."""
+    path = _scenario_file(tmp_path / "a dir" / "sub")
+    out = tmp_path / "out"
+    argv = ["--policies", "constant", "--scenarios", str(path), "--episodes", "1"]
+    assert evaluate.main([*argv, "--workers", "1", "--no-progress", "--out", str(out)]) == 0
+    assert (out / "trajectories_my_scenario.png").is_file()
+    assert {r["scenario"] for r in _rows(out / "leaderboard.csv")} == {"my_scenario"}
+    meta = json.loads((out / "leaderboard.json").read_text())["meta"]
+    assert meta["scenarios"]["my_scenario"]["spec"]["initial_temperature"] == 284.0
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_scenario_names_are_sanitised_and_unique(tmp_path):
+    a = _scenario_file(tmp_path / "a", "load")  # the name of a built-in family
+    b = _scenario_file(tmp_path / "b", "'..x y*'")
+    sources = lb._scenario_sources(["load", str(a), str(b), "nominal/train"])
+    assert sources == {
+        "load": "load",
+        "load_2": str(a),
+        "x_y": str(b),
+        "nominal_train": "nominal/train",
+    }
+    assert lb.scenario_name("...") == "scenario"
+
+
+def test_a_failed_write_keeps_the_results(tmp_path, capsys, monkeypatch):
+    from alkyl_gym import leaderboard_plots
+
+    def broken(board):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(leaderboard_plots, "render_all", broken)
+    argv = ["--policies", "constant", "--scenarios", "nominal", "--episodes", "1", "--workers", "1"]
+    assert evaluate.main([*argv, "--no-progress", "--out", str(tmp_path / "out")]) == 1
+    captured = capsys.readouterr()
+    assert "disk full" in captured.err and "| constant |" in captured.out
+    rescue = Path(captured.err.rsplit("the tables are in ", 1)[1].strip().rstrip("/"))
+    try:
+        assert sorted(p.name for p in rescue.iterdir()) == sorted(lb.FILES)
+    finally:
+        shutil.rmtree(rescue)
