@@ -113,11 +113,74 @@ def load_hyperparams(
     table = yaml.safe_load(path.read_text()) or {}
     if env_id not in table:
         raise TrainingError(f"{path} has no entry for {env_id!r}; it has {sorted(table)}")
-    hp = {**SCRIPT_KEYS, **table[env_id], **(overrides or {})}
+    defaults = {**SCRIPT_KEYS, **table[env_id]}
+    for key, value in (overrides or {}).items():
+        _check_override_type(key, value, defaults.get(key))
+    hp = {**defaults, **(overrides or {})}
     if isinstance(hp["normalize"], bool):
         hp["normalize"] = {"norm_obs": hp["normalize"], "norm_reward": False}
     hp["normalize"] = {"norm_obs": False, "norm_reward": False, **(hp["normalize"] or {})}
     return hp
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_override_type(key: str, value: Any, default: Any) -> None:
+    """An override of a number must be a number (``lin_<number>`` for a schedule)."""
+    if not _is_number(default) or _is_number(value):
+        return
+    if key in ("learning_rate", "clip_range") and isinstance(value, str):
+        try:
+            float(value.removeprefix("lin_"))
+            if value.startswith("lin_"):
+                return
+        except ValueError:
+            pass
+        raise TrainingError(f"`{key}` must be a number or lin_<number>, got {value!r}")
+    raise TrainingError(f"`{key}` must be a number (default {default!r}), got {value!r}")
+
+
+#: The most steps one train.py call may ask for (a typo guard: 10 billion env steps).
+MAX_TIMESTEPS = 10**10
+
+
+def check_hyperparams(hp: dict[str, Any]) -> None:
+    """The script's own keys in range, before anything is built or written.
+
+    Raises:
+        TrainingError: naming the key, the range and the value.
+    """
+    from alkyl_gym.env import MAX_HISTORY
+
+    ints = {
+        "n_timesteps": (1, MAX_TIMESTEPS),
+        "n_envs": (1, SEED_STRIDE),
+        "history": (0, MAX_HISTORY),
+        "eval_freq": (0, MAX_TIMESTEPS),
+        "eval_episodes": (1, 10_000),
+        "checkpoint_freq": (0, MAX_TIMESTEPS),
+        "torch_threads": (1, 1024),
+        "numba_threads": (1, 1024),
+    }
+    for key, (lo, hi) in ints.items():
+        v = hp[key]
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+            flag = {"n_timesteps": "--timesteps", "n_envs": "--n-envs", "history": "--history"}
+            via = f" ({flag[key]})" if key in flag else ""
+            raise TrainingError(f"`{key}`{via} must be an integer in {lo}..{hi}, got {v!r}")
+    if hp["noise_type"] not in (None, "normal"):
+        raise TrainingError(f"`noise_type` must be 'normal' or null, got {hp['noise_type']!r}")
+    if not _is_number(hp["noise_std"]) or not hp["noise_std"] >= 0:
+        raise TrainingError(f"`noise_std` must be a number >= 0, got {hp['noise_std']!r}")
+    if not isinstance(hp["policy"], str):
+        raise TrainingError(f"`policy` must be a policy name (MlpPolicy), got {hp['policy']!r}")
+    if not isinstance(hp["env_kwargs"] or {}, dict):
+        raise TrainingError(f"`env_kwargs` must be a mapping, got {hp['env_kwargs']!r}")
+    for key, v in hp["normalize"].items():
+        if key in ("norm_obs", "norm_reward") and not isinstance(v, bool):
+            raise TrainingError(f"`normalize.{key}` must be true or false, got {v!r}")
 
 
 def check_algo(algo: str) -> None:
@@ -358,20 +421,26 @@ def train(
     check_algo(algo)
     check_scenario(scenario)
     overrides = dict(hyperparams or {})
-    if timesteps is not None:
-        overrides["n_timesteps"] = int(timesteps)
-    if n_envs is not None:
-        overrides["n_envs"] = int(n_envs)
-    if history is not None:
-        overrides["history"] = int(history)
+    for key, value in (("n_timesteps", timesteps), ("n_envs", n_envs), ("history", history)):
+        if value is not None:
+            overrides[key] = value
     hp = load_hyperparams(algo, overrides)
-    if int(hp["n_envs"]) > SEED_STRIDE or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
+    check_hyperparams(hp)
+    if isinstance(seed, bool) or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
         raise TrainingError(
-            f"need n_envs <= {SEED_STRIDE} and 0 <= seed < {VALIDATION_SEED_START // SEED_STRIDE}, "
-            f"got n_envs={hp['n_envs']}, seed={seed}"
+            f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, "
+            f"got {seed!r}"
         )
     label = "-".join(Path(str(sc)).stem for sc in split_scenarios(scenario))
-    run = _new_run_folder(Path(out), name or f"{algo}_{label}_s{seed}")
+    run_name = name or f"{algo}_{label}_s{seed}"
+    if Path(run_name).name != run_name or run_name in ("", ".", ".."):
+        raise TrainingError(f"`--name` must be a folder name without '/', got {run_name!r}")
+    if Path(out).exists() and not Path(out).is_dir():
+        raise TrainingError(f"--out {str(out)!r} is a file, not a folder")
+    # the env and the model are built before the run folder exists: a bad hyperparameter
+    # leaves nothing behind
+    env, model = _setup(algo, int(seed), scenario, hp)
+    run = _new_run_folder(Path(out), run_name)
     config = {
         "name": run.name,
         "algo": algo,
@@ -389,7 +458,7 @@ def train(
     }
     _write_config(run, config)
     _append_command(run, command)
-    return _learn(run, config, hp, resume=False, progress_bar=progress_bar, verbose=verbose)
+    return _learn(run, config, hp, env, model, True, progress_bar, verbose)
 
 
 def resume(
@@ -409,47 +478,72 @@ def resume(
         raise TrainingError(f"cannot resume {str(run)!r}: it has no {MODEL_FILE}")
     check_algo(config["algo"])
     hp = dict(config["hyperparams"])
-    hp["n_timesteps"] = int(timesteps)
+    hp["n_timesteps"] = timesteps
+    check_hyperparams(hp)
+    algo, seed = config["algo"], int(config["seed"])
+    env, model = _setup(algo, seed, config["scenario"], hp, run)
     _append_command(run, command)
     config.setdefault("resumes", []).append({"command": command or "", "timesteps": int(timesteps)})
-    return _learn(run, config, hp, resume=True, progress_bar=progress_bar, verbose=verbose)
+    return _learn(run, config, hp, env, model, False, progress_bar, verbose)
+
+
+def _setup(
+    algo: str, seed: int, scenario: str, hp: dict[str, Any], resume: Path | None = None
+) -> tuple[VecNormalize | VecMonitor, BaseAlgorithm]:
+    """The training env and the model (new, or loaded from the run ``resume``); writes nothing.
+
+    Raises:
+        TrainingError: whatever the env or the algorithm refuses, as one line.
+    """
+    cls = ALGOS[algo]
+    _set_threads(hp)
+    try:
+        env = make_vec_env(scenario, hp)
+    except (TypeError, ValueError) as exc:
+        raise TrainingError(f"cannot build the env: {exc}") from exc
+    if resume is not None:
+        if isinstance(env, VecNormalize):
+            stats = VecNormalize.load(str(resume / VECNORMALIZE_FILE), env.venv)
+            env = stats
+        try:
+            model = cls.load(resume / MODEL_FILE, env=env, device="cpu")
+        except Exception as exc:
+            raise TrainingError(
+                f"cannot resume: corrupt model file {str(resume / MODEL_FILE)!r}: {exc}"
+            ) from exc
+        if (resume / REPLAY_BUFFER_FILE).is_file() and hasattr(model, "replay_buffer"):
+            cast(OffPolicyAlgorithm, model).load_replay_buffer(resume / REPLAY_BUFFER_FILE)
+        # a fresh, reproducible episode stream for the continuation
+        model.set_random_seed(seed + model.num_timesteps)
+        env.seed(seed * SEED_STRIDE + model.num_timesteps)
+        return env, model
+    try:
+        model = cls(
+            hp["policy"], env, seed=seed, device="cpu", verbose=0,
+            **algo_kwargs(algo, hp, cast("tuple[int, ...]", env.action_space.shape)[0]),
+        )  # fmt: skip
+    except TrainingError:
+        raise
+    except Exception as exc:  # SB3 raises TypeError, ValueError, AssertionError, KeyError ...
+        env.close()
+        raise TrainingError(
+            f"{algo} does not accept these hyperparameters: {type(exc).__name__}: {exc}"
+        ) from exc
+    env.seed(seed * SEED_STRIDE)
+    return env, model
 
 
 def _learn(
     run: Path,
     config: dict[str, Any],
     hp: dict[str, Any],
-    resume: bool,
+    env: VecNormalize | VecMonitor,
+    model: BaseAlgorithm,
+    reset: bool,
     progress_bar: bool,
     verbose: int,
 ) -> Path:
-    algo, seed, scenario = config["algo"], int(config["seed"]), config["scenario"]
-    cls = ALGOS[algo]
-    _set_threads(hp)
-    env = make_vec_env(scenario, hp)
-    if resume:
-        if isinstance(env, VecNormalize):
-            stats = VecNormalize.load(str(run / VECNORMALIZE_FILE), env.venv)
-            env = stats
-        try:
-            model = cls.load(run / MODEL_FILE, env=env, device="cpu")
-        except Exception as exc:
-            raise TrainingError(
-                f"cannot resume: corrupt model file {str(run / MODEL_FILE)!r}: {exc}"
-            ) from exc
-        if (run / REPLAY_BUFFER_FILE).is_file() and hasattr(model, "replay_buffer"):
-            cast(OffPolicyAlgorithm, model).load_replay_buffer(run / REPLAY_BUFFER_FILE)
-        # a fresh, reproducible episode stream for the continuation
-        model.set_random_seed(seed + model.num_timesteps)
-        env.seed(seed * SEED_STRIDE + model.num_timesteps)
-        reset = False
-    else:
-        model = cls(
-            hp["policy"], env, seed=seed, device="cpu", verbose=0,
-            **algo_kwargs(algo, hp, cast("tuple[int, ...]", env.action_space.shape)[0]),
-        )  # fmt: skip
-        env.seed(seed * SEED_STRIDE)
-        reset = True
+    scenario = config["scenario"]
     formats = ["csv", "tensorboard"] if _has_tensorboard() else ["csv"]
     if verbose >= 2:
         formats.append("stdout")
@@ -546,32 +640,54 @@ def export(run: str | Path, dest: str | Path, best: bool = True) -> Path:
 
 
 # --- command line ------------------------------------------------------------------------------
+def _yaml_defaults(key: str) -> str:
+    """``"ppo 1000000, sac 200000, td3 200000"``: each algorithm's YAML value of ``key``."""
+    parts = []
+    for algo in ALGOS:
+        try:
+            table = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text()) or {}
+            parts.append(f"{algo} {table[ENV_ID].get(key, SCRIPT_KEYS.get(key))}")
+        except (OSError, KeyError, yaml.YAMLError):
+            continue
+    return ", ".join(parts)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="train.py",
         description=f"Train a Stable-Baselines3 agent on {ENV_ID}.",
         epilog="example: python train.py --algo sac --scenario load --seed 0 --timesteps 200000 --out runs/",
     )
-    p.add_argument("--algo", default="sac", help=f"one of {', '.join(ALGOS)}")
+    p.add_argument(
+        "--algo", default="sac", help=f"one of {', '.join(ALGOS)} (default: %(default)s)"
+    )
     p.add_argument(
         "--scenario", default="nominal",
-        help=f"a scenario family ({', '.join(SCENARIO_FAMILIES)}), a scenario file, or a comma-separated mixture (nominal,load); the train split is used",
+        help=f"a scenario family ({', '.join(SCENARIO_FAMILIES)}), a scenario file, or a comma-separated mixture (nominal,load); the train split is used (default: %(default)s)",
     )  # fmt: skip
-    p.add_argument("--seed", type=int, default=0)
     p.add_argument(
-        "--timesteps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)"
-    )
-    p.add_argument("--out", default="runs", help="folder for the run folder")
+        "--seed", type=int, default=0,
+        help=f"0..{VALIDATION_SEED_START // SEED_STRIDE - 1}; picks the training episodes and the network's initialisation (default: %(default)s)",
+    )  # fmt: skip
+    p.add_argument(
+        "--timesteps", type=int, default=None,
+        help=f"env steps (default: the YAML's n_timesteps: {_yaml_defaults('n_timesteps')})",
+    )  # fmt: skip
+    p.add_argument("--out", default="runs", help="folder for the run folder (default: %(default)s)")
     p.add_argument(
         "--name", default=None, help="run folder name (default: <algo>_<scenario>_s<seed>)"
     )
-    p.add_argument("--n-envs", type=int, default=None, help="reactors stepped together")
     p.add_argument(
-        "--history", type=int, default=None, help="past frames in the observation window"
-    )
+        "--n-envs", type=int, default=None,
+        help=f"reactors stepped together, 1..{SEED_STRIDE} (default: the YAML's n_envs: {_yaml_defaults('n_envs')})",
+    )  # fmt: skip
+    p.add_argument(
+        "--history", type=int, default=None,
+        help=f"past frames in the observation window (default: the YAML's history: {_yaml_defaults('history')})",
+    )  # fmt: skip
     p.add_argument(
         "--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
-        help="override hyperparameters (values in YAML: gamma=0.98 'policy_kwargs={net_arch: [64, 64]}')",
+        help="override hyperparameters (values in YAML: gamma=0.98 'policy_kwargs={net_arch: [64, 64]}'); the defaults are in agents/hyperparams/<algo>.yml",
     )  # fmt: skip
     p.add_argument(
         "--resume",
@@ -580,7 +696,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="continue this run folder for --timesteps more steps",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--verbose", type=int, default=1)
+    p.add_argument(
+        "--verbose",
+        type=int,
+        default=1,
+        help="0 quiet, 1 summary, 2 SB3's log (default: %(default)s)",
+    )
     return p
 
 

@@ -25,7 +25,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from alkyl_gym.env import OBS_HISTORY, AlkylationVectorEnv, EnvConfig
+from alkyl_gym.env import MAX_HISTORY, OBS_HISTORY, AlkylationVectorEnv, EnvConfig
 
 #: Features per frame of the window: measurement, setpoint and last coolant (the env's first three).
 FRAME_SIZE = OBS_HISTORY
@@ -39,8 +39,12 @@ class ObservationWindow:
     """
 
     def __init__(self, n: int, history: int) -> None:
-        if int(history) != history or history < 0:
-            raise ValueError(f"`history` must be a non-negative integer, got {history!r}")
+        if (
+            isinstance(history, bool)
+            or not isinstance(history, (int, np.integer))
+            or not 0 <= history <= MAX_HISTORY
+        ):
+            raise ValueError(f"`history` must be an integer in 0..{MAX_HISTORY}, got {history!r}")
         self.n = int(n)
         self.history = int(history)
         self.frames = np.zeros((self.n, self.history + 1, FRAME_SIZE), dtype=np.float32)

@@ -34,6 +34,14 @@ TEMP_SCALE = 10.0  # [K]
 OBS_TEMP_BOUND = 10.0
 #: Observation layout (indices); entries beyond ``OBS_HISTORY`` are past measurements, newest first.
 OBS_MEASUREMENT, OBS_SETPOINT, OBS_LAST_COOLANT, OBS_HISTORY = 0, 1, 2, 3
+#: Upper limits on sizes, so that a typo fails at once with a message instead of exhausting the
+#: memory: past measurements in the observation (1000 = 2.8 h at dt = 10 s), control intervals
+#: per episode (100,000 = 11.6 days at 10 s, or 36 ms steps over an hour), reactors per batch,
+#: and reactors × intervals per batch (the per-step setpoint and noise arrays of the batch).
+MAX_HISTORY = 1000
+MAX_EPISODE_STEPS = 100_000
+MAX_NUM_ENVS = 100_000
+MAX_BATCH_STEPS = 4_000_000
 
 
 @dataclass(frozen=True)
@@ -54,10 +62,17 @@ class EnvConfig:
     def __post_init__(self) -> None:
         for name in ("dt", "episode_length", "u_low", "u_high", "rho", "reward_scale"):
             v = getattr(self, name)
-            if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+            if not _is_real(v):
                 raise ValueError(f"`{name}` must be a real number, got {v!r}")
-        if len(tuple(self.safe_band)) != 2:
-            raise ValueError(f"`safe_band` must be (low, high), got {self.safe_band!r}")
+        band = self.safe_band
+        if (
+            isinstance(band, (str, bytes))
+            or not isinstance(band, (tuple, list, np.ndarray))
+            or len(band) != 2
+            or not all(_is_real(v) for v in band)
+        ):
+            raise ValueError(f"`safe_band` must be (low, high) in K, got {band!r}")
+        object.__setattr__(self, "safe_band", (float(band[0]), float(band[1])))
         if not isinstance(self.solver, SolverOptions):
             raise ValueError(f"`solver` must be a SolverOptions, got {self.solver!r}")
         for name in ("dt", "episode_length", "reward_scale"):
@@ -77,13 +92,17 @@ class EnvConfig:
             raise ValueError(
                 f"`safe_band` must be (low, high) with low < high, got {self.safe_band!r}"
             )
-        if int(self.history) != self.history or self.history < 0:
-            raise ValueError(f"`history` must be a non-negative integer, got {self.history!r}")
+        object.__setattr__(self, "history", _count("history", self.history, 0, MAX_HISTORY))
         if self.action_units not in ("normalized", "kelvin"):
             raise ValueError(
                 f"`action_units` must be 'normalized' or 'kelvin', got {self.action_units!r}"
             )
         steps = self.episode_length / self.dt
+        if steps > MAX_EPISODE_STEPS + 0.5:
+            raise ValueError(
+                f"`episode_length` / `dt` must be at most {MAX_EPISODE_STEPS:,} intervals, got "
+                f"{self.episode_length!r} / {self.dt!r} = {steps:,.0f}"
+            )
         if abs(steps - round(steps)) > 1e-9:
             raise ValueError(
                 f"`episode_length` must be a multiple of `dt`, got {self.episode_length!r} and {self.dt!r}"
@@ -135,6 +154,52 @@ class EnvConfig:
         u = np.asarray(u, dtype=np.float64)
         a = u if self.action_units == "kelvin" else (u - self.u_mid) / self.u_half
         return a.astype(np.float32).reshape(-1, 1)
+
+
+#: Actions are read as at most this magnitude (in the action's units) before they are mapped
+#: to a coolant request: any finite action saturates, none overflows to an infinite request.
+MAX_ACTION = 1e30
+
+
+def coolant_requests(action: Any, n: int, config: EnvConfig) -> np.ndarray:
+    """The coolant requests [K] (n,) of a batch of ``n`` actions: the one rule of both envs.
+
+    An action is a real number per reactor (a float or integer array of ``n`` values, shape
+    ``(n,)`` or ``(n, 1)``; for ``n = 1`` also a plain number). Every finite value is accepted and
+    saturated at the coolant bounds; NaN, ±inf, strings, booleans, complex and object arrays
+    raise ``ValueError``.
+    """
+    a = np.asarray(action)
+    if a.dtype.kind not in "fiu":
+        raise ValueError(
+            f"action must be real numbers (a float array), got {a.dtype} {_short(action)}"
+        )
+    if a.size != n or (a.ndim > 1 and a.shape[-1] != 1) or a.ndim > 2:
+        want = "one number" if n == 1 else f"shape ({n}, 1) or ({n},)"
+        raise ValueError(f"action must be {want}, got shape {a.shape}")
+    a = a.astype(np.float64).reshape(n)
+    bad = ~np.isfinite(a)
+    if bad.any():
+        where = "" if n == 1 else f" at {np.nonzero(bad)[0].tolist()}"
+        raise ValueError(f"action must be finite, got {float(a[bad][0])!r}{where}")
+    a = np.clip(a, -MAX_ACTION, MAX_ACTION)
+    return a if config.action_units == "kelvin" else config.u_mid + config.u_half * a
+
+
+def _short(x: object, n: int = 60) -> str:
+    r = repr(x)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
+def _count(name: str, v: object, lo: int, hi: int) -> int:
+    """``v`` as an int in ``lo..hi`` (an integer type: not a bool, a float or a string)."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral) or not lo <= v <= hi:  # type: ignore[operator]
+        raise ValueError(f"`{name}` must be an integer in {lo}..{hi}, got {v!r}")
+    return int(v)
+
+
+def _is_real(v: object) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
 
 
 def scale_temperature(T: np.ndarray | float) -> np.ndarray:
@@ -441,10 +506,10 @@ class PlantBatch:
 
         The results are in :attr:`rec` (the info record), :attr:`obs` and the state arrays.
         """
-        u = self._u
-        u[:] = np.asarray(u_request, dtype=np.float64).reshape(self.n)
+        u = np.asarray(u_request, dtype=np.float64).reshape(self.n)
         if not np.isfinite(u).all():
-            raise ValueError(f"action must be finite, got coolant request {u_request!r}")
+            raise ValueError(f"coolant requests must be finite, got {u_request!r}")
+        self._u[:] = u
         self._advance()
 
     def _advance(self) -> None:
@@ -496,17 +561,20 @@ def nominal_params(scenario: Scenario) -> ReactorParams:
     return p if isinstance(p, ReactorParams) else DEFAULT_PARAMS
 
 
-def _make_config(config: EnvConfig | None, kwargs: dict[str, Any]) -> EnvConfig:
+def _make_config(config: EnvConfig | None, kwargs: dict[str, Any], owner: str) -> EnvConfig:
+    if config is not None and not isinstance(config, EnvConfig):
+        raise ValueError(f"`config` must be an EnvConfig, got {type(config).__name__}")
     base = config or EnvConfig()
     if kwargs:
-        unknown = set(kwargs) - set(EnvConfig.__dataclass_fields__)
+        unknown = [k for k in kwargs if k not in EnvConfig.__dataclass_fields__]
         if unknown:
+            # Python's own wording first: clients such as TorchRL parse it to drop an argument
+            more = f" (and {', '.join(map(repr, unknown[1:]))})" if len(unknown) > 1 else ""
             raise TypeError(
-                f"unknown env argument(s) {sorted(unknown)}; known: "
-                f"{sorted(EnvConfig.__dataclass_fields__)} and scenario, split, render_mode, config"
+                f"{owner}.__init__() got an unexpected keyword argument {unknown[0]!r}{more}; "
+                f"known: {', '.join(sorted(EnvConfig.__dataclass_fields__))} and scenario, "
+                "split, render_mode, config"
             )
-        if "safe_band" in kwargs:
-            kwargs["safe_band"] = tuple(kwargs["safe_band"])
         base = EnvConfig(**{**base.__dict__, **kwargs})
     return base
 
@@ -592,7 +660,7 @@ class AlkylationEnv(gym.Env):
         config: EnvConfig | None = None,
         **kwargs: Any,
     ) -> None:
-        self.config = _make_config(config, kwargs)
+        self.config = _make_config(config, kwargs, type(self).__name__)
         self.scenario = resolve_scenario(scenario, split)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -614,7 +682,14 @@ class AlkylationEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"`options` must be a dict or None, got {type(options).__name__}")
         episode = (options or {}).get("episode")
+        if episode is not None and not isinstance(episode, Episode):
+            raise ValueError(
+                f'`options["episode"]` must be an Episode (e.g. Scenario.sample(...) or '
+                f"episode_from_values(info['scenario_values'])), got {_short(episode)}"
+            )
         if episode is None:
             episode = self.scenario.sample(self.np_random, n_steps=self.config.n_steps, dt=self.dt)
         self.episode = episode
@@ -628,16 +703,9 @@ class AlkylationEnv(gym.Env):
     def step(self, action):
         if self.episode is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.size != 1 or not math.isfinite(a[0]):
-            raise ValueError(f"action must be one finite number, got {action!r}")
         plant = self._plant
         cfg = self.config
-        # the request [K], as EnvConfig.action_to_coolant computes it
-        u = a[0] if cfg.action_units == "kelvin" else self._u_mid + self._u_half * a[0]
-        if not math.isfinite(u):
-            raise ValueError(f"action must be finite, got coolant request {u!r}")
-        plant._u[0] = u
+        plant._u[0] = coolant_requests(action, 1, cfg)[0]
         plant._advance()
         info = plant.info(0)
         rec = plant.rec[0]
@@ -682,13 +750,19 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         max_episode_steps: int | None = None,
         **kwargs: Any,
     ) -> None:
-        self.config = _make_config(config, kwargs)
+        self.config = _make_config(config, kwargs, type(self).__name__)
         if max_episode_steps is not None and max_episode_steps != self.config.n_steps:
             raise ValueError(
                 f"`max_episode_steps` ({max_episode_steps}) must equal episode_length / dt "
                 f"({self.config.n_steps}); set `episode_length` instead"
             )
-        self.num_envs = int(num_envs)
+        n = _count("num_envs", num_envs, 1, MAX_NUM_ENVS)
+        if n * self.config.n_steps > MAX_BATCH_STEPS:
+            raise ValueError(
+                f"`num_envs` × intervals per episode must be at most {MAX_BATCH_STEPS:,}, got "
+                f"{n} × {self.config.n_steps}: use fewer reactors or a shorter episode"
+            )
+        self.num_envs = int(n)
         self.scenario = resolve_scenario(scenario, split)
         self.dt = self.config.dt
         self.single_observation_space = self.config.observation_space()
@@ -764,13 +838,8 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
     def step(self, actions):
         if not self._rngs:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
-        if a.shape[1] != 1 or not np.isfinite(a).all():
-            raise ValueError(
-                f"actions must be finite with shape ({self.num_envs}, 1), got {np.shape(actions)}"
-            )
         plant = self._plant
-        u_req = self.config.action_to_coolant(a)
+        u_req = coolant_requests(actions, self.num_envs, self.config)
         resetting = self._autoreset.copy()
         # envs that finished last step are reset now and not stepped (next-step autoreset); they
         # still pass through the batch with a dummy step whose results the reset overwrites

@@ -211,3 +211,48 @@ def test_shipped_agents_load_and_control():
         assert (run / "model.zip").stat().st_size < 2_000_000, name
         r = rollout(policy, "nominal", "test", [10_000_000])
         assert not r.terminated.any() and r.length[0] == 360, name
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--timesteps", "-1"], "`n_timesteps` (--timesteps) must be an integer in 1.."),
+        (["--timesteps", "0"], "`n_timesteps` (--timesteps) must be an integer in 1.."),
+        (["--n-envs", "0"], "`n_envs` (--n-envs) must be an integer in 1..1000"),
+        (["--history", "-1"], "`history` (--history) must be an integer in 0..1000"),
+        (["--history", "1000000000"], "`history` (--history) must be an integer in 0..1000"),
+        (["--hyperparams", "learning_rate=abc"], "`learning_rate` must be a number or lin_"),
+        (["--hyperparams", "batch_size=[1]"], "`batch_size` must be a number"),
+        (["--hyperparams", "eval_episodes=2.5"], "`eval_episodes` must be an integer"),
+        (["--hyperparams", "no_such_key=1"], "does not accept these hyperparameters"),
+        (["--seed", "-3"], "`seed` must be an integer in 0..899"),
+        (["--name", "a/b"], "`--name` must be a folder name"),
+        (["--resume", "{tmp}/run", "--timesteps", "0"], "`n_timesteps` (--timesteps)"),
+    ],
+    ids=[
+        "timesteps-neg", "timesteps-zero", "n-envs", "history-neg", "history-huge",
+        "lr-string", "batch-list", "eval-float", "unknown-key", "seed", "name", "resume-zero",
+    ],
+)  # fmt: skip
+def test_bad_arguments_exit_2_and_write_nothing(tmp_path, capsys, argv, message):
+    """Every bad argument: one line naming it, exit 2, and no run folder (issue 15)."""
+    run = tmp_path / "run"
+    if "--resume" in argv:
+        assert _train(tmp_path, "ppo", steps=32, name="run") == 0
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    code = main(["--algo", "ppo", *TINY, *argv, "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert message in err and "Traceback" not in err
+    assert err.count("\n") == 1  # one line
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+    assert run.exists() == ("--resume" in argv)
+
+
+def test_help_shows_the_defaults(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "(default: sac)" in out and "(default: nominal)" in out and "(default: runs)" in out
+    assert "sac 200000" in out and "ppo 32" in out  # the YAML's own, per algorithm

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import pickle
+import re
 import subprocess
 import sys
 import warnings
@@ -493,7 +494,8 @@ def test_config_validation_and_unknown_arguments() -> None:
         EnvConfig(safe_band=(300.0, 290.0))
     with pytest.raises(ValueError, match="multiple"):
         EnvConfig(episode_length=15.0)
-    with pytest.raises(TypeError, match="unknown env argument"):
+    # Python's own wording (TorchRL parses it), then the known arguments
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'histroy'; known: .*history"):
         AlkylationEnv(histroy=2)
 
 
@@ -514,3 +516,35 @@ def test_nominal_params_is_the_scenario_nominal() -> None:
 def test_config_type_errors_name_the_field(kwargs: dict, field: str) -> None:
     with pytest.raises(ValueError, match=f"`{field}`"):
         EnvConfig(**kwargs)
+
+
+# --- bad input: one line naming it (issue 15) --------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"safe_band": 5}, "`safe_band` must be (low, high) in K, got 5"),
+        ({"safe_band": ("a", 1)}, "`safe_band` must be (low, high) in K"),
+        ({"history": 10**9}, "`history` must be an integer in 0..1000"),
+        ({"history": 2.5}, "`history` must be an integer in 0..1000"),
+        ({"dt": 1e-5}, "`episode_length` / `dt` must be at most 100,000 intervals"),
+        ({"episode_length": 1e9}, "`episode_length` / `dt` must be at most 100,000 intervals"),
+    ],
+    ids=["band-int", "band-str", "history-huge", "history-float", "dt-tiny", "episode-huge"],
+)
+def test_make_refuses_bad_sizes_at_once(kwargs: dict, message: str) -> None:
+    """Once ``dt=1e-5`` took 10 s and 5 GB before a MemoryError; ``safe_band=5`` a TypeError."""
+    with pytest.raises(ValueError, match=re.escape(message)):
+        gym.make("Alkylation-v0", **kwargs)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{"episode": "junk"}, {"episode": {"n_steps": 3}}, "junk"],
+    ids=["string", "dict", "options-string"],
+)
+def test_reset_refuses_a_non_episode(options) -> None:
+    env = AlkylationEnv()
+    with pytest.raises(ValueError, match=r"must be an Episode|`options` must be a dict"):
+        env.reset(seed=0, options=options)

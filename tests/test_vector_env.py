@@ -173,3 +173,74 @@ def test_vector_rewards_match_info_and_seeds_list() -> None:
         )
     with pytest.raises(ValueError, match="seeds"):
         vec.reset(seed=[1, 2])
+
+
+# --- one action rule for both envs (issue 15) -------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("action", "expected"),
+    [
+        (1e308, 288.15),  # any finite request saturates, however large
+        (-1e308, 263.15),
+        (np.float64(2.0), 288.15),
+        (3, 288.15),  # an integer is a real number
+    ],
+    ids=["huge", "huge-negative", "float64", "int"],
+)
+def test_single_and_vector_env_saturate_alike(action, expected: float) -> None:
+    env = AlkylationEnv()
+    env.reset(seed=0)
+    vec = AlkylationVectorEnv(num_envs=2)
+    vec.reset(seed=0)
+    info = env.step(np.array([action]))[4]
+    vinfo = vec.step(np.array([[action], [action]]))[4]
+    assert info["coolant_command"] == pytest.approx(expected)
+    np.testing.assert_allclose(vinfo["coolant_command"], expected)
+    assert info["saturated"] and vinfo["saturated"].all()
+    assert np.isfinite(info["coolant_requested"]) and np.isfinite(vinfo["coolant_requested"]).all()
+    np.testing.assert_array_equal(vinfo["temperature"][0], info["temperature"])
+
+
+@pytest.mark.parametrize(
+    "bad",
+    ["0.5", 0.5 + 0j, np.array([0.5], dtype=object), True, np.array([True]), None],
+    ids=["string", "complex", "object", "bool", "bool-array", "none"],
+)
+def test_single_and_vector_env_refuse_non_real_actions(bad) -> None:
+    env = AlkylationEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be real numbers"):
+        env.step(bad)
+    vec = AlkylationVectorEnv(num_envs=1)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be real numbers"):
+        vec.step([bad] if not isinstance(bad, np.ndarray) else bad[None])
+
+
+def test_vector_env_names_the_bad_action() -> None:
+    vec = AlkylationVectorEnv(num_envs=4)
+    vec.reset(seed=0)
+    a = np.zeros((4, 1))
+    a[2, 0] = np.nan
+    with pytest.raises(ValueError, match=r"action must be finite, got nan at \[2\]"):
+        vec.step(a)
+    with pytest.raises(ValueError, match=r"shape \(4, 1\) or \(4,\), got shape \(4, 2\)"):
+        vec.step(np.zeros((4, 2)))
+
+
+@pytest.mark.parametrize(
+    ("num_envs", "message"),
+    [
+        (-1, "`num_envs` must be an integer in 1..100000, got -1"),
+        (0, "`num_envs` must be an integer in 1..100000, got 0"),
+        (1.5, "`num_envs` must be an integer in 1..100000, got 1.5"),
+        ("2", "`num_envs` must be an integer in 1..100000, got '2'"),
+        (10**9, "`num_envs` must be an integer in 1..100000"),
+        (20_000, "`num_envs` × intervals per episode must be at most 4,000,000"),
+    ],
+    ids=["negative", "zero", "float", "string", "huge", "batch-too-big"],
+)
+def test_vector_env_refuses_bad_num_envs(num_envs, message: str) -> None:
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        AlkylationVectorEnv(num_envs=num_envs)
