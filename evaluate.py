@@ -12,6 +12,7 @@ how to read the result.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import tempfile
@@ -80,10 +81,15 @@ def _main(argv: list[str] | None) -> int:
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    out: Path = args.out
+    if out.exists() and not out.is_dir():
+        parser.error(f"--out {str(out)!r} is a file: give a folder (it is created if missing)")
+    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
+        parser.error(f"--out {str(out)!r} is not writable")
     try:
         plan = leaderboard.plan(args.policies, args.scenarios, args.episodes, quick=args.quick)
-    except (ValueError, FileNotFoundError) as err:
-        parser.error(str(err))
+    except (ValueError, FileNotFoundError, TypeError) as err:
+        parser.error(str(err).replace("\n", " "))
     try:
         board = leaderboard.run(plan, workers=args.workers, progress=not args.no_progress)
     except RuntimeError as err:

@@ -14,9 +14,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
 from agents.policy import AgentPolicy, load_policy, read_run_config
+from alkyl_gym import yaml_io
 
 #: Where the shipped agents live, and their index (name -> folder relative to it, and notes).
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
@@ -30,7 +29,7 @@ def shipped_agents() -> dict[str, Path]:
     """
     if not INDEX_FILE.is_file():
         return {}
-    index = yaml.safe_load(INDEX_FILE.read_text()) or {}
+    index = yaml_io.load(INDEX_FILE.read_text()) or {}
     agents = index.get("agents", {}) or {}
     return {str(name): TRAINED_DIR / str(entry["path"]) for name, entry in agents.items()}
 

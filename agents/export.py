@@ -16,13 +16,14 @@ import yaml
 from agents import INDEX_FILE, TRAINED_DIR
 from agents.policy import load_policy, read_run_config
 from agents.training import export
+from alkyl_gym import yaml_io
 
 
 def ship(run: str, name: str, best: bool = True) -> None:
     dest = export(run, TRAINED_DIR / name, best=best)
     load_policy(dest)  # refuse to list what does not load
     config = read_run_config(dest)
-    index = yaml.safe_load(INDEX_FILE.read_text()) if INDEX_FILE.is_file() else None
+    index = yaml_io.load(INDEX_FILE.read_text()) if INDEX_FILE.is_file() else None
     index = index or {"agents": {}}
     index["agents"][name] = {
         "path": name,

@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
-import yaml
 
 from agents.vec_env import FRAME_SIZE, ObservationWindow
+from alkyl_gym import yaml_io
 
 CONFIG_FILE = "config.yml"
 MODEL_FILE = "model.zip"
@@ -109,10 +109,7 @@ def read_run_config(run: str | Path) -> dict[str, Any]:
         raise ValueError(
             f"{str(run)!r} is not a run folder: it has no {CONFIG_FILE} (train.py writes one)"
         )
-    try:
-        config = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{str(path)!r} is not valid YAML: {exc}") from exc
+    config = yaml_io.load(path.read_text(), repr(str(path)))
     if not isinstance(config, dict) or "algo" not in config:
         raise ValueError(f"{str(path)!r} does not describe a run (no `algo` field)")
     return config

@@ -53,7 +53,7 @@ from agents.policy import (
     read_run_config,
 )
 from agents.vec_env import AlkylationSB3VecEnv, split_scenarios
-from alkyl_gym import ENV_ID
+from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds, resolve_scenario
 
@@ -96,11 +96,9 @@ def parse_overrides(items: Sequence[str] | None) -> dict[str, Any]:
         if not sep or not key:
             raise TrainingError(f"--hyperparams takes key=value pairs, got {item!r}")
         try:
-            out[key.strip()] = yaml.safe_load(value)
-        except yaml.YAMLError as exc:
-            raise TrainingError(
-                f"--hyperparams {key}: cannot read {value!r} as YAML: {exc}"
-            ) from exc
+            out[key.strip()] = yaml_io.load(value, f"--hyperparams {key}")
+        except ValueError as exc:
+            raise TrainingError(str(exc).replace("\n", " ")) from exc
     return out
 
 
@@ -110,7 +108,7 @@ def load_hyperparams(
     """The resolved hyperparameters of ``algo`` for ``env_id``: the YAML entry plus ``overrides``."""
     check_algo(algo)
     path = HYPERPARAMS_DIR / f"{algo}.yml"
-    table = yaml.safe_load(path.read_text()) or {}
+    table = yaml_io.load(path.read_text(), str(path)) or {}
     if env_id not in table:
         raise TrainingError(f"{path} has no entry for {env_id!r}; it has {sorted(table)}")
     defaults = {**SCRIPT_KEYS, **table[env_id]}
@@ -645,9 +643,9 @@ def _yaml_defaults(key: str) -> str:
     parts = []
     for algo in ALGOS:
         try:
-            table = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text()) or {}
+            table = yaml_io.load((HYPERPARAMS_DIR / f"{algo}.yml").read_text()) or {}
             parts.append(f"{algo} {table[ENV_ID].get(key, SCRIPT_KEYS.get(key))}")
-        except (OSError, KeyError, yaml.YAMLError):
+        except (OSError, KeyError, ValueError):
             continue
     return ", ".join(parts)
 

@@ -154,6 +154,11 @@ def resolve_policies(names: Sequence[str] | None = None) -> list[PolicySpec]:
     for name in names:
         if name in known:
             spec = known[name]
+        elif Path(name).is_file() and Path(name).suffix != ".zip":
+            raise ValueError(
+                f"policy {name!r} is a file but not a saved model: give a run folder or its "
+                "model.zip (or a name: see --help)"
+            )
         elif Path(name).exists():
             spec = PolicySpec(_agent_label(Path(name)), "agent", str(name))
         elif os.sep in name or name.endswith((".zip", ".pt", ".pkl")):

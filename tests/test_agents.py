@@ -256,3 +256,10 @@ def test_help_shows_the_defaults(capsys):
     out = " ".join(capsys.readouterr().out.split())
     assert "(default: sac)" in out and "(default: nominal)" in out and "(default: runs)" in out
     assert "sac 200000" in out and "ppo 32" in out  # the YAML's own, per algorithm
+
+
+def test_hyperparameters_read_yaml_1_2_floats():
+    from agents.training import parse_overrides
+
+    hp = parse_overrides(["learning_rate=8e-4", "gamma=9.8e-1", "batch_size=64", "lr2=lin_1e-3"])
+    assert hp == {"learning_rate": 8e-4, "gamma": 0.98, "batch_size": 64, "lr2": "lin_1e-3"}

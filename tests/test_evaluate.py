@@ -97,19 +97,39 @@ def test_constant_coolant_loses_to_the_observer_pi_under_load(quick):
         (["--policies", "runs/missing/model.zip"], "no model file or run folder"),
         (["--episodes", "0"], "`episodes` must be a positive integer"),
         (["--workers", "0"], "--workers must be >= 1"),
+        (["--policies", str(ROOT / "README.md")], "is a file but not a saved model"),
+        (["--scenarios", "{tmp}/bad.yaml"], "bad.yaml: `uncertainty` must be a mapping"),
+        (["--scenarios", "{tmp}/latin.yaml"], "latin.yaml: not a text file in UTF-8"),
     ],
-    ids=["policy", "scenario", "missing-model", "episodes", "workers"],
+    ids=["policy", "scenario", "missing-model", "episodes", "workers", "readme", "unc", "latin"],
 )
 def test_bad_input_exits_nonzero_with_a_message(argv, message, capsys, tmp_path):
+    files = tmp_path / "files"
+    files.mkdir()
+    (files / "bad.yaml").write_text("uncertainty: 5\n")
+    (files / "latin.yaml").write_bytes("name: caf\u00e9\n".encode("latin-1"))
+    argv = [a.replace("{tmp}", str(files)) for a in argv]
+    out = tmp_path / "out"
     with pytest.raises(SystemExit) as exc:
-        evaluate.main([*argv, "--out", str(tmp_path)])
+        evaluate.main([*argv, "--out", str(out)])
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert message in err
     if "unknown" in message:  # the known names are listed
         assert "known:" in err
         assert (lb.REFERENCE in err) if "policy" in message else ("load" in err)
-    assert not list(tmp_path.iterdir())
+    assert err.strip().count("\n") <= 4 and "Traceback" not in err  # usage, then one line
+    assert not out.exists()
+
+
+def test_out_that_is_a_file_is_refused_before_any_work(capsys, tmp_path):
+    target = tmp_path / "results"
+    target.write_text("not a folder")
+    with pytest.raises(SystemExit) as exc:
+        evaluate.main(["--policies", "constant", "--out", str(target)])
+    assert exc.value.code == 2
+    assert "is a file: give a folder" in capsys.readouterr().err
+    assert target.read_text() == "not a folder"
 
 
 def test_corrupt_model_file_exits_nonzero(capsys, tmp_path):

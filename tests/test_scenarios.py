@@ -403,11 +403,11 @@ def test_invalid_file_names_the_file_and_field(tmp_path: Path) -> None:
 
 
 def test_relative_offsets_that_add_below_minus_one_are_refused() -> None:
-    two = Scenario(
-        profiles=(Step("theta", t0=0.0, amplitude=-0.6), Step("theta", t0=10.0, amplitude=-0.6))
-    )
-    with pytest.raises(ValueError, match="profiles on theta add up"):
-        draw(two, 0)
+    # at build time, naming the profiles (issue 15: once only when an episode was drawn)
+    with pytest.raises(ValueError, match=r"profiles\[0\], profiles\[1\] on theta add up to -1.2"):
+        Scenario(
+            profiles=(Step("theta", t0=0.0, amplitude=-0.6), Step("theta", t0=10.0, amplitude=-0.6))
+        )
 
 
 def test_sample_arguments_are_checked() -> None:
@@ -540,3 +540,89 @@ def test_env_takes_a_scenario_file(gym, tmp_path: Path) -> None:
     assert info["scenario"] == "my_plant/custom"
     env.step(np.zeros(1, dtype=np.float32))
     env.close()
+
+
+# --- build-time ranges, file forms and YAML 1.2 numbers (issue 15) ------------------------------
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        (
+            {"profiles": [{"type": "step", "target": "setpoint", "amplitude": 500.0}]},
+            "`setpoint` with profiles[0] reaches 283..783 K: it must stay within 263.15..303.15",
+        ),
+        (
+            {
+                "setpoint": {"uniform": [280.0, 290.0]},
+                "profiles": [
+                    {"type": "sinusoid", "target": "setpoint", "amplitude": 10.0},
+                    {"type": "random_walk", "target": "setpoint", "bound": 5.0},
+                ],
+            },
+            "`setpoint` with profiles[0], profiles[1] reaches 265..305 K",
+        ),
+        (
+            {"profiles": [{"type": "ramp", "target": "T_in", "amplitude": -300.0}]},
+            "`params.T_in` with profiles[0] reaches -17 K: the feed temperature must stay > 0 K",
+        ),
+    ],
+    ids=["setpoint-step", "setpoint-sum", "T_in-ramp"],
+)
+def test_profiled_ranges_are_checked_when_the_scenario_is_built(spec: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=re.escape(message)):
+        Scenario.from_dict(spec)
+
+
+def test_profile_ranges_allow_what_stays_legal() -> None:
+    ok = {"profiles": [{"type": "step", "target": "setpoint", "amplitude": {"uniform": [-5, 5]}}]}
+    assert Scenario.from_dict(ok).profiles[0].target == "setpoint"
+
+
+@pytest.mark.parametrize("text", ["8e-4", "8E-4", "1e-3", "1.0e-3", "+8e-4", ".8e-3"])
+def test_yaml_reads_exponent_floats(tmp_path: Path, text: str) -> None:
+    """``kLaV: 8e-4`` was a string under PyYAML's YAML 1.1 float rule."""
+    path = tmp_path / "s.yaml"
+    path.write_text(f"params:\n  kLaV: {text}\ninitial_temperature: 2.83e2\n")
+    scen = resolve_scenario(path)
+    assert dict(scen.params)["kLaV"] == pytest.approx(float(text))
+    assert scen.initial_temperature.support == (283.0, 283.0)
+
+
+def test_yaml_keeps_integers_strings_and_dates_as_they_were() -> None:
+    from alkyl_gym import yaml_io
+
+    doc = yaml_io.load("a: 1\nb: '8e-4'\nc: 0x10\nd: abc\ne: 1_000\nf: .inf\ng: 1.5\n")
+    assert doc == {"a": 1, "b": "8e-4", "c": 16, "d": "abc", "e": 1000, "f": math.inf, "g": 1.5}
+    assert type(doc["a"]) is int
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"\xff\xfe\x00binary", "not a text file in UTF-8"),
+        ("name: caf\u00e9\n".encode("latin-1"), "not a text file in UTF-8"),
+        (b"uncertainty: 5\n", "`uncertainty` must be a mapping of factors"),
+        (b"params: [1, 2]\n", "`params` must map parameter names to numbers"),
+        (b"[" * 5000 + b"]" * 5000, "nested too deeply"),
+        (b"[]\n", "a scenario file holds a mapping of fields (name: ..., params: ...), got list"),
+        (b"0\n", "got int 0"),
+        (b"false\n", "got bool False"),
+        (b"''\n", "got str ''"),
+        (b"", "got an empty file"),
+        (b"splits:\n  train: [1]\n", "`splits.train` must be a mapping of fields"),
+        (b"a: [\n", "not valid YAML"),
+    ],
+    ids=[
+        "binary", "latin-1", "uncertainty-int", "params-list", "deep", "list", "zero", "false",
+        "empty-string", "empty-file", "split-list", "syntax",
+    ],
+)  # fmt: skip
+def test_bad_scenario_files_are_one_line_naming_the_file(
+    tmp_path: Path, content: bytes, message: str
+) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_bytes(content)
+    with pytest.raises(ValueError, match=re.escape(message)) as err:
+        resolve_scenario(path)
+    assert str(err.value).startswith(str(path))

@@ -241,6 +241,18 @@ def profile_from_dict(spec: object, path: str) -> Profile:
         raise ValueError(str(err).replace(f"`{kind}", f"`{path}", 1)) from None
 
 
+def offset_range(profile: Profile) -> tuple[float, float]:
+    """The smallest and largest offset that ``profile`` can reach, over every draw and time."""
+    if isinstance(profile, RandomWalk):
+        b = profile.bound.support[1]
+        return -b, b
+    lo, hi = profile.amplitude.support
+    if isinstance(profile, Sinusoid) or profile.random_sign:
+        m = max(abs(lo), abs(hi))
+        return -m, m
+    return min(0.0, lo), max(0.0, hi)  # 0 before the step or ramp starts
+
+
 def realise(values: dict[str, Any], n_steps: int, dt: float) -> np.ndarray:
     """The offsets (n_steps,) of one drawn profile on the zero-order-hold grid; no randomness."""
     t = np.arange(n_steps) * dt

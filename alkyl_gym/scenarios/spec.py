@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from alkyl_gym import yaml_io
 from alkyl_gym.episode import Episode
 from alkyl_gym.kinetics import N_REACTIONS
 from alkyl_gym.params import (
@@ -42,6 +43,7 @@ from alkyl_gym.scenarios.distributions import (
 from alkyl_gym.scenarios.profiles import (
     ABSOLUTE_TARGETS,
     Profile,
+    offset_range,
     profile_from_dict,
     realise,
 )
@@ -141,6 +143,11 @@ class Uncertainty:
 
     @classmethod
     def from_dict(cls, spec: Mapping[str, Any] | None, path: str = "uncertainty") -> Uncertainty:
+        if spec is not None and not isinstance(spec, Mapping):
+            raise ValueError(
+                f"`{path}` must be a mapping of factors ({{kLaV_factor: {{uniform: [0.8, 1.2]}}}}), "
+                f"got {spec!r}"
+            )
         spec = dict(spec or {})
         _check_keys(path, spec, [f.name for f in fields(cls)])
         try:
@@ -203,9 +210,14 @@ class Scenario:
             )
         if not isinstance(self.description, str):
             raise ValueError(f"`description` must be a string, got {self.description!r}")
-        params: dict[str, Any] = dict(
-            self.params.items() if isinstance(self.params, Mapping) else self.params
-        )
+        try:  # a mapping, or the sorted pairs that this class stores itself
+            params: dict[str, Any] = dict(
+                self.params.items() if isinstance(self.params, Mapping) else self.params
+            )
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"`params` must map parameter names to numbers ({{kLaV: 8e-4}}), got {self.params!r}"
+            ) from None
         _check_keys("params", params, _SCALAR_PARAMS)
         try:
             ReactorParams(**params)
@@ -234,6 +246,41 @@ class Scenario:
             "profiles",
             tuple(profile_from_dict(p, f"profiles[{i}]") for i, p in enumerate(self.profiles)),
         )
+        self._check_profiled_ranges()
+
+    def _check_profiled_ranges(self) -> None:
+        """Every value a profiled quantity can reach (its base plus the sum of its profiles'
+        extreme offsets) is legal, so that no draw fails at reset or is silently clipped."""
+        reach: dict[str, list[float]] = {}
+        where: dict[str, list[str]] = {}
+        for i, prof in enumerate(self.profiles):
+            lo, hi = offset_range(prof)
+            r = reach.setdefault(prof.target, [0.0, 0.0])
+            r[0] += lo
+            r[1] += hi
+            where.setdefault(prof.target, []).append(f"profiles[{i}]")
+        for target, (lo, hi) in reach.items():
+            names = ", ".join(where[target])
+            if target == "setpoint":
+                s_lo, s_hi = self.setpoint.support
+                low, high = s_lo + lo, s_hi + hi
+                if low < T_BOUNDS[0] or high > T_BOUNDS[1]:
+                    raise ValueError(
+                        f"`setpoint` with {names} reaches {low:g}..{high:g} K: it must stay "
+                        f"within {T_BOUNDS[0]}..{T_BOUNDS[1]} K (the env's safe band)"
+                    )
+            elif target == "T_in":
+                base = dict(self.params).get("T_in", ReactorParams().T_in)
+                if base + lo <= 0.0:
+                    raise ValueError(
+                        f"`params.T_in` with {names} reaches {base + lo:g} K: the feed "
+                        "temperature must stay > 0 K"
+                    )
+            elif lo <= -1.0:
+                raise ValueError(
+                    f"the relative offsets of {names} on {target} add up to {lo:g}: they must "
+                    "stay > -1 (the parameter would reach zero)"
+                )
 
     # ---------------------------------------------------------------- drawing
 
@@ -322,6 +369,10 @@ class Scenario:
                     f"`splits` has no {chosen!r}{_suggest(str(chosen), list(splits))}; "
                     f"it has: {', '.join(splits)}"
                 )
+            if not isinstance(splits[chosen] or {}, Mapping):
+                raise ValueError(
+                    f"`splits.{chosen}` must be a mapping of fields, got {splits[chosen]!r}"
+                )
             spec.update(splits[chosen] or {})
             spec["split"] = chosen
         _check_keys("", spec, [f.name for f in fields(cls)])
@@ -350,13 +401,31 @@ class Scenario:
         """Read a scenario written by :meth:`save` (or by hand) from YAML or JSON."""
         path = Path(path)
         suffix = _suffix(path)
-        text = path.read_text(encoding="utf-8")
         try:
-            spec = json.loads(text) if suffix == ".json" else yaml.safe_load(text)
-        except (json.JSONDecodeError, yaml.YAMLError) as err:
-            raise ValueError(f"{path}: not valid {suffix[1:].upper()}: {err}") from None
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as err:
+            raise ValueError(
+                f"{path}: not a text file in UTF-8 (byte {err.start}: {err.reason})"
+            ) from None
+        except IsADirectoryError:
+            raise ValueError(f"{path}: a folder, not a scenario file") from None
+        if suffix == ".json":
+            try:
+                spec = json.loads(text)
+            except json.JSONDecodeError as err:
+                raise ValueError(f"{path}: not valid JSON: {err}") from None
+            except RecursionError:
+                raise ValueError(f"{path}: nested too deeply to read") from None
+        else:
+            spec = yaml_io.load(text, str(path))
+        if not isinstance(spec, Mapping):
+            what = "an empty file" if spec is None else f"{type(spec).__name__} {spec!r}"
+            raise ValueError(
+                f"{path}: a scenario file holds a mapping of fields (name: ..., params: ...), "
+                f"got {what}"
+            )
         try:
-            return cls.from_dict(spec or {}, split=split)
+            return cls.from_dict(spec, split=split)
         except ValueError as err:
             raise ValueError(f"{path}: {err}") from None
 
