@@ -951,15 +951,39 @@ def _stage(path: Path, data: bytes, staged: list[tuple[Path, Path]]) -> None:
     os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give it an ordinary file's mode
 
 
+def _is_output(name: str) -> bool:
+    """Whether ``name`` is a file that :func:`write` writes (the tables or a figure)."""
+    return (
+        name in FILES
+        or name == "isec_ratio.png"
+        or (name.startswith("trajectories_") and name.endswith(".png"))
+    )
+
+
+def _is_staged(name: str) -> bool:
+    """Whether ``name`` is one of :func:`_stage`'s temporaries (``.<output>.<random>.tmp``)."""
+    return (
+        name.startswith(".") and name.endswith(".tmp") and _is_output(name[1:-4].rsplit(".", 1)[0])
+    )
+
+
 def write(lb: Leaderboard, out: str | Path, plots: bool = True) -> list[Path]:
     """Write the leaderboard files (and the plots) into ``out``, atomically.
 
     Everything is rendered and staged in temporary files in ``out`` first; only when all of them
     are complete are they moved over the old ones (``os.replace``), so an interrupted or failed
-    run leaves the previous leaderboard as it was. Returns the paths written.
+    run leaves the previous leaderboard as it was. The run owns the leaderboard's files in
+    ``out``: temporaries left by a killed run are removed first, and the tables and figures of
+    an earlier run that this one does not write (another family's figure; the figures, with
+    ``plots=False``) after, so the folder never mixes two runs. Other files are left alone.
+    Returns the paths written.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    for stale in out.iterdir():
+        if _is_staged(stale.name) and stale.is_file():
+            with contextlib.suppress(OSError):
+                stale.unlink()
     staged: list[tuple[Path, Path]] = []
     try:
         texts = {"leaderboard.md": to_markdown(lb), "leaderboard.csv": to_csv(lb)}
@@ -978,4 +1002,9 @@ def write(lb: Leaderboard, out: str | Path, plots: bool = True) -> list[Path]:
         raise
     for tmp, final in staged:
         os.replace(tmp, final)
+    written = {final.name for _, final in staged}
+    for old in out.iterdir():
+        if _is_output(old.name) and old.name not in written and old.is_file():
+            with contextlib.suppress(OSError):
+                old.unlink()
     return [final for _, final in staged]

@@ -380,3 +380,16 @@ def test_a_failed_write_keeps_the_results(tmp_path, capsys, monkeypatch):
         assert sorted(p.name for p in rescue.iterdir()) == sorted(lb.FILES)
     finally:
         shutil.rmtree(rescue)
+
+
+def test_a_run_owns_its_output_folder(tmp_path):
+    """Stale temporaries of a killed run and an earlier run's other files are cleared (issue 15)."""
+    stale = [".leaderboard.md.k3j2.tmp", ".trajectories_load.png.x1.tmp", "trajectories_old.png"]
+    for name in [*stale, "isec_ratio.png", "notes.txt", ".hidden.tmp"]:
+        (tmp_path / name).write_text("earlier run")
+    (tmp_path / "sub").mkdir()
+    written = lb.write(_board(2.0), tmp_path, plots=False)
+    assert sorted(p.name for p in written) == sorted(lb.FILES)
+    # only what this run wrote, plus what is not the leaderboard's
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == sorted([*lb.FILES, "notes.txt", ".hidden.tmp", "sub"])
