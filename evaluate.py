@@ -25,7 +25,7 @@ from alkyl_gym import leaderboard
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="evaluate.py",
-        description="Leaderboard of Alkylation-v0 controllers on the test splits.",
+        description="Leaderboard of Alkylation-v1 controllers on the test splits.",
     )
     p.add_argument(
         "--policies",

@@ -1,4 +1,4 @@
-"""Train an SB3 agent on Alkylation-v0: ``python train.py --algo sac --scenario load --seed 0``.
+"""Train an SB3 agent on Alkylation-v1: ``python train.py --algo sac --scenario load --seed 0``.
 
 All the work is in :mod:`agents.training`; ``python train.py --help`` lists the options.
 """

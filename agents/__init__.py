@@ -1,4 +1,4 @@
-"""Stable-Baselines3 agents for Alkylation-v0: training, loading and the shipped models.
+"""Stable-Baselines3 agents for Alkylation-v1: training, loading and the shipped models.
 
 The leaderboard's entry points::
 

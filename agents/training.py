@@ -1,4 +1,4 @@
-"""Training of SB3 agents on Alkylation-v0, as rl-baselines3-zoo does it.
+"""Training of SB3 agents on Alkylation-v1, as rl-baselines3-zoo does it.
 
 Hyperparameters come from ``agents/hyperparams/<algo>.yml`` keyed by env id, overridden by
 ``--hyperparams key=value``. Every run gets a folder::

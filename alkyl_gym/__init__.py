@@ -46,12 +46,12 @@ __all__ = [
 ]
 
 # Registration happens on import (Gymnasium 1.x has no plugin entry points), which also makes
-# ``gymnasium.make("alkyl_gym:Alkylation-v0")`` work without an explicit import.
+# ``gymnasium.make("alkyl_gym:Alkylation-v1")`` work without an explicit import.
 import gymnasium as _gym
 
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig, decode_observation
 
-ENV_ID = "Alkylation-v0"
+ENV_ID = "Alkylation-v1"
 if ENV_ID not in _gym.registry:
     _gym.register(
         id=ENV_ID,

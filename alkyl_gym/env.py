@@ -1,4 +1,4 @@
-"""Alkylation-v0: temperature control of the H2SO4 alkylation CSTR as a Gymnasium environment.
+"""Alkylation-v1: temperature control of the H2SO4 alkylation CSTR as a Gymnasium environment.
 
 The physics and its bookkeeping live in :class:`PlantBatch`, which advances N reactors at once
 with the batched Rodas3 engine. :class:`AlkylationEnv` is a batch of one; :class:`AlkylationVectorEnv`
@@ -351,8 +351,13 @@ def _step_row(i, u_req, x, k, s, setpoint, noise, T_buf, y_hist, base_p, sched, 
     sp = setpoint[i, min(kk, ns - 1)]
     penalty = 0.0
     if terminated:
-        edge = lo if low else hi
-        penalty = max(ns - kk, 0) * dt * (edge - sp) ** 2
+        # the most that staying in the band could still cost: for every remaining interval the
+        # band edge farther from that interval's setpoint, plus the largest coolant move; so no
+        # episode that stays in the band can cost more than running away (v1)
+        move = c[_C_RHO] * (c[_C_UHIGH] - c[_C_ULOW]) ** 2
+        for j in range(kk, ns):
+            spj = setpoint[i, j]
+            penalty += (max((lo - spj) ** 2, (hi - spj) ** 2) + move) * dt
     kbuf = np.empty(_k.NR)
     rbuf = np.empty(_k.NR)
     eta = _k.heat_generation(x[i], p[i], kbuf, rbuf)
@@ -624,10 +629,12 @@ class AlkylationEnv(gym.Env):
     Truncation after ``episode_length`` = 3600 s (360 steps), by the env itself, so that it holds
     for any ``dt`` (``gymnasium.make``'s ``max_episode_steps`` may still cut it shorter). Termination when the true
     temperature leaves ``safe_band`` (263–303 K), with a penalty (in the reward and in
-    ``info["penalty"]``) equal to the cost of staying at the band's edge for the rest of the
-    episode, so running away never pays. An integrator failure truncates with
-    ``info["failure"]`` giving the reason. The penalty is
-    ``(n_steps − k) · dt · (edge − T_ref)²`` after step ``k``, with ``edge`` the bound crossed.
+    ``info["penalty"]``) equal to the most that staying in the band could cost over the rest of
+    the episode, so running away never pays, by construction. After step ``k`` it is
+    ``Σ_{j=k}^{n_steps−1} dt · [max((lo − T_ref,j)², (hi − T_ref,j)²) + ρ (u_high − u_low)²]``:
+    every remaining interval charged the band edge farther from its own setpoint and the
+    largest coolant move. An integrator failure truncates with ``info["failure"]`` giving the
+    reason.
 
     ## Info
     At reset and every step: ``state`` (the true 21-vector), ``temperature`` (true T, K),
@@ -640,13 +647,16 @@ class AlkylationEnv(gym.Env):
     ``reset(options={"episode": Episode(...)})`` runs a given episode instead of drawing one.
 
     ## Arguments
-    ``gymnasium.make("Alkylation-v0", scenario="nominal", split="train", render_mode=None,
+    ``gymnasium.make("Alkylation-v1", scenario="nominal", split="train", render_mode=None,
     history=0, action_units="normalized", rho=0.1, reward_scale=10.0, safe_band=(263, 303),
     dt=10.0, episode_length=3600.0, u_low=263.15, u_high=288.15, solver=SolverOptions())``,
     or ``config=EnvConfig(...)`` with the same fields; ``scenario`` is a family name, a
     :class:`~alkyl_gym.scenarios.Scenario` or a YAML/JSON path.
 
     ## Version History
+    * v1: the termination penalty charges, for every remaining interval, the band edge farther
+      from that interval's setpoint plus the largest coolant move (v0: the edge crossed, at the
+      setpoint of termination, no move cost), so that it bounds every in-band continuation.
     * v0: initial release.
     """
 
@@ -733,7 +743,7 @@ class AlkylationEnv(gym.Env):
 class AlkylationVectorEnv(gym.vector.VectorEnv):
     """N reactors stepped in one call of the batched engine, with Gymnasium's next-step autoreset.
 
-    ``gymnasium.make_vec("Alkylation-v0", num_envs=N, vectorization_mode="vector_entry_point")``.
+    ``gymnasium.make_vec("Alkylation-v1", num_envs=N, vectorization_mode="vector_entry_point")``.
     Sub-env ``i`` seeded with ``seed + i`` behaves exactly as ``AlkylationEnv`` reset with that seed.
     Episodes are truncated internally at ``episode_length``.
     """

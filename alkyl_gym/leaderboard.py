@@ -64,7 +64,7 @@ QUICK_SCENARIOS = ("nominal", "load")
 ID_COLUMNS = ("policy", "scenario", "kind", "privileged", "episodes")
 COLUMNS = (*ID_COLUMNS, *summary_columns())
 FILES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json")
-ENV_ID = "Alkylation-v0"
+ENV_ID = "Alkylation-v1"
 
 
 # ------------------------------------------------------------------------------ policies

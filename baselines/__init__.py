@@ -1,4 +1,4 @@
-"""Classical baselines for Alkylation-v0: the paper's observer-PI and its rivals, by name.
+"""Classical baselines for Alkylation-v1: the paper's observer-PI and its rivals, by name.
 
 >>> import baselines
 >>> policy = baselines.make_policy("observer_pi", env)     # tuned defaults (tuned.json)

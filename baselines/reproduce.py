@@ -1,4 +1,4 @@
-"""Reproduce the paper's Figs. 3–6 and its ISEC-against-L claim with :class:`ObserverPI` on Alkylation-v0.
+"""Reproduce the paper's Figs. 3–6 and its ISEC-against-L claim with :class:`ObserverPI` on Alkylation-v1.
 
 ``python -m baselines.reproduce --out docs/figures`` writes ``fig3_bode.png``,
 ``fig4_eta0_L0.5.png``, ``fig5_eta0_L5.png``, ``fig6_effect_of_L.png``, ``sampled_radius.png`` and

@@ -34,7 +34,7 @@ import gymnasium as gym
 import numba
 import numpy as np
 
-import alkyl_gym  # noqa: F401  (registers Alkylation-v0)
+import alkyl_gym  # noqa: F401  (registers Alkylation-v1)
 from alkyl_gym import _kernels as _k
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig
 from alkyl_gym.integrator import advance, advance_batch
@@ -54,7 +54,7 @@ def _single_fns() -> dict[str, Callable[[], float]]:
     rng = np.random.default_rng(0)
     actions = _actions(rng, (BLOCK, 1))
     raw = AlkylationEnv()
-    made = gym.make("Alkylation-v0")
+    made = gym.make("Alkylation-v1")
     cfg = raw.config
     coolants = (cfg.u_mid + cfg.u_half * actions[:, 0].astype(np.float64)).tolist()
     _, info = raw.reset(seed=1)

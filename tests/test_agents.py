@@ -41,7 +41,7 @@ def test_adapter_matches_dummy_vec_env_semantics():
     kwargs = {"episode_length": 10.0 * steps}
     ours = AlkylationSB3VecEnv(n, "load", **kwargs)
     ref = DummyVecEnv(
-        [lambda: gym.make("Alkylation-v0", scenario="load", max_episode_steps=steps, **kwargs)] * n
+        [lambda: gym.make("Alkylation-v1", scenario="load", max_episode_steps=steps, **kwargs)] * n
     )
     ours.seed(7)
     ref.seed(7)

@@ -117,7 +117,7 @@ def run(env: gym.Env, actions: np.ndarray, seed: int | None = 0, options=None) -
 def test_gymnasium_check_env() -> None:
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make("Alkylation-v0", render_mode="rgb_array")
+    env = gym.make("Alkylation-v1", render_mode="rgb_array")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=False)
@@ -138,7 +138,7 @@ def test_make_without_import_in_fresh_process() -> None:
     code = (
         "import sys, gymnasium as gym\n"
         "assert 'alkyl_gym' not in sys.modules\n"
-        "env = gym.make('alkyl_gym:Alkylation-v0')\n"
+        "env = gym.make('alkyl_gym:Alkylation-v1')\n"
         "obs, info = env.reset(seed=0)\n"
         "obs, r, te, tr, info = env.step(env.action_space.sample())\n"
         "assert env.unwrapped.config.n_steps == 360 and env.unwrapped.dt == 10.0\n"
@@ -150,7 +150,7 @@ def test_make_without_import_in_fresh_process() -> None:
 
 
 def test_make_ends_the_episode_at_3600_s() -> None:
-    env = gym.make("Alkylation-v0")
+    env = gym.make("Alkylation-v1")
     env.reset(seed=3)
     steps = 0
     truncated = terminated = False
@@ -172,7 +172,7 @@ def test_episode_length_and_dt_set_the_end() -> None:
         steps += 1
     assert steps == 60
     # through gymnasium.make, another dt keeps the 3600 s episode
-    env = gym.make("Alkylation-v0", dt=5.0)
+    env = gym.make("Alkylation-v1", dt=5.0)
     env.reset(seed=0)
     steps, truncated = 0, False
     while not truncated:
@@ -412,7 +412,12 @@ def test_leaving_the_safe_band_terminates_with_penalty() -> None:
         assert info["penalty"] == 0.0
     assert info["temperature"] < 282.0
     remaining = (N_STEPS - k) * cfg.dt
-    assert info["penalty"] == pytest.approx(remaining * (282.0 - 283.0) ** 2, rel=1e-12)
+    # v1: every remaining interval at the edge farther from its setpoint, plus the largest move
+    sp = env.episode.setpoint[k:]
+    worst = (
+        np.maximum((282.0 - sp) ** 2, (290.0 - sp) ** 2) + cfg.rho * (cfg.u_high - cfg.u_low) ** 2
+    )
+    assert info["penalty"] == pytest.approx(float(np.sum(worst)) * cfg.dt, rel=1e-12)
     assert reward == -(info["isec"] + info["penalty"]) / cfg.reward_scale
     # running away never pays: the penalty exceeds the cost of sitting at the edge
     assert info["penalty"] > 0 and reward < -remaining / cfg.reward_scale * 0.99
@@ -501,7 +506,14 @@ def test_config_validation_and_unknown_arguments() -> None:
 
 def test_nominal_params_is_the_scenario_nominal() -> None:
     assert AlkylationEnv().nominal_params == DEFAULT_PARAMS
-    assert alkyl_gym.ENV_ID == "Alkylation-v0"
+    assert alkyl_gym.ENV_ID == "Alkylation-v1"
+
+
+@pytest.mark.filterwarnings("ignore:.*Alkylation-v0 is out of date:DeprecationWarning")
+def test_v0_is_gone_with_a_pointer_to_v1() -> None:
+    """v1 changed the termination penalty; v0's id names its successor (Gymnasium's rule)."""
+    with pytest.raises(gym.error.DeprecatedEnv, match="Alkylation-v1"):
+        gym.make("Alkylation-v0")
 
 
 @pytest.mark.parametrize(
@@ -536,7 +548,7 @@ def test_config_type_errors_name_the_field(kwargs: dict, field: str) -> None:
 def test_make_refuses_bad_sizes_at_once(kwargs: dict, message: str) -> None:
     """Once ``dt=1e-5`` took 10 s and 5 GB before a MemoryError; ``safe_band=5`` a TypeError."""
     with pytest.raises(ValueError, match=re.escape(message)):
-        gym.make("Alkylation-v0", **kwargs)
+        gym.make("Alkylation-v1", **kwargs)
 
 
 @pytest.mark.parametrize(
@@ -548,3 +560,38 @@ def test_reset_refuses_a_non_episode(options) -> None:
     env = AlkylationEnv()
     with pytest.raises(ValueError, match=r"must be an Episode|`options` must be a dict"):
         env.reset(seed=0, options=options)
+
+
+def test_running_away_costs_more_than_the_worst_in_band_episode() -> None:
+    """With wide coolant bounds a bang-bang episode that stays in the band once cost more than
+    running away (v0 charged the edge crossed and no moves); v1's penalty bounds every in-band
+    continuation, interval by interval (issue 15)."""
+    cfg = EnvConfig(u_low=223.15, u_high=343.15)
+    ep = make_episode(np.random.default_rng(0), initial_temperature=283.0)
+    env = AlkylationEnv(config=cfg)
+    # the worst in-band episode we can make: the largest move every interval
+    env.reset(options={"episode": ep})
+    costs = []
+    for k in range(N_STEPS):
+        info = env.step(np.array([1.0 if k % 2 else -1.0]))[4]
+        assert not info["penalty"] and 263.0 <= info["temperature"] <= 303.0
+        costs.append(info["isec"])
+    assert costs[5] > 0.9 * cfg.rho * (cfg.u_high - cfg.u_low) ** 2 * cfg.dt  # moves dominate
+    in_band = float(np.sum(costs))
+    # running away: full cold until the band is left
+    env.reset(options={"episode": ep})
+    total, k = 0.0, 0
+    while True:
+        _, reward, terminated, truncated, info = env.step(np.array([-1.0]))
+        k += 1
+        total += -reward * cfg.reward_scale
+        assert not truncated
+        if terminated:
+            break
+    assert k < N_STEPS // 2
+    assert total > in_band
+    # and the bound holds from the step of termination on, for the in-band episode's own costs
+    sp = ep.setpoint[k:]
+    bound = np.sum((np.maximum((263.0 - sp) ** 2, (303.0 - sp) ** 2) + cfg.rho * 120.0**2) * 10.0)
+    assert info["penalty"] == pytest.approx(bound, rel=1e-12)
+    assert float(np.sum(costs[k:])) <= info["penalty"]

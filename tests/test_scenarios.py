@@ -469,7 +469,7 @@ needs_env = pytest.mark.skipif(not HAS_ENV, reason="alkyl_gym/env.py is not ther
 def gym():
     import gymnasium
 
-    import alkyl_gym  # noqa: F401  (registers Alkylation-v0)
+    import alkyl_gym  # noqa: F401  (registers Alkylation-v1)
 
     return gymnasium
 
@@ -477,7 +477,7 @@ def gym():
 @needs_env
 @pytest.mark.parametrize(("name", "split"), CASES, ids=CASE_IDS)
 def test_env_makes_resets_and_steps(gym, name: str, split: str) -> None:
-    env = gym.make("Alkylation-v0", scenario=name, split=split)
+    env = gym.make("Alkylation-v1", scenario=name, split=split)
     seed = episode_seeds(split, 1)[0]
     obs, info = env.reset(seed=seed)
     assert info["scenario"] == f"{name}/{split}"
@@ -492,7 +492,7 @@ def test_env_makes_resets_and_steps(gym, name: str, split: str) -> None:
 
 
 def _hold_coolant_rollout(gym, scenario: Scenario, n: int, **reset: object) -> list[dict]:
-    env = gym.make("Alkylation-v0", scenario=scenario, action_units="kelvin")
+    env = gym.make("Alkylation-v1", scenario=scenario, action_units="kelvin")
     _, info = env.reset(**reset)
     u0 = info["coolant"]
     infos = [info]
@@ -535,7 +535,7 @@ def test_env_replays_an_episode_from_info(gym) -> None:
 def test_env_takes_a_scenario_file(gym, tmp_path: Path) -> None:
     path = tmp_path / "my_plant.yaml"
     path.write_text(_docs_yaml())
-    env = gym.make("Alkylation-v0", scenario=str(path))
+    env = gym.make("Alkylation-v1", scenario=str(path))
     _, info = env.reset(seed=1)
     assert info["scenario"] == "my_plant/custom"
     env.step(np.zeros(1, dtype=np.float32))

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import alkyl_gym  # noqa: F401  (registers Alkylation-v0)
+import alkyl_gym  # noqa: F401  (registers Alkylation-v1)
 from alkyl_gym import env as env_module
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig
 from alkyl_gym.episode import Episode
@@ -83,7 +83,7 @@ def test_vector_equals_single_envs_across_autoreset(scenario: str) -> None:
 
 def test_make_vec_steps_all_reactors_in_one_batched_call(monkeypatch) -> None:
     n = 5
-    vec = gym.make_vec("Alkylation-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    vec = gym.make_vec("Alkylation-v1", num_envs=n, vectorization_mode="vector_entry_point")
     assert isinstance(vec.unwrapped, AlkylationVectorEnv)
     assert vec.observation_space.shape == (n, 3) and vec.action_space.shape == (n, 1)
     obs, info = vec.reset(seed=0)
@@ -105,7 +105,7 @@ def test_make_vec_steps_all_reactors_in_one_batched_call(monkeypatch) -> None:
 
 
 def test_vector_truncates_at_episode_end_and_resets() -> None:
-    vec = gym.make_vec("Alkylation-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    vec = gym.make_vec("Alkylation-v1", num_envs=2, vectorization_mode="vector_entry_point")
     vec.reset(seed=1)
     zeros = np.zeros((2, 1), dtype=np.float32)
     for k in range(359):

@@ -1,6 +1,6 @@
-# PPO on Alkylation-v0, rl-baselines3-zoo style (script keys as in sac.yml). Many envs: the
+# PPO on Alkylation-v1, rl-baselines3-zoo style (script keys as in sac.yml). Many envs: the
 # batched engine makes env steps cheap, so PPO's on-policy appetite costs little.
-Alkylation-v0:
+Alkylation-v1:
   n_timesteps: 1000000
   policy: MlpPolicy
   n_envs: 32

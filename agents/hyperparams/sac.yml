@@ -1,7 +1,7 @@
-# SAC on Alkylation-v0, rl-baselines3-zoo style (keys consumed by the script: n_timesteps, policy,
+# SAC on Alkylation-v1, rl-baselines3-zoo style (keys consumed by the script: n_timesteps, policy,
 # n_envs, history, normalize, env_kwargs, eval_freq, eval_episodes, checkpoint_freq, noise_type,
 # noise_std, torch_threads, numba_threads; everything else goes to SB3's SAC).
-Alkylation-v0:
+Alkylation-v1:
   n_timesteps: 200000
   policy: MlpPolicy
   n_envs: 8

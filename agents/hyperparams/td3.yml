@@ -1,5 +1,5 @@
-# TD3 on Alkylation-v0, rl-baselines3-zoo style (script keys as in sac.yml).
-Alkylation-v0:
+# TD3 on Alkylation-v1, rl-baselines3-zoo style (script keys as in sac.yml).
+Alkylation-v1:
   n_timesteps: 200000
   policy: MlpPolicy
   n_envs: 8
