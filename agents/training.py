@@ -389,6 +389,10 @@ def _set_threads(hp: dict[str, Any]) -> None:
     import numba
     import torch
 
+    from alkyl_gym import _kernels
+
+    _kernels.prepare_parallel()  # before numba loads its OpenMP runtime
+
     torch.set_num_threads(int(hp["torch_threads"]))
     # one numba thread: on a shared two-core machine the batched engine's OpenMP region waits
     # on a busy core and runs several times slower than a single thread

@@ -8,6 +8,7 @@ parameter vector ``p`` (``params.N_PARAMS``,). The public, validated API is in
 
 from __future__ import annotations
 
+import os
 from typing import TypedDict
 
 import numba as nb
@@ -421,6 +422,28 @@ def integrate(x, u, p, dt, t_ref, rtol, atol, h0, max_steps, out):
         out[i] = y[i]
     out[NX] = q
     return status, steps, rejected, h
+
+
+_parallel_ready = False
+
+
+def prepare_parallel() -> None:
+    """Call before the first parallel kernel: OpenMP threads that wait passively.
+
+    libgomp's default lets a waiting thread spin on its core; on a busy machine the spinning
+    thread takes the core from the one still working, and a batched step at 128 reactors ran
+    10× slower with 2 threads than with 1 (BENCHMARKS.md, "Threads under load"). With
+    ``OMP_WAIT_POLICY=PASSIVE`` it costs ~1×. libgomp reads the variable when numba first
+    loads it (at the first parallel launch, or ``numba.set_num_threads``), so this must run
+    before that: the envs and ``advance_batch`` call it, train.py and the leaderboard's workers
+    before they set the thread count. A value the user set is kept, and so is a threading layer
+    the user chose. It is not set on import, which would change every later OpenMP runtime of a
+    process that merely imports alkyl_gym.
+    """
+    global _parallel_ready
+    if not _parallel_ready:
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+        _parallel_ready = True
 
 
 @nb.njit(parallel=True, cache=True, nogil=True)

@@ -438,6 +438,8 @@ class PlantBatch:
         # a batch of one skips the thread pool; the kernels are looked up by name at each step
         # (so that pickles hold no compiled function)
         self._serial = n == 1
+        if not self._serial:
+            _k.prepare_parallel()
 
     # views of the per-reactor scalars, for readers of the plant
     u_prev = property(lambda self: self.s[:, _S_UPREV])

@@ -179,6 +179,7 @@ def advance_batch(
     out = np.empty((n, N_STATES + 1))
     status = np.empty(n, dtype=np.int64)
     steps = np.empty(n, dtype=np.int64)
+    _k.prepare_parallel()
     _k.integrate_batch(
         x, u, params, float(dt), t_ref, options.rtol, options.atol, h,
         int(options.max_steps), out, status, steps,

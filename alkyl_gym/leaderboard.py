@@ -340,6 +340,10 @@ def _worker_init(parent: int | None = None) -> None:
     with contextlib.suppress(Exception):
         import numba
 
+        from alkyl_gym import _kernels
+
+        _kernels.prepare_parallel()  # before numba loads its OpenMP runtime
+
         numba.set_num_threads(1)
     with contextlib.suppress(Exception):
         import torch

@@ -244,3 +244,28 @@ def test_vector_env_names_the_bad_action() -> None:
 def test_vector_env_refuses_bad_num_envs(num_envs, message: str) -> None:
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
         AlkylationVectorEnv(num_envs=num_envs)
+
+
+@pytest.mark.parametrize("user", [None, "ACTIVE"], ids=["default", "user-set"])
+def test_openmp_threads_wait_passively_unless_the_user_says(user) -> None:
+    """libgomp's spinning waits made 2 threads 10× slower than 1 on a busy machine (issue 15)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import os, numpy as np\n"
+        "from alkyl_gym.env import AlkylationVectorEnv\n"
+        "assert 'OMP_WAIT_POLICY' not in os.environ or os.environ['OMP_WAIT_POLICY'] == 'ACTIVE'\n"
+        "env = AlkylationVectorEnv(num_envs=2); env.reset(seed=0); env.step(np.zeros((2, 1)))\n"
+        "import numba; print(os.environ['OMP_WAIT_POLICY'], numba.threading_layer())\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    if user:
+        env["OMP_WAIT_POLICY"] = user
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    policy, _layer = out.stdout.split()
+    assert policy == (user or "PASSIVE")
