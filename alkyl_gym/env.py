@@ -742,12 +742,21 @@ class AlkylationEnv(gym.Env):
         return trend_image(np.asarray(self._trace), self.config)
 
 
+_AUTORESET_MODES = tuple(gym.vector.AutoresetMode)
+
+
 class AlkylationVectorEnv(gym.vector.VectorEnv):
-    """N reactors stepped in one call of the batched engine, with Gymnasium's next-step autoreset.
+    """N reactors stepped in one call of the batched engine, with Gymnasium's autoreset.
 
     ``gymnasium.make_vec("Alkylation-v1", num_envs=N, vectorization_mode="vector_entry_point")``.
     Sub-env ``i`` seeded with ``seed + i`` behaves exactly as ``AlkylationEnv`` reset with that seed.
-    Episodes are truncated internally at ``episode_length``.
+    Episodes are truncated internally at ``episode_length``. ``autoreset_mode``: ``NEXT_STEP``
+    (default: the step after an episode's end resets it) or ``SAME_STEP`` (the ending step
+    returns the new episode's first observation, the last one in ``info["final_obs"]`` and its
+    info in ``info["final_info"]``, as Gymnasium's own vector envs do) or ``DISABLED`` (no
+    autoreset: ``reset(options={"reset_mask": mask})`` starts new episodes in the masked
+    sub-envs, from their own RNG streams; stepping an ended sub-env raises; what TorchRL's
+    ``GymWrapper`` prefers).
     """
 
     metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
@@ -760,8 +769,18 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         config: EnvConfig | None = None,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
+        autoreset_mode: gym.vector.AutoresetMode | str = gym.vector.AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
+        try:
+            mode = gym.vector.AutoresetMode(autoreset_mode)
+        except ValueError:
+            mode = None
+        if mode not in _AUTORESET_MODES:
+            raise ValueError(
+                f"`autoreset_mode` must be one of {', '.join(m.value for m in _AUTORESET_MODES)}, "
+                f"got {autoreset_mode!r}"
+            )
         self.config = _make_config(config, kwargs, type(self).__name__)
         if max_episode_steps is not None and max_episode_steps != self.config.n_steps:
             raise ValueError(
@@ -782,9 +801,13 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
+        # Gymnasium's own vector envs carry it as an attribute as well (TorchRL reads that)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self._plant = PlantBatch(self.num_envs, self.config)
         self._rngs: list[np.random.Generator] = []
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._ended = np.zeros(self.num_envs, dtype=bool)  # DISABLED: ended, not yet reset
 
     @property
     def nominal_params(self) -> ReactorParams:
@@ -816,6 +839,19 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         return self._plant.observation()
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
+        mask = (options or {}).get("reset_mask")
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.dtype != bool or mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f'`options["reset_mask"]` must be a bool array of shape ({self.num_envs},), '
+                    f"got {mask.dtype} {mask.shape}"
+                )
+            if seed is not None:
+                raise ValueError("give `seed` or `reset_mask`, not both")
+            self.reset_done(mask)
+            self._ended[mask] = False
+            return self._plant.observation(), self._vector_info()
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
         elif isinstance(seed, numbers.Integral):
@@ -829,6 +865,7 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         for i in range(self.num_envs):
             self._reset_index(i)
         self._autoreset[:] = False
+        self._ended[:] = False
         return self._plant.observation(), self._vector_info()
 
     def _vector_info(self) -> dict[str, Any]:
@@ -852,6 +889,11 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
             raise RuntimeError("call reset() before step()")
         plant = self._plant
         u_req = coolant_requests(actions, self.num_envs, self.config)
+        if self._ended.any():
+            raise RuntimeError(
+                f"sub-envs {np.nonzero(self._ended)[0].tolist()} have ended: with autoreset_mode "
+                "DISABLED, call reset(options={'reset_mask': mask}) first"
+            )
         resetting = self._autoreset.copy()
         # envs that finished last step are reset now and not stepped (next-step autoreset); they
         # still pass through the batch with a dummy step whose results the reset overwrites
@@ -867,6 +909,23 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
             rewards[resetting] = 0.0
             terminated[resetting] = False
             truncated[resetting] = False
+        done = terminated | truncated
+        if self.autoreset_mode == gym.vector.AutoresetMode.SAME_STEP and done.any():
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            final_info = np.full(self.num_envs, None, dtype=object)
+            for i in np.nonzero(done)[0]:
+                final_obs[i] = plant.obs[i].copy()
+                final_info[i] = plant.info(int(i))
+                if rec[i, _R_FAILED] != 0.0:
+                    final_info[i]["failure"] = plant.failure(int(i))
+                self._reset_index(int(i))
+            infos = self._vector_info()
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = final_info, done.copy()
+            return plant.observation(), rewards, terminated, truncated, infos
         infos = self._vector_info()
-        self._autoreset = terminated | truncated
+        if self.autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP:
+            self._autoreset = done
+        elif self.autoreset_mode == gym.vector.AutoresetMode.DISABLED:
+            self._ended = done
         return plant.observation(), rewards, terminated, truncated, infos

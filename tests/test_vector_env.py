@@ -269,3 +269,40 @@ def test_openmp_threads_wait_passively_unless_the_user_says(user) -> None:
     assert out.returncode == 0, out.stderr[-2000:]
     policy, _layer = out.stdout.split()
     assert policy == (user or "PASSIVE")
+
+
+def _ended_run(mode: str):
+    vec = AlkylationVectorEnv(num_envs=2, autoreset_mode=mode, episode_length=30.0)
+    obs0, _ = vec.reset(seed=5)
+    out = [vec.step(np.full((2, 1), 0.1)) for _ in range(3)]
+    return vec, obs0, out
+
+
+def test_same_step_autoreset_returns_the_new_episode_and_the_final_obs() -> None:
+    nxt, _, a = _ended_run("NextStep")
+    same, _, b = _ended_run("SameStep")
+    assert (
+        same.autoreset_mode == same.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    )
+    np.testing.assert_array_equal(a[1][0], b[1][0])  # identical before the end
+    obs, _, _term, trunc, info = b[2]
+    assert trunc.all() and info["_final_obs"].all()
+    np.testing.assert_array_equal(np.stack(info["final_obs"]), a[2][0])
+    assert info["final_info"][0]["time"] == 30.0 and info["time"][0] == 0.0
+    # the new episodes are those that next-step autoreset starts one step later
+    np.testing.assert_array_equal(obs, nxt.step(np.zeros((2, 1)))[0])
+
+
+def test_disabled_autoreset_resets_the_masked_sub_envs_only() -> None:
+    vec, _obs0, out = _ended_run("Disabled")
+    assert out[2][3].all()
+    with pytest.raises(RuntimeError, match="have ended"):
+        vec.step(np.zeros((2, 1)))
+    with pytest.raises(ValueError, match="reset_mask"):
+        vec.reset(options={"reset_mask": [1, 0]})
+    _obs, info = vec.reset(options={"reset_mask": np.array([True, False])})
+    assert info["time"].tolist() == [0.0, 30.0]
+    with pytest.raises(RuntimeError, match=r"sub-envs \[1\] have ended"):
+        vec.step(np.zeros((2, 1)))
+    with pytest.raises(ValueError, match="`autoreset_mode` must be one of"):
+        AlkylationVectorEnv(num_envs=2, autoreset_mode="sometimes")
