@@ -61,6 +61,26 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _model_loaded(path: str) -> str:
+    """Which model file an agent's path means, in words (agents.policy.model_files decides)."""
+    try:
+        from agents.policy import BEST_DIR, model_files, read_run_config
+    except ImportError:
+        return path
+    run, model = model_files(path)
+    try:
+        shipped = read_run_config(run).get("shipped_model")
+    except ValueError:
+        shipped = None
+    if model.parent.name == BEST_DIR:
+        which = "the best-validation model"
+    elif shipped:
+        which = f"a shipped model: {shipped}"
+    else:
+        which = f"the final model (give {Path(path) / BEST_DIR} for the best-validation one)"
+    return f"loads {model}: {which}"
+
+
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
@@ -90,6 +110,9 @@ def _main(argv: list[str] | None) -> int:
         plan = leaderboard.plan(args.policies, args.scenarios, args.episodes, quick=args.quick)
     except (ValueError, FileNotFoundError, TypeError) as err:
         parser.error(str(err).replace("\n", " "))
+    for spec in plan.policies:
+        if spec.kind == "agent" and spec.path:
+            print(f"{spec.name}: {_model_loaded(spec.path)}", file=sys.stderr)
     try:
         board = leaderboard.run(plan, workers=args.workers, progress=not args.no_progress)
     except RuntimeError as err:

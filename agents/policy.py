@@ -115,6 +115,27 @@ def read_run_config(run: str | Path) -> dict[str, Any]:
     return config
 
 
+def model_files(path: str | Path, best: bool = False) -> tuple[Path, Path]:
+    """(run folder, model file) that :func:`load_policy` reads for ``path``: the one place that
+    says which model a path means.
+
+    A run folder means its final ``model.zip`` (``best=True``: ``best/model.zip``); a run's
+    ``best/`` folder, the model validation kept; a ``.zip``, itself. A shipped agent
+    (``agents/trained/<name>``) is a folder whose ``model.zip`` was exported from a run's
+    ``best/`` (its ``config.yml`` says so in ``shipped_model``).
+    """
+    path = Path(path)
+    if path.is_file() and path.suffix == ".zip":
+        run = path.parent
+        if run.name == BEST_DIR and not (run / CONFIG_FILE).is_file():
+            run = run.parent
+        return run, path
+    if path.name == BEST_DIR and not (path / CONFIG_FILE).is_file():
+        # a run's best/ folder: the model validation kept, with the run's config one level up
+        return path.parent, path / MODEL_FILE
+    return path, (path / BEST_DIR / MODEL_FILE if best else path / MODEL_FILE)
+
+
 def load_policy(path: str | Path, best: bool = False) -> AgentPolicy:
     """Load a run folder written by ``train.py`` as a policy.
 
@@ -128,17 +149,7 @@ def load_policy(path: str | Path, best: bool = False) -> AgentPolicy:
     """
     from agents.training import ALGOS  # the SB3 classes, imported lazily
 
-    path = Path(path)
-    if path.is_file() and path.suffix == ".zip":
-        model_path, run = path, path.parent
-        if run.name == BEST_DIR and not (run / CONFIG_FILE).is_file():
-            run = run.parent
-    elif path.name == BEST_DIR and not (path / CONFIG_FILE).is_file():
-        # a run's best/ folder: the model validation kept, with the run's config one level up
-        run, model_path = path.parent, path / MODEL_FILE
-    else:
-        run = path
-        model_path = path / BEST_DIR / MODEL_FILE if best else path / MODEL_FILE
+    run, model_path = model_files(path, best)
     config = read_run_config(run)
     algo = str(config["algo"])
     if algo not in ALGOS:

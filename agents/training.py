@@ -10,7 +10,7 @@ Hyperparameters come from ``agents/hyperparams/<algo>.yml`` keyed by env id, ove
         best/               the model with the best validation ISEC (and its statistics)
         checkpoints/        periodic checkpoints     replay_buffer.pkl (off-policy, for --resume)
         logs/progress.csv   SB3's training log       logs/validation.csv  validation ISEC
-        tb/                 TensorBoard (if installed)
+        logs/events.*       TensorBoard events (only if the tensorboard package is installed)
 
 Validation runs the current policy on held-out seeds of the train split (disjoint from the
 training seeds) through :func:`alkyl_gym.evaluation.rollout`, the leaderboard's own path, on the

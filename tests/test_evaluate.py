@@ -393,3 +393,19 @@ def test_a_run_owns_its_output_folder(tmp_path):
     # only what this run wrote, plus what is not the leaderboard's
     left = sorted(p.name for p in tmp_path.iterdir())
     assert left == sorted([*lb.FILES, "notes.txt", ".hidden.tmp", "sub"])
+
+
+def test_the_cli_says_which_model_it_loads(tmp_path):
+    from agents.policy import model_files
+
+    shipped = next((s for s in lb.known_policies().values() if s.kind == "agent"), None)
+    if shipped is None:
+        pytest.skip("no shipped agent")
+    assert "a shipped model: best (lowest validation ISEC)" in evaluate._model_loaded(shipped.path)
+    run = tmp_path / "run"
+    shutil.copytree(shipped.path, run)
+    (run / "config.yml").write_text("algo: ppo\n")
+    assert "the final model (give" in evaluate._model_loaded(str(run))
+    assert model_files(run) == (run, run / "model.zip")
+    assert model_files(run / "best") == (run, run / "best" / "model.zip")
+    assert "the best-validation model" in evaluate._model_loaded(str(run / "best"))

@@ -53,7 +53,7 @@ def test_fuzz_both_envs(family: str) -> None:
     single = AlkylationEnv(scenario=family, split=split, history=1)
     s_obs, _ = single.reset(seed=int(rng.integers(0, 10_000)))
     for k in range(STEPS):
-        obs, reward, term, trunc, info = vec.step(_actions(rng, 8, k))
+        obs, reward, term, _trunc, info = vec.step(_actions(rng, 8, k))
         # rows that autoreset this step carry their reset, not a step: check the others
         stepped = info["time"] > 0
         sub = {key: np.asarray(v)[stepped] for key, v in info.items() if not key.startswith("_")}
