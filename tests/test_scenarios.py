@@ -626,3 +626,14 @@ def test_bad_scenario_files_are_one_line_naming_the_file(
     with pytest.raises(ValueError, match=re.escape(message)) as err:
         resolve_scenario(path)
     assert str(err.value).startswith(str(path))
+
+
+def test_a_shut_down_plant_scenario_resets_and_steps() -> None:
+    """No feed at all is a legal plant; its reset once crashed the integrator (issue 15)."""
+    from alkyl_gym.env import AlkylationEnv
+
+    env = AlkylationEnv(scenario=Scenario(params={"x12_in": 0.0, "x_h": 0.0}))
+    _, info = env.reset(seed=0)
+    _, reward, terminated, truncated, info = env.step(np.zeros(1))
+    assert math.isfinite(reward) and not (terminated or truncated)
+    assert np.all(np.isfinite(info["state"]))
