@@ -52,12 +52,24 @@ import gymnasium as _gym
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig, decode_observation
 
 ENV_ID = "Alkylation-v1"
-if ENV_ID not in _gym.registry:
-    _gym.register(
-        id=ENV_ID,
-        entry_point="alkyl_gym.env:AlkylationEnv",
-        vector_entry_point="alkyl_gym.env:AlkylationVectorEnv",
-        # no max_episode_steps: the env truncates at its own episode_length / dt (360 steps by
-        # default), which a fixed TimeLimit would contradict for any other dt or episode_length
-    )
-__all__ += ["ENV_ID", "AlkylationEnv", "AlkylationVectorEnv", "EnvConfig", "decode_observation"]
+#: The previous version, kept so that results and agents made on it reproduce: the same env with
+#: v0's termination penalty (``penalty="edge"``; see the env's Version History).
+ENV_ID_V0 = "Alkylation-v0"
+for _id, _kwargs in ((ENV_ID, {}), (ENV_ID_V0, {"penalty": "edge"})):
+    if _id not in _gym.registry:
+        _gym.register(
+            id=_id,
+            entry_point="alkyl_gym.env:AlkylationEnv",
+            vector_entry_point="alkyl_gym.env:AlkylationVectorEnv",
+            kwargs=_kwargs,
+            # no max_episode_steps: the env truncates at its own episode_length / dt (360 steps
+            # by default), which a fixed TimeLimit would contradict for any other dt or length
+        )
+__all__ += [
+    "ENV_ID",
+    "ENV_ID_V0",
+    "AlkylationEnv",
+    "AlkylationVectorEnv",
+    "EnvConfig",
+    "decode_observation",
+]

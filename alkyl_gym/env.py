@@ -42,6 +42,8 @@ MAX_HISTORY = 1000
 MAX_EPISODE_STEPS = 100_000
 MAX_NUM_ENVS = 100_000
 MAX_BATCH_STEPS = 4_000_000
+#: Termination penalties (``EnvConfig.penalty``): v1's default first, then v0's.
+PENALTIES = ("bound", "edge")
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,9 @@ class EnvConfig:
     safe_band: tuple[float, float] = (263.0, 303.0)  # [K] leaving it terminates the episode
     history: int = 0  # past measurements appended to the observation
     action_units: str = "normalized"  # or "kelvin"
+    #: termination penalty: "bound" (v1: bounds every in-band continuation) or "edge" (v0's:
+    #: the edge crossed, at the setpoint of termination, no move cost; kept so v0 reproduces)
+    penalty: str = "bound"
     solver: SolverOptions = field(default_factory=SolverOptions)
 
     def __post_init__(self) -> None:
@@ -97,6 +102,8 @@ class EnvConfig:
             raise ValueError(
                 f"`action_units` must be 'normalized' or 'kelvin', got {self.action_units!r}"
             )
+        if self.penalty not in PENALTIES:
+            raise ValueError(f"`penalty` must be one of {PENALTIES}, got {self.penalty!r}")
         steps = self.episode_length / self.dt
         if steps > MAX_EPISODE_STEPS + 0.5:
             raise ValueError(
@@ -245,7 +252,7 @@ def decode_observation(obs: np.ndarray, config: EnvConfig | None = None) -> Obse
 _N_S = 11
 # Layout of the config vector that the kernel reads.
 _C_DT, _C_ULOW, _C_UHIGH, _C_UMID, _C_UHALF, _C_RHO, _C_LO, _C_HI = range(8)
-_C_RTOL, _C_ATOL, _C_MAXSTEPS, _C_NSTEPS = range(8, 12)
+_C_RTOL, _C_ATOL, _C_MAXSTEPS, _C_NSTEPS, _C_PENALTY = range(8, 13)
 #: Columns of PlantBatch.rec, the latest info of each reactor; the first ones are info keys.
 _REC_KEYS = (
     "temperature",
@@ -350,7 +357,11 @@ def _step_row(i, u_req, x, k, s, setpoint, noise, T_buf, y_hist, base_p, sched, 
     terminated = (low or T > hi) and not failed
     sp = setpoint[i, min(kk, ns - 1)]
     penalty = 0.0
-    if terminated:
+    if terminated and c[_C_PENALTY] == 1.0:
+        # v0 (penalty="edge"): the edge crossed, at the setpoint of termination, no move cost
+        edge = lo if low else hi
+        penalty = max(ns - kk, 0) * dt * (edge - sp) ** 2
+    elif terminated:
         # the most that staying in the band could still cost: for every remaining interval the
         # band edge farther from that interval's setpoint, plus the largest coolant move; so no
         # episode that stays in the band can cost more than running away (v1)
@@ -432,6 +443,7 @@ class PlantBatch:
             [
                 config.dt, config.u_low, config.u_high, config.u_mid, config.u_half, config.rho,
                 *config.safe_band, sv.rtol, sv.atol, sv.max_steps, ns,
+                PENALTIES.index(config.penalty),
             ],
             dtype=np.float64,
         )  # fmt: skip
@@ -651,7 +663,8 @@ class AlkylationEnv(gym.Env):
     ## Arguments
     ``gymnasium.make("Alkylation-v1", scenario="nominal", split="train", render_mode=None,
     history=0, action_units="normalized", rho=0.1, reward_scale=10.0, safe_band=(263, 303),
-    dt=10.0, episode_length=3600.0, u_low=263.15, u_high=288.15, solver=SolverOptions())``,
+    dt=10.0, episode_length=3600.0, u_low=263.15, u_high=288.15, penalty="bound",
+    solver=SolverOptions())``,
     or ``config=EnvConfig(...)`` with the same fields; ``scenario`` is a family name, a
     :class:`~alkyl_gym.scenarios.Scenario` or a YAML/JSON path.
 
@@ -659,6 +672,8 @@ class AlkylationEnv(gym.Env):
     * v1: the termination penalty charges, for every remaining interval, the band edge farther
       from that interval's setpoint plus the largest coolant move (v0: the edge crossed, at the
       setpoint of termination, no move cost), so that it bounds every in-band continuation.
+      ``Alkylation-v0`` stays registered: the same env with ``penalty="edge"``, so that what
+      was made on v0 (the shipped agents, earlier leaderboards) reproduces.
     * v0: initial release.
     """
 

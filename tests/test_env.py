@@ -509,11 +509,38 @@ def test_nominal_params_is_the_scenario_nominal() -> None:
     assert alkyl_gym.ENV_ID == "Alkylation-v1"
 
 
-@pytest.mark.filterwarnings("ignore:.*Alkylation-v0 is out of date:DeprecationWarning")
-def test_v0_is_gone_with_a_pointer_to_v1() -> None:
-    """v1 changed the termination penalty; v0's id names its successor (Gymnasium's rule)."""
-    with pytest.raises(gym.error.DeprecatedEnv, match="Alkylation-v1"):
-        gym.make("Alkylation-v0")
+def test_v0_is_v1_with_the_edge_penalty() -> None:
+    """v1 changed the termination penalty; v0 stays registered with its own, so that what was
+    made on it reproduces: the same trajectory, only the penalty of a terminated step differs."""
+    ep = make_episode(np.random.default_rng(3), initial_temperature=283.0)
+    runs = {}
+    for env_id in (alkyl_gym.ENV_ID, alkyl_gym.ENV_ID_V0):
+        env = gym.make(env_id, action_units="kelvin", u_low=200.0, u_high=400.0)
+        env.reset(options={"episode": ep})
+        infos = []
+        for _ in range(N_STEPS):
+            info = env.step(np.array([400.0]))[4]  # full heat: runs away through the top edge
+            infos.append(info)
+            if info["penalty"]:
+                break
+        runs[env_id] = infos
+        env.close()
+    v1, v0 = runs[alkyl_gym.ENV_ID], runs[alkyl_gym.ENV_ID_V0]
+    assert len(v1) == len(v0) < N_STEPS  # it terminated, at the same step
+    assert [i["isec"] for i in v1] == [i["isec"] for i in v0]
+    k = len(v0)
+    # v0: the edge crossed, at the setpoint of termination, for the rest of the episode
+    sp = v0[-1]["setpoint"]
+    assert v0[-1]["penalty"] == pytest.approx((N_STEPS - k) * 10.0 * (303.0 - sp) ** 2)
+    # v1: the farther edge from each remaining interval's own setpoint, and the largest move
+    move = 0.1 * (400.0 - 200.0) ** 2
+    rest = ep.setpoint[k:]
+    assert len(np.unique(ep.setpoint)) > 1  # the episode has a setpoint change still to come
+    assert v1[-1]["penalty"] == pytest.approx(
+        10.0 * np.sum(np.maximum((263.0 - rest) ** 2, (303.0 - rest) ** 2) + move)
+    )
+    with pytest.raises(ValueError, match="`penalty`"):
+        EnvConfig(penalty="none")
 
 
 @pytest.mark.parametrize(
