@@ -1,0 +1,290 @@
+"""A cache of expensive per-episode references: the clairvoyant bound, or a slow policy (NMPC).
+
+Some rows of the leaderboard cost seconds per episode rather than milliseconds per batch: the
+clairvoyant bound (:mod:`baselines.bound`, an NLP per episode) and optimisation-based policies.
+They are computed once, on a fixed subset of each family's test seeds (:func:`cache_seeds`,
+the first :data:`CACHE_EPISODES` of the leaderboard's own seeds, so that every other row pairs
+with them episode by episode), and stored as data with their provenance.
+
+A result is keyed by ``(reference name, settings hash, scenario hash, seed, env version)``:
+change the settings, the scenario's spec or the env's version and the old entries no longer
+match (they are recomputed, never silently reused). Lookup goes to the data shipped with the
+package (:data:`SHIPPED_DIR`, ``baselines/data/<name>_<family>.json``) and then to the user
+cache (:func:`user_dir`, for scenario files the package has not seen); what is missing is
+computed with a progress bar and written to the user cache, one episode at a time (an
+interrupted run keeps what it finished).
+
+A reference is a :class:`Reference`: a name, its settings (hashed) and ``compute(scenario,
+seed) -> dict`` for one episode, whose result holds at least ``"isec"`` (the episode's ISEC as
+the leaderboard scores it) and may hold ``"metrics"`` (every metric of
+:data:`alkyl_gym.metrics.METRICS`, for a policy that becomes a leaderboard row).
+
+Build the shipped data (one core, about 20 min for the bound)::
+
+    python -m baselines.reference_cache --reference clairvoyant --shipped
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import importlib
+import json
+import math
+import os
+import tempfile
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from alkyl_gym.scenarios import Scenario
+
+#: Test seeds per family in the cache: the first ``CACHE_EPISODES`` of the leaderboard's seeds.
+#: 20 keeps the bound's build of all eight families near 20 min on one core (median 3–8 s an
+#: episode, three starts on ``startup`` and ``stress``; BENCHMARKS.md) and gives each family's
+#: regret an interval of a few percent of the observer-PI's headroom.
+CACHE_EPISODES = 20
+#: The data shipped with the package.
+SHIPPED_DIR = Path(__file__).with_name("data")
+#: The env version the results were computed against (part of every key).
+ENV_ID = "Alkylation-v0"
+FORMAT = 1
+
+
+def env_version() -> str:
+    return ENV_ID.rsplit("-", 1)[-1]
+
+
+def user_dir() -> Path:
+    """Where results for scenarios the package has not seen go: ``$ALKYL_GYM_CACHE`` or
+    ``~/.cache/alkyl_gym/references``."""
+    root = os.environ.get("ALKYL_GYM_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "alkyl_gym" / "references"
+
+
+def cache_seeds(n: int = CACHE_EPISODES) -> list[int]:
+    """The seeds of the cache: the first ``n`` test seeds (the leaderboard's first ``n``)."""
+    from alkyl_gym.scenarios import episode_seeds
+
+    return episode_seeds("test", n)
+
+
+def settings_hash(settings: Mapping[str, Any]) -> str:
+    blob = json.dumps(dict(settings), sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """An expensive per-episode result: ``compute(scenario, seed)`` for one test episode.
+
+    Attributes:
+        name: the row's name on the leaderboard (``"clairvoyant"``, ``"nmpc"``).
+        settings: everything that changes the result (hashed into the key).
+        compute: the result of one episode of a scenario's test split, a JSON-able dict with
+            at least ``"isec"``.
+        privileged: knows what a controller cannot (the bound: the whole episode in advance).
+        description: one line for the leaderboard's table of controllers.
+    """
+
+    name: str
+    settings: Mapping[str, Any]
+    compute: Callable[[Scenario, int], dict[str, Any]] = field(compare=False, repr=False)
+    privileged: bool = False
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name or "/" in self.name:
+            raise ValueError(f"`name` must be a non-empty string without '/', got {self.name!r}")
+
+    @property
+    def sha256(self) -> str:
+        return settings_hash(self.settings)
+
+
+def entry_key(ref: Reference, scenario_sha: str, seed: int) -> str:
+    """The key of one result: ``name/settings hash/scenario hash/seed/env version``."""
+    return f"{ref.name}/{ref.sha256}/{scenario_sha}/{int(seed)}/{env_version()}"
+
+
+def scenario_identity(scenario: str | Path) -> tuple[str, str]:
+    """``(label, sha)`` of a scenario's test split: the family name (or the file's stem) and
+    the leaderboard's hash of its spec."""
+    from alkyl_gym.leaderboard import scenario_record
+    from alkyl_gym.scenarios import SCENARIO_FAMILIES
+
+    name = str(scenario)
+    sha = scenario_record(name)["sha256"]
+    label = name if name in SCENARIO_FAMILIES else f"{Path(name).stem}-{sha[:8]}"
+    return label, sha
+
+
+def _file(root: Path, ref: Reference, label: str) -> Path:
+    return root / f"{ref.name}_{label}.json"
+
+
+def _read(path: Path) -> dict[str, Any]:
+    if not path.exists():
+        return {}
+    try:
+        with path.open() as f:
+            doc = json.load(f)
+    except (OSError, json.JSONDecodeError) as err:
+        raise ValueError(f"reference cache {path} is not readable JSON: {err}") from None
+    if doc.get("format") != FORMAT or not isinstance(doc.get("entries"), dict):
+        raise ValueError(f"reference cache {path}: unknown format {doc.get('format')!r}")
+    return dict(doc["entries"])
+
+
+def _write(path: Path, ref: Reference, label: str, entries: Mapping[str, Any]) -> None:
+    """Write atomically (a temporary file, then ``os.replace``), with the provenance."""
+    from alkyl_gym.leaderboard import _git, _versions
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    doc = {
+        "format": FORMAT,
+        "reference": ref.name,
+        "description": ref.description,
+        "privileged": ref.privileged,
+        "settings": dict(ref.settings),
+        "settings_sha256": ref.sha256,
+        "scenario": label,
+        "env_version": env_version(),
+        "provenance": {
+            "written_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "git_commit": _git("rev-parse", "HEAD"),
+            "versions": _versions(),
+            "command": "python -m baselines.reference_cache",
+        },
+        "entries": dict(sorted(entries.items())),
+    }
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(doc, f, indent=None, separators=(",", ":"), allow_nan=False)
+            f.write("\n")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def lookup(
+    ref: Reference,
+    scenario: str | Path,
+    seeds: Sequence[int] | None = None,
+    *,
+    compute_missing: bool = True,
+    write_to: Path | None = None,
+    progress: bool = True,
+) -> dict[int, dict[str, Any]]:
+    """The results of ``ref`` on ``seeds`` (default :func:`cache_seeds`) of ``scenario``'s test
+    split: from the shipped data, the user cache, or computed now (and written to ``write_to``,
+    by default the user cache). A seed whose episode the env cannot start maps to
+    ``{"skipped": reason}``.
+
+    Raises:
+        KeyError: with ``compute_missing=False``, the seeds that are not cached.
+    """
+    from alkyl_gym.leaderboard import SPLIT
+    from alkyl_gym.model import SteadyStateError
+    from alkyl_gym.scenarios import resolve_scenario
+
+    seeds = cache_seeds() if seeds is None else [int(s) for s in seeds]
+    label, sha = scenario_identity(scenario)
+    keys = {s: entry_key(ref, sha, s) for s in seeds}
+    target = _file(write_to or user_dir(), ref, label)
+    found: dict[int, dict[str, Any]] = {}
+    for root in (SHIPPED_DIR, user_dir(), target.parent):
+        entries = _read(_file(root, ref, label))
+        for s, k in keys.items():
+            if s not in found and k in entries:
+                found[s] = entries[k]
+    missing = [s for s in seeds if s not in found]
+    if missing and not compute_missing:
+        raise KeyError(
+            f"{ref.name} on {label}: seeds {missing} are not cached (settings {ref.sha256}, "
+            f"scenario {sha}, env {env_version()})"
+        )
+    if missing:
+        from tqdm.auto import tqdm
+
+        sc = resolve_scenario(str(scenario), SPLIT)
+        entries = _read(target)
+        for s in tqdm(missing, desc=f"{ref.name} {label}", unit="episode", disable=not progress):
+            t0 = time.perf_counter()
+            try:
+                res = dict(ref.compute(sc, s))
+            except SteadyStateError as err:
+                res = {"skipped": str(err)}
+            else:
+                isec = res.get("isec")
+                if not isinstance(isec, (int, float)) or not math.isfinite(isec):
+                    raise ValueError(f"{ref.name} on {label}, seed {s}: no finite 'isec' in {res}")
+            res["wall_s"] = round(time.perf_counter() - t0, 3)
+            found[s] = entries[keys[s]] = res
+            _write(target, ref, label, entries)
+    return {s: found[s] for s in seeds}
+
+
+def isec_by_seed(results: Mapping[int, Mapping[str, Any]]) -> dict[int, float]:
+    """The seeds with a result (the skipped ones left out) and their ISEC."""
+    return {s: float(r["isec"]) for s, r in results.items() if "skipped" not in r}
+
+
+# ------------------------------------------------------------------------------ references
+
+
+def known_references() -> dict[str, Callable[[], Reference]]:
+    """Every reference by name (factories: building one may import CasADi)."""
+    from baselines import bound
+
+    refs: dict[str, Callable[[], Reference]] = {bound.NAME: bound.reference}
+    with contextlib.suppress(ImportError, AttributeError):
+        # issue 12: a slow policy scored through the same cache, if it offers a reference
+        nmpc = importlib.import_module("baselines.nmpc")
+        refs[nmpc.NAME] = nmpc.reference
+    return refs
+
+
+def get_reference(name: str) -> Reference:
+    known = known_references()
+    if name not in known:
+        raise ValueError(f"unknown reference {name!r}; known: {', '.join(known)}")
+    return known[name]()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from alkyl_gym.scenarios import SCENARIO_FAMILIES
+
+    ap = argparse.ArgumentParser(
+        prog="python -m baselines.reference_cache",
+        description="Compute (or complete) the cache of an expensive per-episode reference.",
+    )
+    ap.add_argument("--reference", default="clairvoyant")
+    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIO_FAMILIES))
+    ap.add_argument("--episodes", type=int, default=CACHE_EPISODES)
+    ap.add_argument(
+        "--shipped", action="store_true", help=f"write into the shipped data ({SHIPPED_DIR})"
+    )
+    args = ap.parse_args(argv)
+    try:
+        ref = get_reference(args.reference)
+        seeds = cache_seeds(args.episodes)
+    except ValueError as err:
+        ap.error(str(err))
+    for scen in args.scenarios:
+        res = lookup(ref, scen, seeds, write_to=SHIPPED_DIR if args.shipped else None)
+        done = isec_by_seed(res)
+        print(f"{ref.name} {scen}: {len(done)} episodes, {len(res) - len(done)} skipped")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
