@@ -51,6 +51,9 @@ from alkyl_gym.metrics import (
 REFERENCE = "observer_pi"
 #: The paper's controller with the paper's own tuning.
 PAPER = "observer_pi_paper"
+#: The clairvoyant bound (baselines/bound.py): every row's regret is its ISEC above it, paired
+#: per episode on the bound's cached seed subset (baselines/reference_cache.py).
+BOUND = "clairvoyant"
 SPLIT = "test"
 #: Seeds per (policy, family) of the default run: about 70 s for the five baselines and two
 #: agents on two cores (a job is one batched rollout, so seeds are cheap); ``--episodes 2000``
@@ -61,7 +64,18 @@ QUICK_EPISODES = 3
 QUICK_SCENARIOS = ("nominal", "load")
 #: Columns of ``leaderboard.csv`` and of the rows of ``leaderboard.json``, in order.
 ID_COLUMNS = ("policy", "scenario", "kind", "privileged", "episodes")
-COLUMNS = (*ID_COLUMNS, *summary_columns())
+#: Regret (ISEC − the bound, paired per episode on the bound's seeds) and the share of the
+#: observer-PI's headroom closed, 1 − regret / regret(observer_pi), with bootstrap intervals.
+REGRET_COLUMNS = (
+    "regret_mean",
+    "regret_ci_low",
+    "regret_ci_high",
+    "headroom_closed",
+    "headroom_closed_ci_low",
+    "headroom_closed_ci_high",
+    "regret_episodes",
+)
+COLUMNS = (*ID_COLUMNS, *summary_columns(), *REGRET_COLUMNS)
 FILES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json")
 ENV_ID = "Alkylation-v0"
 
@@ -74,7 +88,7 @@ class PolicySpec:
     """How a worker process builds a policy: a baseline by name or an agent from its model path."""
 
     name: str
-    kind: str  # "baseline" or "agent"
+    kind: str  # "baseline", "agent" or "reference" (a cached per-episode result, see BOUND)
     path: str | None = None
 
 
@@ -98,11 +112,22 @@ def _shipped_agents() -> dict[str, Path]:
     return dict(shipped()) if callable(shipped) else {}
 
 
+def _references() -> list[str]:
+    try:
+        from baselines import reference_cache
+    except ImportError:
+        return []
+    return list(reference_cache.known_references())
+
+
 def known_policies() -> dict[str, PolicySpec]:
-    """Every policy the leaderboard knows by name: the baselines, then the shipped agents."""
+    """Every policy the leaderboard knows by name: the baselines, the shipped agents, then the
+    cached references (the clairvoyant bound)."""
     known = {name: PolicySpec(name, "baseline") for name in _baselines()}
     for name, path in _shipped_agents().items():
         known.setdefault(name, PolicySpec(name, "agent", str(path)))
+    for name in _references():
+        known.setdefault(name, PolicySpec(name, "reference"))
     return known
 
 
@@ -171,6 +196,8 @@ def resolve_policies(names: Sequence[str] | None = None) -> list[PolicySpec]:
         specs.append(spec)
     if REFERENCE in known and REFERENCE not in {s.name for s in specs}:
         specs.insert(0, known[REFERENCE])
+    if BOUND in known and BOUND not in {s.name for s in specs}:
+        specs.append(known[BOUND])  # every regret needs it
     specs.sort(key=lambda s: s.name != REFERENCE)
     for spec in specs:
         if spec.kind == "agent":
@@ -343,6 +370,8 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
     seeds = [int(s) for s in seeds]
     skipped: dict[int, str] = {}
     try:
+        if spec.kind == "reference":
+            return _reference_job(spec, scenario, seeds, start)
         try:
             policy, result = _rollout(spec, scenario, seeds)
         except SteadyStateError:
@@ -377,6 +406,86 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
     )
 
 
+def _reference_job(spec: PolicySpec, scenario: str, seeds: list[int], start: float) -> JobResult:
+    """A cached reference on the seeds of ``seeds`` that its cache covers: the stored coolant
+    sequences played back through the same rollout as every policy (all metrics), with the
+    stored ISEC (the float64 replay) in place of the float32 playback's."""
+    from alkyl_gym.env import AlkylationVectorEnv
+    from alkyl_gym.evaluation import rollout
+    from alkyl_gym.metrics import episode_metrics
+    from baselines import reference_cache as rc
+
+    ref = rc.get_reference(spec.name)
+    covered = set(rc.cache_seeds())
+    subset = [s for s in seeds if s in covered]
+    if not subset:
+        raise ValueError(
+            f"none of the seeds is in the {spec.name} cache ({rc.CACHE_EPISODES} seeds)"
+        )
+    results = rc.lookup(ref, scenario, subset)
+    skipped = {s: str(r["skipped"]) for s, r in results.items() if "skipped" in r}
+    kept = [s for s in subset if s not in skipped]
+    env = AlkylationVectorEnv(num_envs=len(kept), scenario=scenario, split=SPLIT)
+    policy = rc.Playback([results[s]["coolant"] for s in kept], env.config)
+    result = rollout(policy, seeds=kept, env=env)
+    metrics = episode_metrics(result)
+    metrics["isec"] = np.array([float(results[s]["isec"]) for s in kept])
+    tr, n = result.traces, int(result.length[0])
+    example = {
+        "seed": np.asarray(kept[0]),
+        "time": np.concatenate([[0.0], result.time[:n]]),
+        "temperature": np.concatenate([[result.initial_temperature[0]], tr["temperature"][0, :n]]),
+        "setpoint": np.concatenate([[tr["setpoint"][0, 0]], tr["setpoint"][0, :n]]),
+        "coolant": np.concatenate([[result.initial_coolant[0]], tr["coolant"][0, :n]]),
+    }
+    return JobResult(
+        policy=spec.name,
+        kind=spec.kind,
+        scenario=scenario,
+        privileged=ref.privileged,
+        seeds=kept,
+        metrics=metrics,
+        example=example,
+        failures=[f for f in result.failure if f],
+        describe={"settings_sha256": ref.sha256, **dict(ref.settings)},
+        wall_s=time.perf_counter() - start,
+        skipped={},  # the reference's own gaps, not the family's: the other rows keep them
+    )
+
+
+def _paired(res: JobResult, seeds: Sequence[int], metric: str = "isec") -> np.ndarray:
+    """``res``'s per-episode ``metric`` on ``seeds`` (a subset of its own), in that order."""
+    pos = {s: i for i, s in enumerate(res.seeds)}
+    return np.asarray(res.metrics[metric])[[pos[s] for s in seeds]]
+
+
+def _regret(res: JobResult, bound: JobResult | None, ref: JobResult | None) -> dict[str, float]:
+    """Regret (ISEC − bound, paired on the bound's seeds) and the headroom closed, relative to
+    the reference's regret on the same seeds (paired bootstrap)."""
+    from alkyl_gym.metrics import bootstrap_mean
+
+    out = dict.fromkeys(REGRET_COLUMNS, float("nan"))
+    if bound is None:
+        return out
+    mine = set(res.seeds)
+    common = [s for s in bound.seeds if s in mine and (ref is None or s in set(ref.seeds))]
+    if not common:
+        return out
+    b = _paired(bound, common)
+    diff = _paired(res, common) - b
+    est = bootstrap_mean(diff)
+    out.update(regret_mean=est.value, regret_ci_low=est.ci_low, regret_ci_high=est.ci_high)
+    out["regret_episodes"] = len(common)
+    if ref is not None:
+        share = paired_ratio(diff, _paired(ref, common) - b)
+        out.update(
+            headroom_closed=1.0 - share.value,
+            headroom_closed_ci_low=1.0 - share.ci_high,
+            headroom_closed_ci_high=1.0 - share.ci_low,
+        )
+    return out
+
+
 @dataclass
 class Leaderboard:
     """Scored rows (one per policy and scenario), the plots' trajectories and the run's record."""
@@ -397,7 +506,10 @@ def _jobs(p: Plan) -> list[tuple[PolicySpec, str]]:
     # agents (torch per step) and hard families first, so the last jobs are short ones
     order = {"stress": 0, "cascade": 1, "delayed": 2, "startup": 3, "uncertain": 4, "load": 5}
     jobs = [(spec, s) for spec in p.policies for s in p.scenarios]
-    return sorted(jobs, key=lambda j: (j[0].kind != "agent", order.get(j[1], 9)))
+    # references last: they read the cache (and compute only for a scenario it has not seen)
+    return sorted(
+        jobs, key=lambda j: (j[0].kind == "reference", j[0].kind != "agent", order.get(j[1], 9))
+    )
 
 
 def run(
@@ -462,12 +574,17 @@ def aggregate(
     rows: list[dict[str, Any]] = []
     for scen in p.scenarios:
         ref = by_key.get((REFERENCE, scen))
+        bound = by_key.get((BOUND, scen))
         scen_rows = []
         for spec in p.policies:
             res = by_key.get((spec.name, scen))
             if res is None:
                 continue
-            if ref is not None and ref.seeds != res.seeds:
+            ref_metrics = None if ref is None else ref.metrics
+            if ref is not None and res.kind == "reference" and set(res.seeds) <= set(ref.seeds):
+                # a cached reference runs a subset of the seeds: pair on that subset
+                ref_metrics = {m: _paired(ref, res.seeds, m) for m in ref.metrics}
+            elif ref is not None and ref.seeds != res.seeds:
                 raise ValueError(
                     f"{res.policy} and {REFERENCE} on {scen} ran different seeds: cannot pair them"
                 )
@@ -478,10 +595,12 @@ def aggregate(
                 "privileged": res.privileged,
                 "episodes": len(res.seeds),
             }
-            stats = summarize(res.metrics, None if ref is None else ref.metrics)
+            stats = summarize(res.metrics, ref_metrics)
             row.update({c: stats.get(c, float("nan")) for c in summary_columns()})
+            row.update(_regret(res, bound, ref))
             scen_rows.append(row)
-        scen_rows.sort(key=lambda r: (r["isec_mean"], r["policy"]))
+        # the references (on their own seed subset) head their family, unranked
+        scen_rows.sort(key=lambda r: (r["kind"] != "reference", r["isec_mean"], r["policy"]))
         rows.extend(scen_rows)
     examples = {k: r.example for k, r in by_key.items()}
     meta = _meta(p, list(by_key.values()), wall_s, started)
@@ -619,6 +738,48 @@ def _setting(v: Any) -> str:
     return str(v)
 
 
+def _regret_ci(row: dict[str, Any]) -> str:
+    """``regret [low, high]`` of a row, ``–`` without a bound."""
+    v = row.get("regret_mean", float("nan"))
+    if v is None or not math.isfinite(v):
+        return "–"
+    return (
+        f"{_fmt(v)} [{_fmt(row['regret_ci_low'], like=v)}, {_fmt(row['regret_ci_high'], like=v)}]"
+    )
+
+
+def _headroom(row: dict[str, Any]) -> str:
+    """The share of the reference's headroom a row closes, in percent with its interval."""
+    v = row.get("headroom_closed", float("nan"))
+    if (
+        v is None
+        or not math.isfinite(v)
+        or row["policy"] == REFERENCE
+        or row["kind"] == "reference"
+    ):
+        return "–"
+    lo, hi = row["headroom_closed_ci_low"], row["headroom_closed_ci_high"]
+    return f"{100 * v:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _bound_note(lb: Leaderboard) -> list[str]:
+    """The paragraph on the bound and regret (empty without a bound row)."""
+    rows = [r for r in lb.rows if r["policy"] == BOUND]
+    if not rows:
+        return []
+    n = min(int(r["episodes"]) for r in rows)
+    return [
+        f"`{BOUND} †` is the least ISEC each episode admits: the coolant sequence optimised "
+        "knowing the true plant and every disturbance in advance (direct collocation + IPOPT, "
+        "`baselines/bound.py`), computed once for the first "
+        f"{n} test seeds of each family and cached (`baselines/data/`). **Regret** is a "
+        "controller's ISEC minus the bound, paired episode by episode on those seeds (95 % "
+        f"bootstrap interval); **headroom closed** is 1 − regret / {REFERENCE}'s regret (paired "
+        "interval): 0 % is the tuned observer-PI, 100 % the optimum.",
+        "",
+    ]
+
+
 def _label(row: dict[str, Any]) -> str:
     return f"{row['policy']} †" if row["privileged"] else row["policy"]
 
@@ -670,35 +831,45 @@ def to_markdown(lb: Leaderboard) -> str:
         "(paired bootstrap). † marks a privileged controller that reads the true state and heat "
         "generation: a bound on what is reachable, not a competitor.",
         "",
+        *_bound_note(lb),
         "## Who wins",
         "",
     ]
     has_agents = any(r["kind"] == "agent" for r in lb.rows)
     if has_agents:
         lines += [
-            f"| family | best RL agent | its ISEC | × {REFERENCE} | × {PAPER} | verdict | best non-privileged |",
-            "|---|---|---|---|---|---|---|",
+            f"| family | best RL agent | its ISEC | × {REFERENCE} | × {PAPER} | verdict | "
+            f"its regret | headroom closed | {REFERENCE}'s regret | best non-privileged |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
     else:
         lines += [
-            "| family | best non-privileged | its ISEC | × " + REFERENCE + " |",
-            "|---|---|---|---|",
+            f"| family | best non-privileged | its ISEC | × {REFERENCE} | its regret | "
+            f"headroom closed | {REFERENCE}'s regret |",
+            "|---|---|---|---|---|---|---|",
         ]
     sentences = []
     for scen in scenarios:
         v = _verdict(lb, scen)
         best = v["best"]
         best_txt = "–" if best is None else f"{best['policy']} ({_fmt(best['isec_mean'])})"
+        ref_row = next(
+            (r for r in lb.rows if r["scenario"] == scen and r["policy"] == REFERENCE), None
+        )
+        ref_regret = "–" if ref_row is None else _regret_ci(ref_row)
         if not has_agents:
             if best is not None:
                 lines.append(
                     f"| {scen} | {best['policy']} | {_ci(best, 'isec')} | "
-                    f"{_ci(best, 'isec', True)} |"
+                    f"{_ci(best, 'isec', True)} | {_regret_ci(best)} | {_headroom(best)} | "
+                    f"{ref_regret} |"
                 )
             continue
         a = v["agent"]
         if a is None:
-            lines.append(f"| {scen} | – | – | – | – | no agent | {best_txt} |")
+            lines.append(
+                f"| {scen} | – | – | – | – | no agent | – | – | {ref_regret} | {best_txt} |"
+            )
             continue
         vp = v.get("vs_paper")
         vp_txt = (
@@ -709,7 +880,8 @@ def to_markdown(lb: Leaderboard) -> str:
         )
         lines.append(
             f"| {scen} | {a['policy']} | {_ci(a, 'isec')} | {_ci(a, 'isec', True)} | "
-            f"{vp_txt} | **{v['verdict']}** | {best_txt} |"
+            f"{vp_txt} | **{v['verdict']}** | {_regret_ci(a)} | {_headroom(a)} | {ref_regret} | "
+            f"{best_txt} |"
         )
         ref = next((r for r in lb.rows if r["scenario"] == scen and r["policy"] == REFERENCE), None)
         ref_txt = "" if ref is None else f" against {_fmt(ref['isec_mean'])} for {REFERENCE}"
@@ -773,15 +945,20 @@ def to_markdown(lb: Leaderboard) -> str:
             f"### {scen}",
             "",
             *([desc, ""] if desc else []),
-            f"| # | policy | ISEC [K² s] | × {REFERENCE} | IAE [K s] | max abs error [K] | "
-            "time in ±1 K | settling [s] | saturated | terminated |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            f"| # | policy | ISEC [K² s] | × {REFERENCE} | regret [K² s] | headroom closed | "
+            "IAE [K s] | max abs error [K] | time in ±1 K | settling [s] | saturated | terminated |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         rank = 0
         for r in (r for r in lb.rows if r["scenario"] == scen):
-            rank += 1
+            if r["kind"] == "reference":  # on its own seed subset: not ranked
+                shown = f"– | {_label(r)} ({r['episodes']} episodes)"
+            else:
+                rank += 1
+                shown = f"{rank} | {_label(r)}"
             lines.append(
-                f"| {rank} | {_label(r)} | {_ci(r, 'isec')} | {_ci(r, 'isec', True)} | "
+                f"| {shown} | {_ci(r, 'isec')} | {_ci(r, 'isec', True)} | "
+                f"{_regret_ci(r)} | {_headroom(r)} | "
                 f"{_fmt(r['iae_mean'])} | {_fmt(r['max_abs_error_mean'])} | "
                 f"{100 * r['time_in_band_mean']:.0f} % | {_fmt(r['settling_time_mean'])} | "
                 f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % |"

@@ -103,7 +103,7 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
     the policies in the same order in every panel."""
     from matplotlib.ticker import FuncFormatter
 
-    from alkyl_gym.leaderboard import REFERENCE
+    from alkyl_gym.leaderboard import BOUND, REFERENCE
 
     scenarios = list(lb.meta["scenarios"])
     policies = [p for p in lb.meta["policies"] if p != REFERENCE]
@@ -136,6 +136,17 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
                 capsize=2,
                 color=colors.get(pol, "0.5"),
             )
+            share = r.get("headroom_closed")
+            if pol != BOUND and share is not None and math.isfinite(share):
+                ax.annotate(
+                    f"{100 * share:.0f} %" if share > -1.0 else "< −100 %",
+                    (x + err[1][0], j),
+                    xytext=(3, 0),
+                    textcoords="offset points",
+                    va="center",
+                    fontsize=6,
+                    color="0.3",
+                )
         ax.axvline(1.0, color="k", lw=1.0)
         ax.set_xscale("log")
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
@@ -143,8 +154,23 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
         ax.set_title(scen, fontsize=9)
         ax.set_yticks(range(len(policies)), labels, fontsize=8)
         ax.set_ylim(len(policies) - 0.5, -0.5)
+    lim = axes.flat[0].get_xlim()  # shared by every panel
+    for k, scen in enumerate(scenarios):
+        b = by_key.get((BOUND, scen))
+        if b is not None and _finite(b["isec_ratio"]):
+            # below the bound no controller can go: the gap to it is the headroom
+            axes.flat[k].axvspan(lim[0], b["isec_ratio"], color="0.9", lw=0, zorder=0)
+    axes.flat[0].set_xlim(lim)
+    has_bound = any(r["policy"] == BOUND for r in lb.rows)
     fig.supxlabel(
-        f"mean ISEC / {REFERENCE}'s (1 = as good), 95 % paired bootstrap interval", fontsize=9
+        f"mean ISEC / {REFERENCE}'s (1 = as good), 95 % paired bootstrap interval"
+        + (
+            f"\ngrey: below the clairvoyant bound; labels: share of {REFERENCE}'s headroom "
+            "to the bound that a controller closes"
+            if has_bound
+            else ""
+        ),
+        fontsize=8,
     )
     fig.tight_layout()
     return fig
