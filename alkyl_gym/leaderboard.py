@@ -422,7 +422,13 @@ def _reference_job(spec: PolicySpec, scenario: str, seeds: list[int], start: flo
         raise ValueError(
             f"none of the seeds is in the {spec.name} cache ({rc.CACHE_EPISODES} seeds)"
         )
-    results = rc.lookup(ref, scenario, subset)
+    try:
+        results = rc.lookup(ref, scenario, subset)
+    except ImportError as err:  # computing needs the optional extra; reading the cache does not
+        raise RuntimeError(
+            f"{spec.name} on {scenario}: not in the shipped cache, and computing it needs "
+            f"{err.name or 'casadi'} (pip install -e '.[optimal]')"
+        ) from err
     skipped = {s: str(r["skipped"]) for s, r in results.items() if "skipped" in r}
     kept = [s for s in subset if s not in skipped]
     env = AlkylationVectorEnv(num_envs=len(kept), scenario=scenario, split=SPLIT)

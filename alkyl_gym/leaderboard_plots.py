@@ -176,6 +176,49 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
     return fig
 
 
+def bound_trajectory_figure(
+    traces: dict[str, dict[str, np.ndarray]], title: str, bound_label: str = "clairvoyant †"
+) -> Figure:
+    """Controllers' T and coolant beside the optimum on one episode (docs/figures).
+
+    Args:
+        traces: ``{label: {"time" [s], "temperature", "setpoint", "coolant" [K]}}``, t = 0
+            first; the entry ``bound_label`` is drawn black and dashed.
+        title: the panel's title (family and seed).
+        bound_label: which entry is the bound.
+    """
+    fig = _figure(7.5, 5.0)
+    ax_t, ax_u = fig.subplots(2, 1, sharex=True)
+    first = next(iter(traces.values()))
+    t = np.asarray(first["time"]) / 60.0
+    sp = np.asarray(first["setpoint"])
+    ax_t.plot(t, sp, color="k", lw=0.8, ls=":", label="T_ref")
+    ax_t.fill_between(t, sp - 1.0, sp + 1.0, color="0.92", lw=0, label="±1 K")
+    for i, (label, tr) in enumerate(traces.items()):
+        tt = np.asarray(tr["time"]) / 60.0
+        style: dict[str, Any] = (
+            {"color": "k", "lw": 1.6, "ls": "--", "zorder": 4}
+            if label == bound_label
+            else {"color": f"C{i}", "lw": 1.2, "zorder": 3}
+        )
+        ax_t.plot(tt, tr["temperature"], label=label, **style)
+        ax_u.step(tt, tr["coolant"], where="post", **style)
+    for b in U_BOUNDS:
+        ax_u.axhline(b, color="0.6", lw=0.8)
+    ax_t.set_ylabel("reactor T [K]")
+    ax_u.set_ylabel("delivered coolant [K]")
+    ax_u.set_xlabel("time [min]")
+    ax_t.set_title(title, fontsize=10)
+    ax_t.legend(loc="best", fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def figure_png(fig: Figure) -> bytes:
+    """A figure as PNG bytes."""
+    return _png(fig)
+
+
 def _finite(x: Any) -> bool:
     return x is not None and math.isfinite(x) and x > 0
 

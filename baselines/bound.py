@@ -63,7 +63,7 @@ from alkyl_gym.kinetics import (
     STOICH,
     T_INDEX,
 )
-from alkyl_gym.model import coolant_for_temperature, jacobian
+from alkyl_gym.model import SteadyStateError, coolant_for_temperature, jacobian
 from alkyl_gym.params import (
     DEFAULT_PARAMS,
     N_PARAMS,
@@ -647,6 +647,47 @@ def reference(settings: BoundSettings | None = None) -> Any:
     )
 
 
+def comparison_figure(
+    scenario: str, seed: int, policies: Sequence[str] = ("observer_pi",)
+) -> tuple[bytes, dict[str, float]]:
+    """PNG of ``policies``' trajectories beside the optimum on one test episode (the bound from
+    the reference cache, computed if missing), and every trajectory's ISEC."""
+    from alkyl_gym import leaderboard as lb
+    from alkyl_gym import leaderboard_plots as plots
+    from baselines import reference_cache as rc
+
+    res = rc.lookup(reference(), scenario, [int(seed)])[int(seed)]
+    if "skipped" in res:
+        raise ValueError(f"seed {seed} of {scenario}: {res['skipped']}")
+    data = episode_data(resolve_scenario(scenario, lb.SPLIT), int(seed))
+    known = lb.known_policies()
+    traces: dict[str, dict[str, np.ndarray]] = {}
+    isec: dict[str, float] = {}
+    for name in policies:
+        if name not in known or known[name].kind == "reference":
+            raise ValueError(f"unknown policy {name!r}; known: {', '.join(known)}")
+        job = lb.run_job(known[name], scenario, [int(seed)])
+        traces[name] = job.example
+        isec[name] = float(job.metrics["isec"][0])
+    rp = replay(data, np.asarray(res["coolant"]))
+    n = rp["temperature"].size
+    label = f"{NAME} †"
+    traces[label] = {
+        "time": data.config.dt * np.arange(n),
+        "temperature": rp["temperature"],
+        "setpoint": np.concatenate([[rp["setpoint"][0]], rp["setpoint"]]),
+        "coolant": rp["coolant"],
+    }
+    isec[label] = rp["isec"]
+    legend = {k: f"{k} (ISEC {v:.0f})" for k, v in isec.items()}
+    fig = plots.bound_trajectory_figure(
+        {legend[k]: v for k, v in traces.items()},
+        f"{scenario} (test), seed {seed}: controllers beside the optimum",
+        bound_label=legend[label],
+    )
+    return plots.figure_png(fig), isec
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m baselines.bound",
@@ -660,7 +701,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--degree", type=int, default=BoundSettings.degree)
     ap.add_argument("--tol", type=float, default=BoundSettings.tol)
     ap.add_argument("--no-multistart", action="store_true")
+    ap.add_argument(
+        "--figure",
+        default=None,
+        help="instead: write a PNG of --compare's trajectories beside the optimum on the first seed",
+    )
+    ap.add_argument("--compare", nargs="+", default=["observer_pi"], help="policies for --figure")
     args = ap.parse_args(argv)
+    if args.figure:
+        try:
+            png, isec = comparison_figure(args.scenario, args.seeds[0], args.compare)
+        except (ValueError, FileNotFoundError) as err:
+            ap.error(str(err))
+        with open(args.figure, "wb") as f:
+            f.write(png)
+        print(json.dumps(isec), file=sys.stderr)
+        return 0
     try:
         settings = BoundSettings(
             degree=args.degree,
@@ -671,6 +727,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         episodes = solve(args.scenario, args.seeds, args.split, settings, progress=True)
     except (ValueError, FileNotFoundError) as err:
         ap.error(str(err))
+    except (BoundError, SteadyStateError) as err:
+        print(f"python -m baselines.bound: error: {err}", file=sys.stderr)
+        return 1
     doc = {
         "scenario": str(args.scenario),
         "split": args.split,

@@ -149,3 +149,121 @@ def test_cache_rejects_a_result_without_isec(tmp_path, monkeypatch):
     ref = rc.Reference("toy3", {}, lambda sc, s: {"isec": float("nan")})
     with pytest.raises(ValueError, match="finite 'isec'"):
         rc.lookup(ref, "nominal", [SEED], progress=False)
+
+
+# ------------------------------------------------------------------------------ the leaderboard
+
+
+def _job(policy, isec, seeds, kind="baseline", privileged=False):
+    from alkyl_gym import leaderboard as lb
+    from alkyl_gym.metrics import METRIC_NAMES
+
+    isec = np.asarray(isec, dtype=float)
+    metrics = {m: np.zeros_like(isec) for m in METRIC_NAMES}
+    metrics["isec"] = isec
+    t = np.linspace(0.0, 3600.0, 5)
+    example = {"time": t, "temperature": 283 + 0 * t, "setpoint": 283 + 0 * t, "coolant": t}
+    return lb.JobResult(
+        policy, kind, "load", privileged, list(seeds), metrics, example, [], {}, 0.1
+    )
+
+
+def test_regret_is_paired_on_the_bound_seeds():
+    from alkyl_gym import leaderboard as lb
+
+    seeds = (1, 2, 3, 4)
+    ref = np.array([10.0, 100.0, 20.0, 50.0])
+    b = np.array([5.0, 60.0])  # the bound on seeds 1 and 2 only
+    specs = (
+        lb.PolicySpec(lb.REFERENCE, "baseline"),
+        lb.PolicySpec("agent_x", "agent", "x.zip"),
+        lb.PolicySpec(lb.BOUND, "reference"),
+    )
+    agent = ref - np.array([4.0, 30.0, 1.0, 1.0])  # closes 4/5 and 30/40 of the headroom
+    results = [
+        _job(lb.REFERENCE, ref, seeds),
+        _job("agent_x", agent, seeds, kind="agent"),
+        _job(lb.BOUND, b, seeds[:2], kind="reference", privileged=True),
+    ]
+    board = lb.aggregate(lb.Plan(specs, ("load",), seeds), results, wall_s=1.0)
+    assert board.rows[0]["policy"] == lb.BOUND  # heads the family, unranked
+    r_ref, r_agent, r_b = (board.row(p, "load") for p in (lb.REFERENCE, "agent_x", lb.BOUND))
+    assert r_ref["regret_mean"] == pytest.approx((5.0 + 40.0) / 2)
+    assert r_agent["regret_mean"] == pytest.approx((1.0 + 10.0) / 2)
+    assert r_agent["headroom_closed"] == pytest.approx(1.0 - 11.0 / 45.0)
+    assert r_agent["headroom_closed_ci_low"] <= r_agent["headroom_closed"]
+    assert r_agent["headroom_closed"] <= r_agent["headroom_closed_ci_high"]
+    assert r_agent["regret_episodes"] == 2 and r_b["regret_mean"] == 0.0
+    # the bound's ratio is paired on its own two seeds
+    assert r_b["isec_ratio"] == pytest.approx(65.0 / 110.0)
+    md = lb.to_markdown(board)
+    assert "clairvoyant † (2 episodes)" in md and "headroom closed" in md
+    assert "**RL wins**" in md  # the bound is never the winner
+    assert set(lb.COLUMNS) >= set(lb.REGRET_COLUMNS)
+
+
+@pytest.mark.parametrize("family", list(__import__("alkyl_gym").scenarios.SCENARIO_FAMILIES))
+def test_shipped_cache_matches_the_current_code(family):
+    """Fails when the env, the scenario or the bound's settings change: rebuild the cache
+    (``python -m baselines.reference_cache --shipped``)."""
+    res = rc.lookup(bound.reference(), family, compute_missing=False)
+    done = rc.isec_by_seed(res)
+    assert len(done) >= rc.CACHE_EPISODES - 2
+    for r in res.values():
+        if "skipped" in r:
+            continue
+        sv = r["solver"]
+        assert sv["status"] == "Solve_Succeeded"
+        assert abs(sv["replay_rel_gap"]) <= bound.REPLAY_TOLERANCE
+        assert len(r["coolant"]) == 360
+
+
+#: Cached seeds per family on which every leaderboard controller is checked against the bound
+#: (the default run; the slow run checks all the cached seeds).
+CHECKED = 3
+
+
+@pytest.fixture
+def one_thread():
+    # as the leaderboard's workers: numba's threads only contend on a busy machine
+    import numba
+
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(n)
+
+
+def _check_below(family: str, seeds: list[int]) -> None:
+    from alkyl_gym import leaderboard as lb
+
+    b = rc.isec_by_seed(rc.lookup(bound.reference(), family, seeds, compute_missing=False))
+    for spec in lb.known_policies().values():
+        if spec.kind == "reference":
+            continue
+        res = lb.run_job(spec, family, seeds)
+        for s, v in zip(res.seeds, res.metrics["isec"]):
+            if s in b:
+                # the bound is an optimum to IPOPT's tolerance, replayed: 1e-6 for round-off
+                assert v >= b[s] * (1 - 1e-6), f"{spec.name} seed {s}: {v} < bound {b[s]}"
+
+
+@pytest.mark.parametrize("family", list(__import__("alkyl_gym").scenarios.SCENARIO_FAMILIES))
+def test_no_controller_scores_below_the_bound(family, one_thread):
+    _check_below(family, rc.cache_seeds(CHECKED))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("family", list(__import__("alkyl_gym").scenarios.SCENARIO_FAMILIES))
+def test_no_controller_scores_below_the_bound_on_every_cached_seed(family, one_thread):
+    _check_below(family, rc.cache_seeds())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("family", ["nominal", "load", "cascade", "startup", "stress"])
+def test_recomputed_bound_matches_the_cache(family):
+    seed = rc.cache_seeds(1)[0]
+    cached = rc.lookup(bound.reference(), family, [seed], compute_missing=False)[seed]
+    fresh = bound.solve(family, [seed])[0]
+    assert fresh["isec"] == pytest.approx(cached["isec"], rel=1e-6)
+    assert fresh["solver"]["status"] == "Solve_Succeeded"
