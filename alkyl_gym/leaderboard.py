@@ -429,8 +429,10 @@ def _reference_job(spec: PolicySpec, scenario: str, seeds: list[int], start: flo
             f"{spec.name} on {scenario}: not in the shipped cache, and computing it needs "
             f"{err.name or 'casadi'} (pip install -e '.[optimal]')"
         ) from err
-    skipped = {s: str(r["skipped"]) for s, r in results.items() if "skipped" in r}
-    kept = [s for s in subset if s not in skipped]
+    unsolved = {s: why for s, r in results.items() if (why := rc.unsolved(r))}
+    kept = [s for s in subset if s not in unsolved]
+    if not kept:
+        raise ValueError(f"{spec.name} on {scenario}: no cached episode solved: {unsolved}")
     env = AlkylationVectorEnv(num_envs=len(kept), scenario=scenario, split=SPLIT)
     policy = rc.Playback([results[s]["coolant"] for s in kept], env.config)
     result = rollout(policy, seeds=kept, env=env)
@@ -453,7 +455,11 @@ def _reference_job(spec: PolicySpec, scenario: str, seeds: list[int], start: flo
         metrics=metrics,
         example=example,
         failures=[f for f in result.failure if f],
-        describe={"settings_sha256": ref.sha256, **dict(ref.settings)},
+        describe={
+            "settings_sha256": ref.sha256,
+            **dict(ref.settings),
+            **({"unsolved_seeds": {str(s): w for s, w in unsolved.items()}} if unsolved else {}),
+        },
         wall_s=time.perf_counter() - start,
         skipped={},  # the reference's own gaps, not the family's: the other rows keep them
     )
@@ -773,7 +779,9 @@ def _bound_note(lb: Leaderboard) -> list[str]:
     rows = [r for r in lb.rows if r["policy"] == BOUND]
     if not rows:
         return []
-    n = min(int(r["episodes"]) for r in rows)
+    n = max(int(r["episodes"]) for r in rows)
+    # a family with fewer episodes: seeds the solver did not converge on (in the cache's record)
+    gaps = ", ".join(f"{r['scenario']} ({r['episodes']})" for r in rows if r["episodes"] < n)
     return [
         f"`{BOUND} †` is the least ISEC each episode admits: the coolant sequence optimised "
         "knowing the true plant and every disturbance in advance (direct collocation + IPOPT, "
@@ -781,7 +789,8 @@ def _bound_note(lb: Leaderboard) -> list[str]:
         f"{n} test seeds of each family and cached (`baselines/data/`). **Regret** is a "
         "controller's ISEC minus the bound, paired episode by episode on those seeds (95 % "
         f"bootstrap interval); **headroom closed** is 1 − regret / {REFERENCE}'s regret (paired "
-        "interval): 0 % is the tuned observer-PI, 100 % the optimum.",
+        "interval): 0 % is the tuned observer-PI, 100 % the optimum."
+        + (f" Fewer episodes where the solver did not converge: {gaps}." if gaps else ""),
         "",
     ]
 

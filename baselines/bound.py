@@ -103,7 +103,9 @@ class BoundSettings:
     degree: int = 3  # Radau IIA collocation points per element
     elements: int = 1  # finite elements per control interval
     tol: float = 1e-8  # IPOPT's (scaled) optimality tolerance
-    max_iter: int = 500  # IPOPT iterations per start
+    # IPOPT iterations per start: the converged solves take 4–15; a start that has not
+    # converged by then is abandoned (one iteration costs 0.3–2 s)
+    max_iter: int = 80
     multistart: bool = True  # several starts for the families of MULTISTART_FAMILIES
     linear_solver: str = "mumps"  # IPOPT's sparse linear solver ("mumps" or "spral")
 
@@ -642,6 +644,7 @@ def reference(settings: BoundSettings | None = None) -> Any:
         {"method_version": METHOD_VERSION, **settings.to_dict()},
         compute,
         privileged=True,
+        failures=(BoundError,),
         description="the least ISEC of the episode, knowing the true plant and every "
         "disturbance in advance (direct collocation + IPOPT; baselines/bound.py)",
     )

@@ -92,6 +92,8 @@ class Reference:
             at least ``"isec"``.
         privileged: knows what a controller cannot (the bound: the whole episode in advance).
         description: one line for the leaderboard's table of controllers.
+        failures: exceptions of ``compute`` that are recorded as ``{"failed": reason}`` (and
+            reported) rather than raised: an episode the method cannot solve.
     """
 
     name: str
@@ -99,6 +101,7 @@ class Reference:
     compute: Callable[[Scenario, int], dict[str, Any]] = field(compare=False, repr=False)
     privileged: bool = False
     description: str = ""
+    failures: tuple[type[Exception], ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -226,6 +229,8 @@ def lookup(
                 res = dict(ref.compute(sc, s))
             except SteadyStateError as err:
                 res = {"skipped": str(err)}
+            except ref.failures as err:
+                res = {"failed": f"{type(err).__name__}: {err}"}
             else:
                 isec = res.get("isec")
                 if not isinstance(isec, (int, float)) or not math.isfinite(isec):
@@ -237,8 +242,14 @@ def lookup(
 
 
 def isec_by_seed(results: Mapping[int, Mapping[str, Any]]) -> dict[int, float]:
-    """The seeds with a result (the skipped ones left out) and their ISEC."""
-    return {s: float(r["isec"]) for s, r in results.items() if "skipped" not in r}
+    """The seeds with a result (the skipped and the failed ones left out) and their ISEC."""
+    return {s: float(r["isec"]) for s, r in results.items() if not unsolved(r)}
+
+
+def unsolved(result: Mapping[str, Any]) -> str | None:
+    """Why an entry has no result (the env cannot start it, or the method failed), else None."""
+    why = result.get("skipped", result.get("failed"))
+    return None if why is None else str(why)
 
 
 class Playback:
@@ -317,7 +328,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     for scen in args.scenarios:
         res = lookup(ref, scen, seeds, write_to=SHIPPED_DIR if args.shipped else None)
         done = isec_by_seed(res)
-        print(f"{ref.name} {scen}: {len(done)} episodes, {len(res) - len(done)} skipped")
+        print(f"{ref.name} {scen}: {len(done)} episodes, {len(res) - len(done)} unsolved")
+        for s, r in res.items():
+            if unsolved(r):
+                print(f"  seed {s}: {unsolved(r)}")
     return 0
 
 
