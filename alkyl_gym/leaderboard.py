@@ -416,7 +416,7 @@ def _reference_job(spec: PolicySpec, scenario: str, seeds: list[int], start: flo
     from baselines import reference_cache as rc
 
     ref = rc.get_reference(spec.name)
-    covered = set(rc.cache_seeds())
+    covered = set(rc.cache_seeds(scenario=scenario))
     subset = [s for s in seeds if s in covered]
     if not subset:
         raise ValueError(

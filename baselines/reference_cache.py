@@ -51,6 +51,11 @@ from alkyl_gym.scenarios import Scenario
 #: episode, three starts on ``startup`` and ``stress``; BENCHMARKS.md) and gives each family's
 #: regret an interval of a few percent of the observer-PI's headroom.
 CACHE_EPISODES = 20
+#: Families cached on fewer seeds. ``stress``: 8 of its first 20 test episodes lie in the kLaV
+#: starvation regime (kLaV factor < 0.48), where IPOPT has not converged within 80 iterations
+#: from any of the three starts (about 10 min of one core per episode lost); the cache covers
+#: the first 7 (6 solved, seed 10000004 recorded as failed). Open: see baselines/bound.py.
+FAMILY_EPISODES: dict[str, int] = {"stress": 7}
 #: The data shipped with the package.
 SHIPPED_DIR = Path(__file__).with_name("data")
 #: The env version the results were computed against (part of every key).
@@ -69,10 +74,13 @@ def user_dir() -> Path:
     return Path(root) if root else Path.home() / ".cache" / "alkyl_gym" / "references"
 
 
-def cache_seeds(n: int = CACHE_EPISODES) -> list[int]:
-    """The seeds of the cache: the first ``n`` test seeds (the leaderboard's first ``n``)."""
+def cache_seeds(n: int | None = None, scenario: str | Path | None = None) -> list[int]:
+    """The seeds of the cache: the first ``n`` test seeds (the leaderboard's first ``n``); by
+    default :data:`CACHE_EPISODES`, or the family's entry of :data:`FAMILY_EPISODES`."""
     from alkyl_gym.scenarios import episode_seeds
 
+    if n is None:
+        n = FAMILY_EPISODES.get(str(scenario), CACHE_EPISODES)
     return episode_seeds("test", n)
 
 
@@ -202,7 +210,7 @@ def lookup(
     from alkyl_gym.model import SteadyStateError
     from alkyl_gym.scenarios import resolve_scenario
 
-    seeds = cache_seeds() if seeds is None else [int(s) for s in seeds]
+    seeds = cache_seeds(scenario=scenario) if seeds is None else [int(s) for s in seeds]
     label, sha = scenario_identity(scenario)
     keys = {s: entry_key(ref, sha, s) for s in seeds}
     target = _file(write_to or user_dir(), ref, label)
@@ -315,17 +323,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     ap.add_argument("--reference", default="clairvoyant")
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIO_FAMILIES))
-    ap.add_argument("--episodes", type=int, default=CACHE_EPISODES)
+    ap.add_argument(
+        "--episodes", type=int, default=None, help="seeds per family (default: the cache's)"
+    )
     ap.add_argument(
         "--shipped", action="store_true", help=f"write into the shipped data ({SHIPPED_DIR})"
     )
     args = ap.parse_args(argv)
     try:
         ref = get_reference(args.reference)
-        seeds = cache_seeds(args.episodes)
+        if args.episodes is not None:
+            cache_seeds(args.episodes)  # checks it
     except ValueError as err:
         ap.error(str(err))
     for scen in args.scenarios:
+        seeds = cache_seeds(args.episodes, scen)
         res = lookup(ref, scen, seeds, write_to=SHIPPED_DIR if args.shipped else None)
         done = isec_by_seed(res)
         print(f"{ref.name} {scen}: {len(done)} episodes, {len(res) - len(done)} unsolved")

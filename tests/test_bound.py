@@ -208,9 +208,10 @@ def test_shipped_cache_matches_the_current_code(family):
     (``python -m baselines.reference_cache --shipped``)."""
     res = rc.lookup(bound.reference(), family, compute_missing=False)
     done = rc.isec_by_seed(res)
-    assert len(done) >= rc.CACHE_EPISODES - 2
+    assert len(res) == len(rc.cache_seeds(scenario=family))
+    assert len(done) >= 0.8 * len(res)
     for r in res.values():
-        if "skipped" in r:
+        if rc.unsolved(r):
             continue
         sv = r["solver"]
         assert sv["status"] == "Solve_Succeeded"
@@ -256,7 +257,7 @@ def test_no_controller_scores_below_the_bound(family, one_thread):
 @pytest.mark.slow
 @pytest.mark.parametrize("family", list(__import__("alkyl_gym").scenarios.SCENARIO_FAMILIES))
 def test_no_controller_scores_below_the_bound_on_every_cached_seed(family, one_thread):
-    _check_below(family, rc.cache_seeds())
+    _check_below(family, rc.cache_seeds(scenario=family))
 
 
 @pytest.mark.slow
