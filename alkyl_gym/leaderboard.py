@@ -790,7 +790,7 @@ def _bound_note(lb: Leaderboard) -> list[str]:
         "controller's ISEC minus the bound, paired episode by episode on those seeds (95 % "
         f"bootstrap interval); **headroom closed** is 1 − regret / {REFERENCE}'s regret (paired "
         "interval): 0 % is the tuned observer-PI, 100 % the optimum."
-        + (f" Fewer episodes where the solver did not converge: {gaps}." if gaps else ""),
+        + (f" Fewer solved episodes in the cache for: {gaps}." if gaps else ""),
         "",
     ]
 

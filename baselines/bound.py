@@ -23,6 +23,10 @@ observer-PI's trajectory, simulated by the env's own integrator at the collocati
 where the problem is non-convex (``startup``, ``stress``) further starts from the constant
 coolant and the privileged linearising controller, and the best converged start is kept.
 
+Known limit: in the kLaV starvation regime of ``stress`` (kLaV below ~0.48 of nominal) IPOPT
+has not converged within ``max_iter`` from any start; such an episode raises
+:class:`BoundError` (the reference cache records it as failed).
+
 The reported ``isec`` is the replay of the returned sequence through ``Alkylation-v0``
 (``action_units="kelvin"``); ``solver["objective"]`` is the NLP's value and
 ``solver["replay_rel_gap"]`` their relative difference.
