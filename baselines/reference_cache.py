@@ -15,9 +15,13 @@ computed with a progress bar and written to the user cache, one episode at a tim
 interrupted run keeps what it finished).
 
 A reference is a :class:`Reference`: a name, its settings (hashed) and ``compute(scenario,
-seed) -> dict`` for one episode, whose result holds at least ``"isec"`` (the episode's ISEC as
-the leaderboard scores it) and may hold ``"metrics"`` (every metric of
-:data:`alkyl_gym.metrics.METRICS`, for a policy that becomes a leaderboard row).
+seed) -> dict`` for one episode, whose result holds ``"isec"`` (the episode's ISEC as the
+leaderboard scores it) and ``"coolant"``, the episode's n_steps coolant requests [K]: the
+leaderboard plays them back through the same rollout as every policy (:class:`Playback`) to get
+every metric. For a closed-loop policy (the NMPC of issue 12) that is the ``coolant_command``
+trace of its own run: the env is deterministic given the seed, so the playback reproduces the
+run exactly. A slow policy becomes a leaderboard row by offering ``NAME`` and ``reference()``
+in its module (see :func:`known_references`).
 
 Build the shipped data (one core, about 20 min for the bound)::
 
