@@ -126,7 +126,7 @@ def test_cache_computes_once_and_keys_by_settings(tmp_path, monkeypatch):
         rc.lookup(_toy(calls), "load", seeds, compute_missing=False)
     doc = json.loads((tmp_path / "toy_nominal.json").read_text())
     key = next(iter(doc["entries"]))
-    assert key.split("/")[0] == "toy" and key.endswith("/v0")
+    assert key.split("/")[0] == "toy" and key.endswith(f"/{rc.env_version()}")
     assert doc["provenance"]["versions"]["alkyl_gym"]
 
 
