@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -19,13 +21,11 @@ from agents.training import export
 from alkyl_gym import yaml_io
 
 
-def ship(run: str, name: str, best: bool = True) -> None:
-    dest = export(run, TRAINED_DIR / name, best=best)
-    load_policy(dest)  # refuse to list what does not load
-    config = read_run_config(dest)
-    index = yaml_io.load(INDEX_FILE.read_text()) if INDEX_FILE.is_file() else None
-    index = index or {"agents": {}}
-    index["agents"][name] = {
+def index_entry(name: str, config: dict[str, Any]) -> dict[str, Any]:
+    """The index's entry for a shipped run from its ``config.yml``: what it is, how good, and how
+    to repeat it (the command, the env version and the code's commit it ran at)."""
+    versions = config.get("versions") or {}
+    return {
         "path": name,
         "algo": config["algo"],
         "scenario": config["scenario"],
@@ -35,8 +35,24 @@ def ship(run: str, name: str, best: bool = True) -> None:
         "wall_time_s": config.get("wall_time_s"),
         "best_validation_isec": round(float(config.get("best_validation_isec", float("nan"))), 2),
         "command": config["command"],
+        # the command repeats the run only at this code: the env's version and the git commit
+        # (with the files that differed from it when the run started)
+        "env_id": config.get("env_id", "unknown"),
+        "commit": versions.get("commit", "unknown"),
+        "modified": versions.get("modified", "unknown"),
     }
-    INDEX_FILE.write_text(yaml.safe_dump(index, sort_keys=False))
+
+
+def ship(run: str, name: str, best: bool = True, trained_dir: Path = TRAINED_DIR) -> None:
+    """Copy ``run`` into ``trained_dir/name`` and list it in ``trained_dir``'s ``index.yml``."""
+    dest = export(run, trained_dir / name, best=best)
+    load_policy(dest)  # refuse to list what does not load
+    config = read_run_config(dest)
+    index_file = trained_dir / INDEX_FILE.name
+    index = yaml_io.load(index_file.read_text()) if index_file.is_file() else None
+    index = index or {"agents": {}}
+    index["agents"][name] = index_entry(name, config)
+    index_file.write_text(yaml.safe_dump(index, sort_keys=False))
     print(f"shipped {run} as {dest}")
 
 

@@ -9,6 +9,7 @@ import yaml
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import agents
+import alkyl_gym
 from agents import load_policy, shipped_agents
 from agents.policy import AgentPolicy
 from agents.training import ALGOS, main
@@ -211,6 +212,29 @@ def test_shipped_agents_load_and_control():
         assert (run / "model.zip").stat().st_size < 2_000_000, name
         r = rollout(policy, "nominal", "test", [10_000_000])
         assert not r.terminated.any() and r.length[0] == 360, name
+
+
+def test_export_records_the_commit_in_the_index(tmp_path):
+    """The index says at which code a shipped run's command repeats it: env version and commit."""
+    from agents.export import ship
+
+    assert _train(tmp_path, "ppo", steps=64, name="run") == 0
+    trained = tmp_path / "trained"
+    ship(str(tmp_path / "run"), "mine", trained_dir=trained)
+    entry = yaml.safe_load((trained / "index.yml").read_text())["agents"]["mine"]
+    config = yaml.safe_load((trained / "mine" / "config.yml").read_text())
+    assert entry["commit"] == config["versions"]["commit"]
+    assert entry["modified"] == config["versions"]["modified"]
+    assert entry["env_id"] == config["env_id"] == alkyl_gym.ENV_ID
+    assert entry["command"] == config["command"]
+
+
+def test_shipped_index_records_each_agents_commit():
+    index = yaml.safe_load(agents.INDEX_FILE.read_text())["agents"]
+    for name, entry in index.items():
+        config = yaml.safe_load((agents.TRAINED_DIR / entry["path"] / "config.yml").read_text())
+        assert entry["commit"] == config["versions"]["commit"], name
+        assert entry["env_id"] == config["env_id"], name
 
 
 @pytest.mark.parametrize(

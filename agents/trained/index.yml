@@ -10,6 +10,9 @@ agents:
     best_validation_isec: 364.57
     command: python train.py --algo ppo --scenario nominal,load,uncertain,startup
       --seed 0 --timesteps 1000000 --out runs/ --no-progress
+    env_id: Alkylation-v0
+    commit: 6caad8dcb5ed4607a4c7f22a8cb84cc037009be0
+    modified: unknown
   ppo_all:
     path: ppo_all
     algo: ppo
@@ -21,6 +24,9 @@ agents:
     best_validation_isec: 363.54
     command: python train.py --algo ppo --scenario nominal,load,uncertain,noisy,delayed,cascade,startup,stress
       --seed 0 --timesteps 1000000 --history 8 --name ppo_all_h8_s0 --out runs/ --no-progress
+    env_id: Alkylation-v0
+    commit: f43d93ba42237b126d9bd91ce8498932f3d8c428
+    modified: unknown
   sac_mixed:
     path: sac_mixed
     algo: sac
@@ -33,3 +39,6 @@ agents:
     command: python train.py --algo sac --scenario nominal,load,uncertain,startup
       --seed 0 --timesteps 150000 --hyperparams gradient_steps=1 eval_freq=10000 --name
       sac_mixed_150k_s0 --out runs/ --no-progress
+    env_id: Alkylation-v0
+    commit: 232c3a0a5566dab51a3b10e8b447e762ec5cd4da
+    modified: alkyl_gym/leaderboard.py
