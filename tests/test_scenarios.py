@@ -165,6 +165,79 @@ def test_stress_approaches_kla_starvation_and_test_crosses_it() -> None:
     assert min(kla(test)) < 4.5e-4
 
 
+def _severity(values: dict) -> dict[str, float]:
+    """How far one drawn episode of the disturbance families is off the nominal plant, by what."""
+    prof: dict[str, float] = {}
+    for p in values.get("profiles", []):
+        key = f"{p['type']} {p['target']}"
+        size = p.get("amplitude", p.get("sigma"))
+        prof[key] = max(prof.get(key, 0.0), abs(size))
+    unc = values.get("uncertainty") or {}
+    log_a = np.abs(np.log(unc["A_factor"])) if "A_factor" in unc else None
+    out = {
+        **prof,
+        "noise_std": values["noise_std"] if "noise" in values else None,
+        "delay": values["delay"] if values.get("delay") else None,
+        "lag_tau": values["lag_tau"] if values.get("lag_tau") else None,
+        # slower coolant moves are harder: 1 / rate
+        "1/rate_limit": 1.0 / values["rate_limit"] if values.get("rate_limit") else None,
+        "fouling 1-gamma": 1.0 - unc["gamma_factor"] if "gamma_factor" in unc else None,
+        "min |log A_j|": float(np.min(log_a)) if log_a is not None else None,
+        "max |log A_j|": float(np.max(log_a)) if log_a is not None else None,
+        "min |E_j shift|": float(np.min(np.abs(unc["E_shift"]))) if "E_shift" in unc else None,
+    }
+    return {k: float(v) for k, v in out.items() if v is not None}
+
+
+def _severities(family: str, split: str, n: int = 100) -> dict[str, list[float]]:
+    out: dict[str, list[float]] = {}
+    for seed in range(n):
+        for k, v in _severity(draw(SCENARIO_FAMILIES[family][split], seed).values).items():
+            out.setdefault(k, []).append(v)
+    return out
+
+
+def test_shifted_test_lies_beyond_its_train_split_and_every_other_test_split() -> None:
+    """``shifted/test`` is a test of generalisation: no magnitude its train split reaches, and
+    each at or past the far end of the other families' test ranges (docs/scenarios.md)."""
+    train, test = _severities("shifted", "train"), _severities("shifted", "test")
+    assert set(test) == set(train) and len(test) == 14
+    # the minimum |log A_j| of an episode: every reaction's rate off by at least x/÷ 2
+    assert min(test["min |log A_j|"]) >= math.log(2.0) - 1e-12
+    assert max(test["max |log A_j|"]) <= math.log(2.5) + 1e-12
+    for what in test:
+        if what.startswith("max"):
+            continue
+        assert min(test[what]) > max(train[what]), what  # the splits are disjoint, test harder
+    others = {
+        f: _severities(f, "test") for f in SCENARIO_FAMILIES if f not in ("shifted", "stress")
+    }
+    for what, values in test.items():
+        seen = [max(o[what]) for o in others.values() if what in o]
+        if not seen:  # the propylene drift: no other family has one
+            continue
+        if what in ("delay", "lag_tau", "1/rate_limit", "noise_std", "fouling 1-gamma"):
+            assert max(values) > max(seen), what  # reaches past every other test split
+        if what.startswith(("step", "ramp HX", "sinusoid", "random_walk", "min |E")):
+            assert min(values) >= max(seen) - 1e-12, what  # all of it at or past their far end
+    # deliberately not beyond: beta (enthalpy) and kLaV stay within `uncertain/test`'s ranges
+    unc = [draw(SCENARIO_FAMILIES["shifted"]["test"], s).values["uncertainty"] for s in range(100)]
+    assert all(0.85 <= u["beta_factor"] <= 1.15 for u in unc)
+    assert all(0.6 <= u["kLaV_factor"] <= 1.5 for u in unc)
+
+
+def test_shifted_combines_every_kind_of_disturbance() -> None:
+    for split in ("train", "test"):
+        for seed in range(10):
+            ep = draw(SCENARIO_FAMILIES["shifted"][split], seed)
+            assert ep.schedule is not None and ep.noise is not None
+            for col in (P_TIN, P_X12IN, P_XH, P_THETA, P_HX):
+                assert np.ptp(ep.schedule[:, col]) > 0, col
+            assert not np.array_equal(ep.params.A, DEFAULT_PARAMS.A)
+            assert ep.params.gamma < DEFAULT_PARAMS.gamma
+            assert ep.delay >= 1 and ep.lag_tau > 0 and math.isfinite(ep.rate_limit)
+
+
 # --------------------------------------------------------------------------- reproducibility
 
 

@@ -130,6 +130,78 @@ def _stress(split: str) -> dict:
     }
 
 
+def _either_sign(low: float, high: float) -> Mixture:
+    """A magnitude in ``[low, high]`` of either sign, equally likely: beyond ``±low``, never inside."""
+    return Mixture((Uniform(-high, -low), Uniform(low, high)))
+
+
+def _shifted(split: str) -> dict:
+    train = split == "train"
+    # A test of generalisation: every disturbance at once, the test split's magnitudes past the
+    # other families' test ranges (and disjoint from this family's train ranges), kLaV kept off
+    # the starvation edge (that regime is ``stress``'s), so a good controller can still hold it.
+    profiles = [
+        Step(
+            "x12_in",
+            t0=Uniform(300.0, 2400.0),
+            amplitude=Uniform(0.05, 0.20) if train else Uniform(0.30, 0.40),
+            random_sign=True,
+        ),
+        Step(
+            "T_in",
+            t0=Uniform(300.0, 2400.0),
+            amplitude=Uniform(1.0, 3.0) if train else Uniform(5.0, 6.0),
+            random_sign=True,
+        ),
+        # a sustained propylene drift on top of the step
+        Ramp(
+            "x12_in",
+            t0=Uniform(0.0, 2400.0),
+            duration=Uniform(600.0, 1200.0),
+            amplitude=Uniform(0.0, 0.03) if train else Uniform(0.03, 0.06),
+            random_sign=True,
+        ),
+        Sinusoid(
+            "theta",
+            amplitude=Uniform(0.0, 0.05) if train else Uniform(0.08, 0.12),
+            period=Uniform(600.0, 1800.0) if train else Uniform(400.0, 2400.0),
+        ),
+        RandomWalk(
+            "x_h",
+            sigma=Fixed(1e-3) if train else Fixed(3e-3),
+            bound=Fixed(0.05) if train else Fixed(0.15),
+        ),
+        Ramp(
+            "HX",
+            t0=Uniform(0.0, 1800.0),
+            duration=Uniform(600.0, 1800.0),
+            amplitude=Uniform(-0.10, 0.0) if train else Uniform(-0.30, -0.20),
+        ),
+    ]
+    uncertainty = Uncertainty(
+        A_factor=LogUniform(1 / 1.5, 1.5)
+        if train
+        else Mixture((LogUniform(0.4, 0.5), LogUniform(2.0, 2.5))),
+        E_shift=Uniform(-500.0, 500.0) if train else _either_sign(1000.0, 1500.0),
+        # beta (the reaction enthalpy) no further than `uncertain`'s test: with beta +20 % on a
+        # fouled jacket the heat exceeds the coolant's reach from t = 0 (measured)
+        beta_factor=Uniform(0.9, 1.1) if train else Uniform(0.85, 1.15),
+        gamma_factor=Uniform(0.8, 1.0) if train else Uniform(0.65, 0.8),
+        # kLaV as `uncertain`'s test: lower is the starvation regime (``stress``'s), higher
+        # adds heat beyond the fouled jacket's reach
+        kLaV_factor=LogUniform(0.7, 1.3) if train else LogUniform(0.6, 1.5),
+    )
+    return {
+        **_nominal(split),
+        "profiles": tuple(profiles),
+        "uncertainty": uncertainty,
+        "noise_std": Uniform(0.05, 0.3) if train else Uniform(0.6, 0.8),
+        "delay": RandInt(1, 3) if train else RandInt(6, 8),
+        "lag_tau": Uniform(10.0, 60.0) if train else Uniform(120.0, 150.0),
+        "rate_limit": Uniform(0.1, 0.5) if train else Uniform(0.03, 0.05),
+    }
+
+
 _BUILDERS = {
     "nominal": (_nominal, "the spec's plant, no disturbance, noise, delay or lag"),
     "load": (_load, "steps in propylene and T_in, flow oscillation, isobutane walk, acid decay"),
@@ -142,6 +214,10 @@ _BUILDERS = {
     "cascade": (_cascade, "first-order refrigeration lag and a coolant rate limit"),
     "startup": (_startup, "start far off the setpoint, then a setpoint change"),
     "stress": (_stress, "everything at once, down to the kLaV starvation regime"),
+    "shifted": (
+        _shifted,
+        "every disturbance at once, the test split's magnitudes past every other family's",
+    ),
 }
 
 
