@@ -356,6 +356,16 @@ def versions() -> dict[str, str]:
             out[pkg] = importlib.metadata.version(pkg.replace("_", "-"))
         except importlib.metadata.PackageNotFoundError:
             out[pkg] = "not installed"
+    # the same code and versions need not repeat a run on another machine: torch picks its CPU
+    # kernels by the instruction set (sac_mixed's command, rerun here at its own commit, gives
+    # 923.194 at the first validation point against its recorded 927.898; agents/README.md)
+    out["machine"] = platform.machine()
+    try:
+        import torch
+
+        out["torch_cpu_capability"] = str(torch.backends.cpu.get_cpu_capability())
+    except Exception:
+        out["torch_cpu_capability"] = "unknown"
     try:
         import subprocess
 

@@ -26,6 +26,10 @@ from typing import Any
 import numpy as np
 
 FINGERPRINT_PATH = Path(__file__).parent / "data" / "training_fingerprint.json"
+ROOT = Path(__file__).resolve().parents[1]
+if __name__ == "__main__" and str(ROOT) not in sys.path:
+    # run as a script: fingerprint this checkout's code, not an installed copy elsewhere
+    sys.path.insert(0, str(ROOT))
 
 SCENARIO = "load"
 SEED = 0

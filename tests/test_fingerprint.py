@@ -16,6 +16,8 @@ import make_fingerprint as fp
 import numpy as np
 import pytest
 
+from agents.training import versions as fp_versions
+
 STORED = json.loads(fp.FINGERPRINT_PATH.read_text())
 
 ADVICE = (
@@ -24,7 +26,9 @@ ADVICE = (
     "or a dependency), so the shipped agents' recorded commands no longer reproduce them. "
     "Retrain and re-ship the agents that change affects (agents/trained/index.yml), or, if the "
     "change is meant, regenerate on purpose with `python tests/make_fingerprint.py` and say why "
-    "in the commit (stored at commit {commit}, versions {versions})."
+    "in the commit (stored at commit {commit}, versions {versions}). If nothing changed but the "
+    "machine (this one: {here}), the CPU's floating-point paths can move a run as well: "
+    "sac_mixed's command at its own commit gives 923.194 here against its recorded 927.898."
 )
 
 
@@ -34,9 +38,11 @@ def test_short_seeded_training_run_repeats_its_fingerprint(algo: str, tmp_path: 
     got = fp.fingerprint(algo, tmp_path)
 
     def advice(what: str) -> str:
+        here = {k: v for k, v in fp_versions().items() if k in ("machine", "torch_cpu_capability")}
         return ADVICE.format(
-            algo=algo, what=what, commit=STORED["made_at_commit"], versions=STORED["versions"]
-        )
+            algo=algo, what=what, commit=STORED["made_at_commit"], versions=STORED["versions"],
+            here=here,
+        )  # fmt: skip
 
     assert got["timesteps"] == stored["timesteps"], advice(
         f"{got['timesteps']} steps, stored {stored['timesteps']}"
