@@ -35,6 +35,12 @@ ADVICE = (
 @pytest.mark.parametrize("algo", list(fp.RUNS))
 def test_short_seeded_training_run_repeats_its_fingerprint(algo: str, tmp_path: Path) -> None:
     stored = STORED["runs"][algo]
+    made_on = STORED["versions"].get("torch_cpu_capability")
+    here_cpu = fp_versions().get("torch_cpu_capability")
+    if made_on != here_cpu:
+        # torch picks its kernels by instruction set, and a seeded run moves with them: the
+        # stored numbers say nothing about another CPU class (regenerate them there)
+        pytest.skip(f"fingerprint stored on a {made_on} CPU, this one is {here_cpu}")
     got = fp.fingerprint(algo, tmp_path)
 
     def advice(what: str) -> str:
