@@ -89,6 +89,18 @@ def _baselines() -> list[str]:
     return list(getattr(baselines, "POLICIES", {}))
 
 
+def _baselines_default() -> list[str]:
+    """The baselines of a default run: all but those registered as expensive."""
+    try:
+        import baselines
+    except ImportError:
+        return []
+    try:
+        return list(baselines.available(include_expensive=False))
+    except TypeError:  # a registry without the flag
+        return _baselines()
+
+
 def _shipped_agents() -> dict[str, Path]:
     try:
         import agents
@@ -148,7 +160,9 @@ def resolve_policies(names: Sequence[str] | None = None) -> list[PolicySpec]:
     """
     known = known_policies()
     if names is None:
-        names = list(known)
+        # expensive baselines (NMPC: seconds per episode) are scored only when named
+        cheap = set(_baselines_default())
+        names = [n for n, s in known.items() if s.kind != "baseline" or n in cheap]
     specs: list[PolicySpec] = []
     for name in names:
         if name in known:

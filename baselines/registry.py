@@ -53,6 +53,8 @@ class PolicyEntry:
     description: str
     factory: Callable[..., BaselinePolicy]
     privileged: bool = False  # reads the true state from ``info``
+    #: too slow for the leaderboard's default run (seconds per episode): scored when named
+    expensive: bool = False
 
 
 def _observer_pi(env: Any = None, **kw: Any) -> ObserverPI:
@@ -73,6 +75,19 @@ def _linearizing(env: Any = None, **kw: Any) -> LinearizingController:
 
 def _constant(env: Any = None, **kw: Any) -> ConstantCoolant:
     return ConstantCoolant(env, **kw)
+
+
+def _nmpc(env: Any = None, **kw: Any) -> BaselinePolicy:
+    from baselines.nmpc import NMPC  # CasADi is the optional extra [optimal]
+
+    return NMPC(env, **{**tuned_defaults("nmpc"), **kw})
+
+
+def _nmpc_oracle(env: Any = None, **kw: Any) -> BaselinePolicy:
+    from baselines.nmpc import NMPCOracle
+
+    settings = {k: v for k, v in tuned_defaults("nmpc").items() if k not in ("r", "delay")}
+    return NMPCOracle(env, **{**settings, **kw})
 
 
 POLICIES: dict[str, PolicyEntry] = {
@@ -97,12 +112,25 @@ POLICIES: dict[str, PolicyEntry] = {
     "constant": PolicyEntry(
         "constant coolant holding the setpoint under the nominal model", _constant
     ),
+    "nmpc": PolicyEntry(
+        "nonlinear MPC (CasADi/IPOPT, the env's cost, hard coolant bounds) on the nominal "
+        "energy balance, with an EKF offset estimate (offset-free)",
+        _nmpc,
+        expensive=True,
+    ),
+    "nmpc_oracle": PolicyEntry(
+        "the same NMPC from the true temperature and heat generation (privileged: reads "
+        "info['state'], info['heat_generation']); no knowledge of future disturbances",
+        _nmpc_oracle,
+        privileged=True,
+        expensive=True,
+    ),
 }
 
 
-def available() -> list[str]:
-    """The registered baseline names."""
-    return list(POLICIES)
+def available(include_expensive: bool = True) -> list[str]:
+    """The registered baseline names (without the ``expensive`` ones if asked)."""
+    return [n for n, e in POLICIES.items() if include_expensive or not e.expensive]
 
 
 def make_policy(name: str, env: Any = None, **overrides: Any) -> BaselinePolicy:

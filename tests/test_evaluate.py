@@ -60,10 +60,10 @@ def test_quick_writes_the_three_files_with_the_documented_columns(quick):
     assert meta["seeds"] == episode_seeds("test", lb.QUICK_EPISODES)
     assert all(r["episodes"] == lb.QUICK_EPISODES for r in doc["rows"])
     assert meta["versions"]["numpy"] == np.__version__
-    # every known policy on every quick family
     rows = _rows(out / "leaderboard.csv")
     pairs = {(r["policy"], r["scenario"]) for r in rows}
-    assert pairs == {(p, s) for p in lb.known_policies() for s in lb.QUICK_SCENARIOS}
+    # every policy of a default run (the expensive baselines, NMPC, only when named)
+    assert pairs == {(p.name, s) for p in lb.resolve_policies(None) for s in lb.QUICK_SCENARIOS}
     # the markdown is printed too, and the figures are there
     md = (out / "leaderboard.md").read_text()
     assert "## Who wins" in md and md.strip() in proc.stdout
