@@ -14,6 +14,7 @@ the coolant applied over ``[t_{k-1}, t_k]``; the action chosen is applied over `
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -57,10 +58,31 @@ class BaselinePolicy:
 
     n_state: int = 0
     uses_info: bool = False
+    #: time constant of the first-order measurement filter [s]; 0: none (set by subclasses)
+    filter_tau: float = 0.0
 
     def __init__(self, env: Any = None, config: EnvConfig | None = None, params: Any = None):
         self.config, self.params = _resolve(env, config, params)
         self.dt = float(self.config.dt)
+
+    def _set_filter(self, filter_tau: float) -> None:
+        """A first-order filter on the measurement, ``y_f += (1 − e^{−dt/τ}) (y − y_f)``, kept in
+        one extra state column; the controller then reads ``y_f`` as its measurement."""
+        if not (math.isfinite(filter_tau) and filter_tau >= 0):
+            raise ValueError(f"`filter_tau` must be finite and >= 0 [s], got {filter_tau!r}")
+        self.filter_tau = float(filter_tau)
+
+    @property
+    def _width(self) -> int:
+        return self.n_state + (1 if self.filter_tau > 0 else 0)
+
+    def _filtered(self, state: np.ndarray, view: Any, fresh: np.ndarray) -> Any:
+        col = self._width - 1
+        y = view.measurement
+        alpha = 1.0 - math.exp(-self.dt / self.filter_tau)
+        yf = np.where(fresh, y, state[:, col] + alpha * (y - state[:, col]))
+        state[:, col] = yf
+        return dataclasses.replace(view, measurement=yf.copy())
 
     # --- to be defined by subclasses ------------------------------------------------------
     def _init_rows(self, state: np.ndarray, rows: np.ndarray, view: Any, info: Any) -> None:
@@ -82,7 +104,8 @@ class BaselinePolicy:
 
         Args:
             observation: (obs_size,) or (N, obs_size).
-            state: (N, n_state) from the previous call, or ``None`` (every env starts).
+            state: (N, n_state) from the previous call (one more column with a measurement
+                filter), or ``None`` (every env starts).
             episode_start: (N,) booleans: rows whose episode starts with this observation.
             deterministic: ignored (the controllers are deterministic).
             info: the vector env's info (only read by controllers with ``uses_info``).
@@ -95,8 +118,9 @@ class BaselinePolicy:
         single = obs.ndim == 1
         view = decode_observation(obs, self.config)
         n = view.measurement.shape[0]
-        if state is None or np.shape(state) != (n, self.n_state):
-            state = np.zeros((n, self.n_state))
+        width = self._width
+        if state is None or np.shape(state) != (n, width):
+            state = np.zeros((n, width))
             fresh = np.ones(n, dtype=bool)
         else:
             state = np.array(state, dtype=np.float64)
@@ -104,6 +128,8 @@ class BaselinePolicy:
                 fresh = np.zeros(n, dtype=bool)
             else:
                 fresh = np.asarray(episode_start, dtype=bool).reshape(n).copy()
+        if self.filter_tau > 0:
+            view = self._filtered(state, view, fresh)
         if fresh.any():
             self._init_rows(state, np.nonzero(fresh)[0], view, info)
         u = self._act(state, view, fresh, info)
@@ -114,9 +140,18 @@ class BaselinePolicy:
         fields = ", ".join(f"{k}={v!r}" for k, v in self.describe().items())
         return f"{type(self).__name__}({fields})"
 
-    def describe(self) -> dict[str, Any]:
-        """The controller's settings (JSON-serialisable)."""
+    #: the scenario family whose train split tuned this instance (``observer_pi@family``)
+    tuned_for: str | None = None
+
+    def _settings(self) -> dict[str, Any]:
         return {}
+
+    def describe(self) -> dict[str, Any]:
+        """The controller's settings (JSON-serialisable), and the family they were tuned for."""
+        d = self._settings()
+        if self.tuned_for is not None:
+            d["tuned_for"] = self.tuned_for
+        return d
 
 
 class ObserverPI(BaselinePolicy):
@@ -156,6 +191,8 @@ class ObserverPI(BaselinePolicy):
         config, params: instead of (or overriding) the env's.
         anti_windup: feed the applied coolant to the observer (the paper's design). ``False``
             feeds the requested coolant instead: a deliberately naive variant that winds up.
+        filter_tau: first-order measurement filter [s] (0: none): the observer and the
+            feedback read the filtered measurement.
     """
 
     n_state = 4
@@ -171,8 +208,10 @@ class ObserverPI(BaselinePolicy):
         config: EnvConfig | None = None,
         params: ReactorParams | None = None,
         anti_windup: bool = True,
+        filter_tau: float = 0.0,
     ) -> None:
         super().__init__(env, config, params)
+        self._set_filter(filter_tau)
         if not (math.isfinite(Kc) and Kc < 0):
             raise ValueError(f"`Kc` must be finite and < 0 (a regulation rate), got {Kc!r}")
         if r is not None:
@@ -249,12 +288,14 @@ class ObserverPI(BaselinePolicy):
         state[:, self.U_REQUEST] = u
         return u
 
-    def describe(self) -> dict[str, Any]:
+    def _settings(self) -> dict[str, Any]:
         d: dict[str, Any] = {"Kc": self.Kc, "L": self.L, "eta_hat0": self.eta_hat0_spec}
         if self.r is not None:
             d["r"] = self.r
         if not self.anti_windup:
             d["anti_windup"] = False
+        if self.filter_tau > 0:
+            d["filter_tau"] = self.filter_tau
         return d
 
 
@@ -354,6 +395,7 @@ class PIController(BaselinePolicy):
             (SIMC's "tight" setting).
         Kp, tau_i: give both to bypass the identification ([K/K], [s]).
         anti_windup: ``False`` disables the back-calculation (for comparison).
+        filter_tau: first-order measurement filter [s] (0: none).
 
     State (N, 2): ``I`` (integral term [K]) and the previous request [K].
     """
@@ -370,8 +412,10 @@ class PIController(BaselinePolicy):
         params: ReactorParams | None = None,
         anti_windup: bool = True,
         tracking_time: float | None = None,
+        filter_tau: float = 0.0,
     ) -> None:
         super().__init__(env, config, params)
+        self._set_filter(filter_tau)
         self.model: dict[str, float] | None = None
         if Kp is None or tau_i is None:
             self.model = identify_fopdt(self.config, self.params)
@@ -401,12 +445,14 @@ class PIController(BaselinePolicy):
         state[:, 1] = u
         return u
 
-    def describe(self) -> dict[str, Any]:
+    def _settings(self) -> dict[str, Any]:
         d: dict[str, Any] = {"Kp": self.Kp, "tau_i": self.tau_i}
         if self.tau_c is not None:
             d["tau_c"] = self.tau_c
         if self.model is not None:
             d["model"] = self.model
+        if self.filter_tau > 0:
+            d["filter_tau"] = self.filter_tau
         return d
 
 
@@ -448,7 +494,7 @@ class LinearizingController(BaselinePolicy):
         g, th = self.params.gamma, self.params.theta
         return (g * T - eta - th * self.params.T_in + th * T + self.Kc * (T - view.setpoint)) / g
 
-    def describe(self) -> dict[str, Any]:
+    def _settings(self) -> dict[str, Any]:
         return {"Kc": self.Kc}
 
 
@@ -477,5 +523,5 @@ class ConstantCoolant(BaselinePolicy):
         cache = {s: coolant_for_temperature(s, self.params)[0] for s in np.unique(sp).tolist()}
         return np.array([cache[s] for s in sp.tolist()])
 
-    def describe(self) -> dict[str, Any]:
+    def _settings(self) -> dict[str, Any]:
         return {"u": self.u}

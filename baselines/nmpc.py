@@ -275,7 +275,7 @@ class NMPC(BaselinePolicy):
         s = np.asarray(state)
         return self.model.eta_ss(s[:, 0]) + s[:, 1]
 
-    def describe(self) -> dict[str, Any]:
+    def _settings(self) -> dict[str, Any]:
         d = dict(self.spec)
         d.update(model="energy balance + quasi-steady eta + offset (EKF)")
         d.update(assumed_delay=self.delay, assumed_lag_tau=self.lag_tau)

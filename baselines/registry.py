@@ -46,6 +46,34 @@ def tuned_defaults(name: str) -> dict[str, Any]:
     return dict(tuned.get(name, FALLBACK_DEFAULTS.get(name, {})))
 
 
+def per_family_settings(name: str) -> dict[str, dict[str, Any]]:
+    """``{family: settings}`` of controller ``name`` tuned on each family's train split
+    (tuned.json's ``per_family``; empty where the file has none)."""
+    table = _tuned_file().get("per_family", {}).get(name, {})
+    return {fam: dict(rec["params"]) for fam, rec in table.items()}
+
+
+def _family_of(env: Any) -> str | None:
+    scenario = getattr(getattr(env, "unwrapped", env), "scenario", None)
+    return getattr(scenario, "name", None)
+
+
+def _family_tuned(name: str, build: Callable[..., BaselinePolicy]) -> Callable[..., BaselinePolicy]:
+    """A factory that builds ``name`` with the settings tuned for the env's own family (the
+    robust ones, ``tuned_for = None``, for a family the tuner has not seen)."""
+
+    def factory(env: Any = None, **kw: Any) -> BaselinePolicy:
+        fam = _family_of(env)
+        settings = per_family_settings(name).get(fam or "")
+        if settings is None:
+            return build(env, **kw)
+        policy = build(env, **{**settings, **kw})
+        policy.tuned_for = fam
+        return policy
+
+    return factory
+
+
 @dataclass(frozen=True)
 class PolicyEntry:
     """One registered baseline: what it is and how to build it."""
@@ -80,13 +108,17 @@ def _constant(env: Any = None, **kw: Any) -> ConstantCoolant:
 def _nmpc(env: Any = None, **kw: Any) -> BaselinePolicy:
     from baselines.nmpc import NMPC  # CasADi is the optional extra [optimal]
 
-    return NMPC(env, **{**tuned_defaults("nmpc"), **kw})
+    settings = {**tuned_defaults("nmpc"), **kw}
+    if settings.pop("declared", False):  # the tuner's switch: the declared delay and lag
+        settings.update(delay="declared", lag_tau="declared")
+    return NMPC(env, **settings)
 
 
 def _nmpc_oracle(env: Any = None, **kw: Any) -> BaselinePolicy:
     from baselines.nmpc import NMPCOracle
 
-    settings = {k: v for k, v in tuned_defaults("nmpc").items() if k not in ("r", "delay")}
+    skip = ("r", "delay", "declared")  # the true temperature: no noise, no delay
+    settings = {k: v for k, v in tuned_defaults("nmpc").items() if k not in skip}
     return NMPCOracle(env, **{**settings, **kw})
 
 
@@ -123,6 +155,21 @@ POLICIES: dict[str, PolicyEntry] = {
         "info['state'], info['heat_generation']); no knowledge of future disturbances",
         _nmpc_oracle,
         privileged=True,
+        expensive=True,
+    ),
+    "observer_pi@family": PolicyEntry(
+        "the observer-PI with the setting tuned on each family's own train split "
+        "(tuned.json per_family, measurement filter included)",
+        _family_tuned("observer_pi", _observer_pi),
+    ),
+    "pi_simc@family": PolicyEntry(
+        "the SIMC PI with the setting tuned on each family's own train split",
+        _family_tuned("pi_simc", _pi_simc),
+    ),
+    "nmpc@family": PolicyEntry(
+        "the NMPC with the setting tuned on each family's own train split (the declared delay "
+        "and lag where that helped)",
+        _family_tuned("nmpc", _nmpc),
         expensive=True,
     ),
 }

@@ -1,11 +1,20 @@
 """Grid-search the baselines' gains on the training scenarios by mean ISEC; write tuned.json.
 
-``python -m baselines.tune`` (about 3–5 minutes on two cores) evaluates every grid point of every
-controller on ``--episodes`` training episodes of each scenario family, at the env's interval,
-through :func:`alkyl_gym.evaluation.rollout` (all grid points of a family share one vector env).
-The score of a grid point is the mean over families of the mean episode ISEC
+``python -m baselines.tune`` (about 10–15 minutes on two cores) evaluates every grid point of
+every controller on ``--episodes`` training episodes of each scenario family, at the env's
+interval, through :func:`alkyl_gym.evaluation.rollout` (all grid points of a family share one
+vector env). The score of a grid point is the mean over families of the mean episode ISEC
 (``Σ info["isec"] + info["penalty"]``). The best point of each controller becomes its default
-in tuned.json, together with the whole table, the command and the date.
+(the one robust setting for all families) in tuned.json, together with the whole table, the
+command and the date.
+
+Per family, the grid is widened by :data:`FAMILY_GRID` (a first-order measurement filter for the
+PI loops; the declared delay and lag for the NMPC): the best point on each family's own train
+split becomes the controller's setting for that family (``per_family``; registered as
+``observer_pi@load`` etc.). The robust default is chosen on :data:`GRID` alone, so that the
+leaderboard's reference does not move when the per-family options are added. The NMPC
+(``--controllers nmpc --merge``, seconds per episode) is tuned apart with fewer episodes and
+merged into the same file.
 
 For the observer-PI the table also gives the spectral radius of the sampled loop on the
 linearised temperature balance (η held constant), so that an unstable grid point is explained by
@@ -54,7 +63,19 @@ GRID: dict[str, dict[str, list[Any]]] = {
     "pi_simc": {"tau_c": [2.5, 5.0, 10.0, 20.0, 30.0, 40.0, 60.0, 80.0, 160.0]},
     "linearizing": {"Kc": [-0.005, -0.01, -0.02, -0.03, -0.05, -0.07, -0.1, -0.2]},
     "constant": {},
+    "nmpc": {"horizon": [20, 40], "q_d": [1e-4, 1e-3], "r": [0.05, 0.3]},
 }
+
+#: Options added for the per-family settings; the first value of each is the robust grid's.
+FAMILY_GRID: dict[str, dict[str, list[Any]]] = {
+    "observer_pi": {"filter_tau": [0.0, 20.0, 60.0]},
+    "pi_simc": {"filter_tau": [0.0, 20.0, 60.0]},
+    # "declared": the scenario's declared delay and lag in the NMPC's model
+    "nmpc": {"declared": [False, True]},
+}
+
+#: Controllers too slow for the default run (tuned with ``--controllers nmpc``).
+EXPENSIVE = ("nmpc",)
 
 #: Last part of the nominal episodes used to tell a settled loop from a swinging one [s].
 TAIL = 600.0
@@ -104,23 +125,88 @@ def sampled_spectral_radius(
     return analysis.spectral_radius(Kc, L, dt, params)
 
 
-def _points(name: str) -> list[dict[str, Any]]:
-    grid = GRID[name]
+def _points(name: str, family: bool = False) -> list[dict[str, Any]]:
+    """The grid points of ``name``; with ``family``, crossed with :data:`FAMILY_GRID`'s options
+    (the robust points, with every option at its first value, come first)."""
+    grid = dict(GRID[name])
+    if family:
+        grid.update(FAMILY_GRID.get(name, {}))
     keys = list(grid)
-    return [dict(zip(keys, vals)) for vals in itertools.product(*(grid[k] for k in keys))]
+    points = [dict(zip(keys, vals)) for vals in itertools.product(*(grid[k] for k in keys))]
+    points = [p for p in points if not (family and _pruned(name, p))]
+    if family:
+        robust = [p for p in points if _is_robust(name, p)]
+        points = robust + [p for p in points if not _is_robust(name, p)]
+    return points
 
 
-def _build(name: str, point: dict[str, Any], cfg: EnvConfig, model: dict[str, float]):
+def _is_robust(name: str, point: dict[str, Any]) -> bool:
+    """Whether ``point`` is on the robust grid (every per-family option at its first value)."""
+    return all(point.get(k, v[0]) == v[0] for k, v in FAMILY_GRID.get(name, {}).items())
+
+
+def _robust_twin(name: str, point: dict[str, Any]) -> dict[str, Any]:
+    """``point`` with every per-family option at its first value (its robust-grid twin)."""
+    return {**point, **{k: v[0] for k, v in FAMILY_GRID.get(name, {}).items() if k in point}}
+
+
+def _pruned(name: str, point: dict[str, Any]) -> bool:
+    """Per-family points left out of the search to keep it to minutes: the measurement filter
+    of the observer-PI is tried with the nominal initial estimate only (η̂(0) = 0 or 1 are the
+    paper's deliberately bad starts, never the best on any family)."""
+    return (
+        name == "observer_pi"
+        and point.get("filter_tau", 0.0) != 0.0
+        and point.get("eta_hat0") != "nominal"
+    )
+
+
+def _redundant(name: str, point: dict[str, Any], scenario: Any) -> bool:
+    """A per-family option that changes nothing on ``scenario`` (the NMPC told a delay and a
+    lag that the family does not declare): its score is its robust twin's."""
+    if name != "nmpc" or not point.get("declared"):
+        return False
+    from baselines.nmpc import _declared
+
+    sup = [_declared(scenario, f) for f in ("delay", "lag_tau")]
+    return all(s is None or s[1] == 0 for s in sup)
+
+
+def _build(
+    name: str, point: dict[str, Any], cfg: EnvConfig, model: dict[str, float], env: Any = None
+):
     if name == "observer_pi":
         return ObserverPI(config=cfg, **point)
     if name == "pi_simc":
         Kp, tau_i = simc_gains(model["K"], model["tau"], model["delay_total"], point["tau_c"])
-        return PIController(config=cfg, Kp=Kp, tau_i=tau_i, tau_c=point["tau_c"])
+        return PIController(
+            config=cfg, Kp=Kp, tau_i=tau_i, tau_c=point["tau_c"],
+            filter_tau=point.get("filter_tau", 0.0),
+        )  # fmt: skip
     if name == "linearizing":
         return LinearizingController(config=cfg, **point)
     if name == "constant":
         return ConstantCoolant(config=cfg, **point)
+    if name == "nmpc":
+        from baselines.nmpc import NMPC
+
+        kw = {k: v for k, v in point.items() if k != "declared"}
+        if point.get("declared"):
+            kw.update(delay="declared", lag_tau="declared")
+        return NMPC(env, config=cfg, **kw)
     raise ValueError(f"no grid for {name!r}")
+
+
+def nmpc_settings(point: dict[str, Any]) -> dict[str, Any]:
+    """The NMPC's constructor arguments for a grid point (``declared`` spelled out)."""
+    kw = {k: v for k, v in point.items() if k != "declared"}
+    if point.get("declared"):
+        kw.update(delay="declared", lag_tau="declared")
+    return kw
+
+
+def _key(point: dict[str, Any]) -> str:
+    return json.dumps(point, sort_keys=True)
 
 
 def tune(
@@ -133,58 +219,88 @@ def tune(
     """Run the grid search; returns the tuned.json content (without command and date)."""
     from tqdm import tqdm
 
+    from alkyl_gym.scenarios import resolve_scenario
+
     cfg = config or EnvConfig()
     families = list(families or SCENARIO_FAMILIES)
-    controllers = list(controllers or GRID)
+    controllers = list(controllers or [c for c in GRID if c not in EXPENSIVE])
     unknown = [c for c in controllers if c not in GRID]
     if unknown:
         raise ValueError(f"unknown controller(s) {unknown}; known: {list(GRID)}")
     seeds = episode_seeds("train", n_episodes)
     model = identify_fopdt(cfg, DEFAULT_PARAMS)
-    entries = [(c, p) for c in controllers for p in _points(c)]
-    policies = [_build(c, p, cfg, model) for c, p in entries]
-    scores = np.zeros((len(entries), len(families)))
-    failures = np.zeros((len(entries), len(families)), dtype=np.int64)
-    tail_std = np.full(len(entries), np.nan)
-    tail_err = np.full(len(entries), np.nan)
+    every = [(c, p) for c in controllers for p in _points(c, family=True)]
+    index = {(c, _key(p)): i for i, (c, p) in enumerate(every)}
+    scores = np.full((len(every), len(families)), np.nan)
+    failures = np.zeros((len(every), len(families)), dtype=np.int64)
+    tail_std = np.full(len(every), np.nan)
+    tail_err = np.full(len(every), np.nan)
     n_tail = max(1, round(TAIL / cfg.dt))
     bar = tqdm(total=len(families), desc="tuning", unit="family", disable=not progress)
     for f, fam in enumerate(families):
-        bar.set_postfix_str(f"{fam}: {len(entries)} points x {n_episodes} episodes")
+        scenario = resolve_scenario(fam, "train")
+        run = [i for i, (c, p) in enumerate(every) if not _redundant(c, p, scenario)]
+        bar.set_postfix_str(f"{fam}: {len(run)} points x {n_episodes} episodes")
         env = AlkylationVectorEnv(
-            num_envs=len(entries) * n_episodes, scenario=fam, split="train", config=cfg
+            num_envs=len(run) * n_episodes, scenario=fam, split="train", config=cfg
         )
-        ro = rollout(StackedPolicy(policies, n_episodes), seeds=list(seeds) * len(entries), env=env)
+        policies = [_build(every[i][0], every[i][1], cfg, model, env) for i in run]
+        ro = rollout(StackedPolicy(policies, n_episodes), seeds=list(seeds) * len(run), env=env)
         cost = np.nansum(ro.traces["isec"] + ro.traces["penalty"], axis=1)
         bad = ro.terminated | ro.failed
-        scores[:, f] = cost.reshape(len(entries), n_episodes).mean(axis=1)
-        failures[:, f] = bad.reshape(len(entries), n_episodes).sum(axis=1)
+        scores[run, f] = cost.reshape(len(run), n_episodes).mean(axis=1)
+        failures[run, f] = bad.reshape(len(run), n_episodes).sum(axis=1)
         if fam == "nominal":
-            u = ro.traces["coolant"][:, -n_tail:].reshape(len(entries), n_episodes, n_tail)
+            u = ro.traces["coolant"][:, -n_tail:].reshape(len(run), n_episodes, n_tail)
             e = np.abs(ro.traces["temperature"] - ro.traces["setpoint"])[:, -n_tail:]
-            tail_std = np.nanmean(np.nanstd(u, axis=2), axis=1)
-            tail_err = np.nanmax(e.reshape(len(entries), n_episodes, n_tail), axis=(1, 2))
+            tail_std[run] = np.nanmean(np.nanstd(u, axis=2), axis=1)
+            tail_err[run] = np.nanmax(e.reshape(len(run), n_episodes, n_tail), axis=(1, 2))
+        for i, (c, p) in enumerate(every):
+            if i not in run:  # the same controller as its robust twin on this family
+                j = index[(c, _key(_robust_twin(c, p)))]
+                scores[i, f], failures[i, f] = scores[j, f], failures[j, f]
+                tail_std[i], tail_err[i] = tail_std[j], tail_err[j]
         bar.update()
     bar.close()
-    mean = scores.mean(axis=1)
-    tables: dict[str, list[dict[str, Any]]] = {c: [] for c in controllers}
-    for i, (c, p) in enumerate(entries):
-        row: dict[str, Any] = {
+
+    def row(i: int) -> dict[str, Any]:
+        c, p = every[i]
+        r: dict[str, Any] = {
             "params": p,
-            "mean_isec": float(mean[i]),
+            "mean_isec": float(scores[i].mean()),
             "isec": {fam: float(scores[i, f]) for f, fam in enumerate(families)},
             "terminated_or_failed": {fam: int(failures[i, f]) for f, fam in enumerate(families)},
         }
         if "nominal" in families:
-            row["nominal_tail_coolant_std"] = float(tail_std[i])
-            row["nominal_tail_max_abs_error"] = float(tail_err[i])
+            r["nominal_tail_coolant_std"] = float(tail_std[i])
+            r["nominal_tail_max_abs_error"] = float(tail_err[i])
         if c == "observer_pi":
-            row["sampled_spectral_radius"] = sampled_spectral_radius(p["Kc"], p["L"], cfg.dt)
-        tables[c].append(row)
+            r["sampled_spectral_radius"] = sampled_spectral_radius(p["Kc"], p["L"], cfg.dt)
+        return r
+
+    robust = {c: [i for i, (cc, p) in enumerate(every) if cc == c and _is_robust(c, p)]
+              for c in controllers}  # fmt: skip
+    tables: dict[str, list[dict[str, Any]]] = {c: [] for c in controllers}
+    for c in controllers:
+        for i in robust[c]:
+            r = row(i)
+            r["params"] = {k: v for k, v in r["params"].items() if k in GRID[c]}
+            tables[c].append(r)
+    family_tables: dict[str, list[dict[str, Any]]] = {
+        c: [row(i) for i, (cc, _) in enumerate(every) if cc == c]
+        for c in controllers
+        if c in FAMILY_GRID
+    }
     defaults: dict[str, dict[str, Any]] = {}
     for c in controllers:
         best = min(tables[c], key=lambda r: r["mean_isec"])
         defaults[c] = dict(best["params"])
+    per_family: dict[str, dict[str, dict[str, Any]]] = {}
+    for c, rows in family_tables.items():
+        per_family[c] = {}
+        for fam in families:
+            best = min(rows, key=lambda r: r["isec"][fam])
+            per_family[c][fam] = {"params": dict(best["params"]), "isec": best["isec"][fam]}
     paper = next(
         (
             r
@@ -204,10 +320,29 @@ def tune(
         "best_mean_isec": {
             c: min(r["mean_isec"] for r in tables[c]) for c in controllers if tables[c]
         },
+        "per_family": per_family,
         "paper_settings": paper,
         "grid": {c: GRID[c] for c in controllers},
+        "family_grid": {c: FAMILY_GRID[c] for c in controllers if c in FAMILY_GRID},
         "tables": tables,
+        "family_tables": family_tables,
     }
+
+
+def merge(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
+    """``old`` with the controllers of ``new`` replaced (each keeps its own command and budget)."""
+    out = dict(old)
+    ctrl = list(new["tables"])
+    for key in ("defaults", "best_mean_isec", "per_family", "grid", "family_grid", "tables",
+                "family_tables"):  # fmt: skip
+        merged = {k: v for k, v in old.get(key, {}).items() if k not in ctrl}
+        merged.update(new.get(key, {}))
+        out[key] = merged
+    runs = {k: v for k, v in old.get("runs", {}).items() if k not in ctrl}
+    for c in ctrl:
+        runs[c] = {k: new[k] for k in ("command", "date", "n_episodes", "seeds", "families")}
+    out["runs"] = runs
+    return out
 
 
 def format_table(result: dict[str, Any]) -> str:
@@ -235,9 +370,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     ap.add_argument("--episodes", type=int, default=8, help="training episodes per family")
     ap.add_argument("--families", nargs="*", default=None, help="scenario families (default all)")
-    ap.add_argument("--controllers", nargs="*", default=None, help=f"subset of {list(GRID)}")
+    ap.add_argument(
+        "--controllers", nargs="*", default=None,
+        help=f"subset of {list(GRID)} (default: all but {', '.join(EXPENSIVE)})",
+    )  # fmt: skip
     ap.add_argument("--out", type=Path, default=TUNED_PATH, help="output JSON")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument(
+        "--merge",
+        action="store_true",
+        help="replace only these controllers' entries in --out (e.g. the NMPC, tuned apart)",
+    )
     args = ap.parse_args(argv)
     result = tune(args.families, args.episodes, args.controllers, progress=not args.quiet)
     result = {
@@ -249,6 +392,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     print(format_table(result))
     print("\ndefaults:", json.dumps(result["defaults"]))
+    print("per family:", json.dumps({c: {f: v["params"] for f, v in d.items()}
+                                     for c, d in result["per_family"].items()}))  # fmt: skip
+    if args.merge and args.out.exists():
+        result = merge(json.loads(args.out.read_text()), result)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {args.out}")
     return 0
