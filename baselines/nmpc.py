@@ -339,3 +339,87 @@ class NMPCOracle(NMPC):
         z[:, 0] = T
         z[:, 1] = state[:, 1] + known
         return z
+
+
+# --- cached leaderboard rows (baselines/reference_cache.py) ----------------------------------
+#: The leaderboard row of the non-privileged NMPC (and the name ``reference_cache`` looks up).
+NAME = "nmpc"
+#: Bumped whenever the controller's code changes its actions (part of the cache key).
+METHOD_VERSION = 1
+
+
+def episode_result(policy_name: str, scenario: Any, seed: int) -> dict[str, Any]:
+    """One test episode of ``scenario`` driven by baseline ``policy_name``: what the reference
+    cache stores (the leaderboard's ISEC, the requested coolant to play back, the failures)."""
+    from alkyl_gym.env import AlkylationVectorEnv
+    from alkyl_gym.evaluation import rollout
+    from alkyl_gym.metrics import episode_metrics
+    from baselines.registry import make_policy
+
+    env = AlkylationVectorEnv(num_envs=1, scenario=scenario, split="test")
+    policy = make_policy(policy_name, env)
+    t0 = time.perf_counter()
+    ro = rollout(policy, seeds=[int(seed)], env=env)
+    wall = time.perf_counter() - t0
+    n = int(ro.length[0])
+    u = ro.traces["coolant_requested"][0, :n]
+    # an episode that ended early is played back to its end with the last request held
+    coolant = np.concatenate([u, np.full(env.config.n_steps - n, u[-1])])
+    stats = getattr(policy, "stats", {})
+    return {
+        "isec": float(episode_metrics(ro)["isec"][0]),
+        "coolant": coolant.tolist(),
+        "solver_failures": int(stats.get("failures", 0)),
+        "estimator_failures": int(stats.get("estimator_failures", 0)),
+        "ms_per_step": round(1e3 * wall / max(n, 1), 3),
+        "describe": policy.describe(),
+    }
+
+
+def _reference(name: str, privileged: bool, description: str) -> Any:
+    import importlib
+
+    from baselines.registry import make_policy, per_family_settings, tuned_defaults
+
+    # the cache is issue 11's module (imported by name: this module does not need it otherwise)
+    Reference = importlib.import_module("baselines.reference_cache").Reference
+
+    base = name.split("@")[0]
+    settings: dict[str, Any] = {
+        "method_version": METHOD_VERSION,
+        "policy": name,
+        "describe": make_policy(name).describe(),
+        "tuned": tuned_defaults("nmpc"),
+    }
+    if name.endswith("@family"):
+        settings["per_family"] = per_family_settings(base)
+
+    def compute(scenario: Any, seed: int) -> dict[str, Any]:
+        return episode_result(name, scenario, seed)
+
+    return Reference(name, settings, compute, privileged=privileged, description=description)
+
+
+def reference() -> Any:
+    """The ``nmpc`` leaderboard row as a cached reference (a fixed subset of test seeds)."""
+    return _reference(
+        NAME, False, "nonlinear MPC with an EKF offset estimate (baselines/nmpc.py), cached"
+    )
+
+
+def oracle_reference() -> Any:
+    """† The ``nmpc_oracle`` row as a cached reference."""
+    return _reference(
+        "nmpc_oracle", True, "the NMPC from the true temperature and heat generation, cached"
+    )
+
+
+def family_reference() -> Any:
+    """The ``nmpc@family`` row (settings tuned per family) as a cached reference."""
+    return _reference(
+        "nmpc@family", False, "the NMPC with the setting tuned on each family's train split"
+    )
+
+
+#: Every cached NMPC row by name (``reference_cache.known_references`` adds them).
+REFERENCES = {NAME: reference, "nmpc_oracle": oracle_reference, "nmpc@family": family_reference}
