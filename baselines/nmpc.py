@@ -14,9 +14,12 @@ driven by the measurement and the applied command of the observation only.
 
 Information (the same as the observer-PI's unless declared): the nominal plant
 (``env.nominal_params``), the observation, the env's config (dt, coolant bounds, ρ). A scenario's
-*declared* rate limit (the lower end of its declared range: a datasheet number, conservative) is
-a hard constraint by default; a declared delay or refrigeration lag is used only with
-``delay="declared"`` / ``lag_tau="declared"`` (the middle of the declared range), or a number.
+*declared* rate limit is a hard constraint by default, starting from the lower end of its
+declared range (a datasheet number, conservative) and raised to the episode's own limit as soon
+as the applied commands show it (a cut request). A declared measurement delay and refrigeration
+lag are in the model by default, at the middle of the declared range (``delay="declared"``,
+``lag_tau="declared"``; numbers, or 0, instead): a control engineer configures the dead time and
+the actuator lag from the plant's documentation; the observation itself does not carry them.
 
 Failures: a solve that does not succeed (IPOPT's status), raises, or returns a non-finite
 command falls back to the coolant applied over the last interval, counted in :attr:`NMPC.stats`.
@@ -43,6 +46,9 @@ from baselines.estimation import EKF, ReducedModel, lag_coefficients
 
 #: Bound used for the move constraint when no rate limit is declared [K per interval].
 NO_RATE_LIMIT = 1.0e3
+#: A request is taken as cut by the rate limit when its move exceeds the applied one by this
+#: much [K] (the observation carries the command in float32: ~1e-6 K).
+CUT_TOLERANCE = 1.0e-4
 #: IPOPT settings: quiet, warm-started, a tolerance far below the cost's resolution.
 IPOPT_OPTIONS: dict[str, str | int | float | bool] = {
     "ipopt.print_level": 0,
@@ -55,6 +61,18 @@ IPOPT_OPTIONS: dict[str, str | int | float | bool] = {
     "ipopt.mu_init": 1e-3,
     "show_eval_warnings": False,  # a NaN is reported by the status and counted, not printed
 }
+
+
+def settings_from_point(point: dict[str, Any]) -> dict[str, Any]:
+    """:class:`NMPC`'s arguments for a tuner's grid point: its ``declared`` switch spelled out
+    (``True``: the scenario's declared delay and lag in the model; ``False``: none)."""
+    kw = {k: v for k, v in point.items() if k != "declared"}
+    if "declared" in point:
+        if point["declared"]:
+            kw.update(delay="declared", lag_tau="declared")
+        else:
+            kw.update(delay=0, lag_tau=0.0)
+    return kw
 
 
 def _declared(scenario: Any, field: str) -> tuple[float, float] | None:
@@ -79,15 +97,18 @@ class NMPC(BaselinePolicy):
         q_T: EKF process noise on T per interval [K].
         q_d: EKF random-walk noise of the heat-generation offset per interval [K/s].
         r: EKF measurement noise [K].
-        delay: assumed measurement delay [samples], or ``"declared"``.
-        lag_tau: assumed refrigeration lag [s], or ``"declared"``.
+        delay: assumed measurement delay [samples], or ``"declared"`` (default: the middle of
+            the scenario's declared range, 0 if it declares none).
+        lag_tau: assumed refrigeration lag [s], or ``"declared"`` (default, as ``delay``).
         rate_limit: the coolant rate limit [K/s] as a hard constraint; ``"declared"`` (default):
             the lower end of the scenario's declared range, none if it declares none;
-            ``None``: no constraint.
+            ``None``: no constraint. A declared limit is then learnt from the applied commands
+            (a cut request shows the episode's limit), as an operator reads it off the DCS.
         config, params: instead of (or overriding) the env's.
 
-    State (N, width) per env: the EKF row (z, P), the warm start (``moves`` commands), and one
-    column the oracle uses (the known part of the offset).
+    State (N, width) per env: the EKF row (z, P), the warm start (``moves`` commands), one
+    column the oracle uses (the known part of the offset), the learnt rate limit, the last
+    request and the command applied before the last one.
     """
 
     def __init__(
@@ -98,8 +119,8 @@ class NMPC(BaselinePolicy):
         q_T: float = 0.01,
         q_d: float = 1e-4,
         r: float = 0.1,
-        delay: int | str = 0,
-        lag_tau: float | str = 0.0,
+        delay: int | str = "declared",
+        lag_tau: float | str = "declared",
         rate_limit: float | str | None = "declared",
         config: EnvConfig | None = None,
         params: ReactorParams | None = None,
@@ -118,6 +139,10 @@ class NMPC(BaselinePolicy):
         self.delay = self._resolve_delay(delay, scenario)
         self.lag_tau = self._resolve_lag(lag_tau, scenario)
         self.rate_limit = self._resolve_rate(rate_limit, scenario)
+        # the highest limit the scenario allows: a move planned at the learnt limit is asked
+        # for up to this, so that the actuator's cut shows the episode's own limit
+        sup = _declared(scenario, "rate_limit") if rate_limit == "declared" else None
+        self.rate_high = self.rate_limit if sup is None else sup[1]
         self.model = ReducedModel(self.params, self.dt)
         self.lag = lag_coefficients(self.lag_tau, self.dt)
         self.ekf = EKF(self.model, self.delay, self.lag, q_T=q_T, q_d=q_d, r=r)
@@ -125,7 +150,10 @@ class NMPC(BaselinePolicy):
         self.u_low, self.u_high = float(self.config.u_low), float(self.config.u_high)
         self.WARM = slice(self.ekf.width, self.ekf.width + self.moves)
         self.KNOWN = self.ekf.width + self.moves  # the oracle's known part of d
-        self.n_state = self.KNOWN + 1
+        # the rate limit learnt from the applied commands [K/s], the last request, the command
+        # applied before the last one
+        self.RATE, self.U_REQ, self.U_PREV = self.KNOWN + 1, self.KNOWN + 2, self.KNOWN + 3
+        self.n_state = self.KNOWN + 4
         self._build_solver()
         self.stats: dict[str, Any] = {"solves": 0, "failures": 0, "solve_s": []}
 
@@ -183,9 +211,11 @@ class NMPC(BaselinePolicy):
             cost += self.rho * self.dt * du**2
         nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*moves)}
         self.solver = ca.nlpsol("nmpc", "ipopt", nlp, IPOPT_OPTIONS)
-        step = NO_RATE_LIMIT if self.rate_limit is None else self.rate_limit * self.dt
-        self._lbg = np.full(M, -step)
-        self._ubg = np.full(M, step)
+
+    def _move_bounds(self, rate: float) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the moves ``u_k − u_{k−1}`` for a rate limit [K/s] (``inf``: none)."""
+        step = min(rate * self.dt, NO_RATE_LIMIT)
+        return np.full(self.moves, -step), np.full(self.moves, step)
 
     def _bounds(self, u_prev: float) -> tuple[np.ndarray, np.ndarray]:
         """Hard coolant bounds of the decision variables (each of the ``moves`` commands)."""
@@ -197,16 +227,17 @@ class NMPC(BaselinePolicy):
 
     def solve(
         self, T0: float, d: float, uj: float, u_prev: float, T_ref: float, q: np.ndarray,
-        warm: np.ndarray,
+        warm: np.ndarray, rate: float = math.inf,
     ) -> tuple[np.ndarray | None, str]:  # fmt: skip
         """The optimal commands (``moves``,), or ``None`` and the reason when the solve fails."""
         p = np.array([T0, d, uj, u_prev, T_ref, *q], dtype=np.float64)
         lbx, ubx = self._bounds(u_prev)
+        lbg, ubg = self._move_bounds(rate)
         x0 = np.clip(warm, lbx, ubx) if np.all(lbx <= ubx) else warm
         t0 = time.perf_counter()
         self.stats["solves"] += 1
         try:
-            sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg)
+            sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             status = self.solver.stats()
         except RuntimeError as err:  # CasADi raises on NaN in its inputs or evaluation
             self.stats["solve_s"].append(time.perf_counter() - t0)
@@ -228,7 +259,28 @@ class NMPC(BaselinePolicy):
     def _init_rows(self, state: np.ndarray, rows: np.ndarray, view: Any, info: Any) -> None:
         for i in rows:
             self.ekf.init(state[i], float(view.measurement[i]), float(view.last_coolant[i]))
-            state[i, self.WARM] = view.last_coolant[i]
+            self._init_control(state, i, view)
+
+    def _init_control(self, state: np.ndarray, i: int, view: Any) -> None:
+        state[i, self.WARM] = view.last_coolant[i]
+        state[i, self.RATE] = math.inf if self.rate_limit is None else self.rate_limit
+        state[i, self.U_REQ] = state[i, self.U_PREV] = view.last_coolant[i]
+
+    def _learn_rate(self, state: np.ndarray, view: Any, fresh: np.ndarray) -> None:
+        """The rate limit from the applied commands: a request the actuator cut shows the limit
+        (the applied move), a move it let through shows that the limit is at least that. Starts
+        from the declared lower end; without a declared limit there is nothing to learn."""
+        if self.rate_limit is None:
+            return
+        applied = view.last_coolant
+        move = np.abs(applied - state[:, self.U_PREV])
+        asked = np.abs(
+            np.clip(state[:, self.U_REQ], self.u_low, self.u_high) - state[:, self.U_PREV]
+        )
+        cut = asked > move + CUT_TOLERANCE
+        rate = np.where(cut, move / self.dt, np.maximum(state[:, self.RATE], move / self.dt))
+        state[:, self.RATE] = np.where(fresh, state[:, self.RATE], rate)
+        state[:, self.U_PREV] = applied
 
     def _estimate(
         self, state: np.ndarray, view: Any, fresh: np.ndarray, q: np.ndarray, info: Any
@@ -253,22 +305,37 @@ class NMPC(BaselinePolicy):
         n = state.shape[0]
         q = np.asarray(self._model_inputs(np.arange(n), info), dtype=np.float64)
         z = self._estimate(state, view, fresh, q, info)
+        self._learn_rate(state, view, fresh)
         u_out = np.empty(n)
         for i in range(n):
             u_prev = float(view.last_coolant[i])
             warm = state[i, self.WARM]
             u, reason = self.solve(
                 float(z[i, 0]), float(z[i, 1]), float(z[i, 2]), u_prev,
-                float(view.setpoint[i]), q[i], warm,
+                float(view.setpoint[i]), q[i], warm, float(state[i, self.RATE]),
             )  # fmt: skip
             if u is None:
                 self._fallback(reason)
                 u_out[i] = u_prev
                 state[i, self.WARM] = u_prev
             else:
-                u_out[i] = u[0]
+                u_out[i] = self._probe(float(u[0]), u_prev, float(state[i, self.RATE]))
                 state[i, self.WARM] = np.concatenate([u[1:], u[-1:]])
+        state[:, self.U_REQ] = u_out
         return u_out
+
+    def _probe(self, u0: float, u_prev: float, rate: float) -> float:
+        """The request for the planned command ``u0``: a move planned at the learnt rate limit,
+        while that is below the scenario's highest, is asked for up to the highest (the
+        optimiser wanted more; the actuator cuts it to the episode's limit, which the next step
+        reads off the applied command)."""
+        if self.rate_high is None or not rate < self.rate_high:
+            return u0
+        move = u0 - u_prev
+        if abs(move) < rate * self.dt - CUT_TOLERANCE:
+            return u0
+        far = u_prev + math.copysign(self.rate_high * self.dt, move)
+        return min(max(far, self.u_low), self.u_high)
 
     def eta_hat(self, state: np.ndarray) -> np.ndarray:
         """The estimated heat generation η̂ = η_ss(T̂) + d̂ [K/s] per env from a returned state."""
@@ -318,7 +385,7 @@ class NMPCOracle(NMPC):
         T, _ = self._info(info)
         for i in rows:
             self.ekf.init(state[i], float(T[i]), float(view.last_coolant[i]))
-            state[i, self.WARM] = view.last_coolant[i]
+            self._init_control(state, i, view)
 
     def _estimate(
         self, state: np.ndarray, view: Any, fresh: np.ndarray, q: np.ndarray, info: Any
@@ -345,7 +412,7 @@ class NMPCOracle(NMPC):
 #: The leaderboard row of the non-privileged NMPC (and the name ``reference_cache`` looks up).
 NAME = "nmpc"
 #: Bumped whenever the controller's code changes its actions (part of the cache key).
-METHOD_VERSION = 1
+METHOD_VERSION = 2
 
 
 def episode_result(policy_name: str, scenario: Any, seed: int) -> dict[str, Any]:

@@ -106,12 +106,9 @@ def _constant(env: Any = None, **kw: Any) -> ConstantCoolant:
 
 
 def _nmpc(env: Any = None, **kw: Any) -> BaselinePolicy:
-    from baselines.nmpc import NMPC  # CasADi is the optional extra [optimal]
+    from baselines.nmpc import NMPC, settings_from_point  # CasADi: the extra [optimal]
 
-    settings = {**tuned_defaults("nmpc"), **kw}
-    if settings.pop("declared", False):  # the tuner's switch: the declared delay and lag
-        settings.update(delay="declared", lag_tau="declared")
-    return NMPC(env, **settings)
+    return NMPC(env, **{**settings_from_point(tuned_defaults("nmpc")), **kw})
 
 
 def _nmpc_oracle(env: Any = None, **kw: Any) -> BaselinePolicy:

@@ -63,15 +63,15 @@ GRID: dict[str, dict[str, list[Any]]] = {
     "pi_simc": {"tau_c": [2.5, 5.0, 10.0, 20.0, 30.0, 40.0, 60.0, 80.0, 160.0]},
     "linearizing": {"Kc": [-0.005, -0.01, -0.02, -0.03, -0.05, -0.07, -0.1, -0.2]},
     "constant": {},
-    "nmpc": {"horizon": [20, 40], "q_d": [1e-4, 1e-3], "r": [0.05, 0.3]},
+    "nmpc": {"horizon": [20, 40], "q_d": [1e-4, 3e-4, 1e-3], "r": [0.05, 0.3]},
 }
 
 #: Options added for the per-family settings; the first value of each is the robust grid's.
 FAMILY_GRID: dict[str, dict[str, list[Any]]] = {
     "observer_pi": {"filter_tau": [0.0, 20.0, 60.0]},
     "pi_simc": {"filter_tau": [0.0, 20.0, 60.0]},
-    # "declared": the scenario's declared delay and lag in the NMPC's model
-    "nmpc": {"declared": [False, True]},
+    # "declared": the scenario's declared delay and lag in the NMPC's model (False: none)
+    "nmpc": {"declared": [True, False]},
 }
 
 #: Controllers too slow for the default run (tuned with ``--controllers nmpc``).
@@ -162,9 +162,9 @@ def _pruned(name: str, point: dict[str, Any]) -> bool:
 
 
 def _redundant(name: str, point: dict[str, Any], scenario: Any) -> bool:
-    """A per-family option that changes nothing on ``scenario`` (the NMPC told a delay and a
-    lag that the family does not declare): its score is its robust twin's."""
-    if name != "nmpc" or not point.get("declared"):
+    """A per-family option that changes nothing on ``scenario`` (the NMPC told, or not told, a
+    delay and a lag that the family does not declare): its score is its robust twin's."""
+    if name != "nmpc" or point.get("declared") == FAMILY_GRID["nmpc"]["declared"][0]:
         return False
     from baselines.nmpc import _declared
 
@@ -188,21 +188,10 @@ def _build(
     if name == "constant":
         return ConstantCoolant(config=cfg, **point)
     if name == "nmpc":
-        from baselines.nmpc import NMPC
+        from baselines.nmpc import NMPC, settings_from_point
 
-        kw = {k: v for k, v in point.items() if k != "declared"}
-        if point.get("declared"):
-            kw.update(delay="declared", lag_tau="declared")
-        return NMPC(env, config=cfg, **kw)
+        return NMPC(env, config=cfg, **settings_from_point(point))
     raise ValueError(f"no grid for {name!r}")
-
-
-def nmpc_settings(point: dict[str, Any]) -> dict[str, Any]:
-    """The NMPC's constructor arguments for a grid point (``declared`` spelled out)."""
-    kw = {k: v for k, v in point.items() if k != "declared"}
-    if point.get("declared"):
-        kw.update(delay="declared", lag_tau="declared")
-    return kw
 
 
 def _key(point: dict[str, Any]) -> str:

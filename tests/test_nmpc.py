@@ -124,14 +124,25 @@ def test_batch_rows_are_independent():
     np.testing.assert_allclose(both.traces["coolant"][1], one.traces["coolant"][0], atol=1e-6)
 
 
-def test_rate_limit_declared_by_the_scenario_is_a_hard_constraint():
-    env = AlkylationVectorEnv(num_envs=1, scenario="cascade", split="test", episode_length=600.0)
-    policy = NMPC(env)
-    assert policy.rate_limit == pytest.approx(0.05)  # the lower end of the test range
-    ro = rollout(policy, seeds=[0], env=env)
-    req = ro.traces["coolant_requested"][0]
-    prev = np.concatenate([[ro.initial_coolant[0]], ro.traces["coolant_command"][0, :-1]])
-    assert np.all(np.abs(req - prev) <= 0.05 * 10.0 + 1e-6)
+def test_rate_limit_starts_declared_and_is_learnt_from_the_applied_commands():
+    """Cascade's test split declares 0.05–0.3 K/s: the NMPC plans within the lower end until a
+    cut request shows the episode's own limit, and plans within that from then on."""
+    env = AlkylationEnv(scenario="cascade", split="test", action_units="kelvin")
+    policy = NMPC(env, lag_tau="declared")
+    assert policy.rate_limit == pytest.approx(0.05) and policy.rate_high == pytest.approx(0.3)
+    obs, info = env.reset(seed=0)
+    true_rate = env.episode.values["rate_limit"]
+    assert true_rate > 0.055  # the test needs a limit above the declared lower end
+    state, learnt = None, []
+    for k in range(60):
+        action, state = policy.predict(obs, state, np.array([k == 0]))
+        obs, _, _, _, info = env.step(action)
+        learnt.append(state[0, policy.RATE])
+        # the request never asks for more than the scenario's highest limit allows
+        assert abs(float(action[0]) - state[0, policy.U_PREV]) <= 0.3 * env.dt + 1e-4
+    assert learnt[0] == pytest.approx(0.05)
+    assert learnt[-1] == pytest.approx(true_rate, rel=1e-4)
+    assert policy.stats["failures"] == 0
 
 
 @pytest.mark.parametrize("fault", ["infeasible", "nan"])
