@@ -108,7 +108,7 @@ def _constant(env: Any = None, **kw: Any) -> ConstantCoolant:
 def _nmpc(env: Any = None, **kw: Any) -> BaselinePolicy:
     from baselines.nmpc import NMPC, settings_from_point  # CasADi: the extra [optimal]
 
-    return NMPC(env, **{**settings_from_point(tuned_defaults("nmpc")), **kw})
+    return NMPC(env, **settings_from_point({**tuned_defaults("nmpc"), **kw}))
 
 
 def _nmpc_oracle(env: Any = None, **kw: Any) -> BaselinePolicy:

@@ -65,6 +65,18 @@ def test_family_policy_uses_its_family_setting():
     assert robust.describe() == make_policy("observer_pi").describe()
 
 
+def test_nmpc_family_policy_builds_with_the_declared_switch():
+    pytest.importorskip("casadi")
+    table = per_family_settings("nmpc")
+    if not table:
+        pytest.skip("tuned.json has no per-family NMPC settings")
+    env = AlkylationVectorEnv(num_envs=1, scenario="delayed", split="test")
+    pol = make_policy("nmpc@family", env)
+    assert pol.tuned_for == "delayed"
+    assert pol.horizon == table["delayed"]["horizon"]
+    assert pol.delay == (4 if table["delayed"]["declared"] else 0)  # test split: 2-6 samples
+
+
 def test_tuned_json_per_family_is_the_argmin_of_its_family_table():
     data = json.loads(baselines.registry.TUNED_PATH.read_text())
     if "per_family" not in data:
