@@ -12,7 +12,11 @@ how to read the result.
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import tempfile
+import threading
 from pathlib import Path
 
 from alkyl_gym import leaderboard
@@ -21,7 +25,7 @@ from alkyl_gym import leaderboard
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="evaluate.py",
-        description="Leaderboard of Alkylation-v0 controllers on the test splits.",
+        description="Leaderboard of Alkylation-v1 controllers on the test splits.",
     )
     p.add_argument(
         "--policies",
@@ -57,15 +61,58 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _model_loaded(path: str) -> str:
+    """Which model file an agent's path means, in words (agents.policy.model_files decides)."""
+    try:
+        from agents.policy import BEST_DIR, model_files, read_run_config
+    except ImportError:
+        return path
+    run, model = model_files(path)
+    try:
+        shipped = read_run_config(run).get("shipped_model")
+    except ValueError:
+        shipped = None
+    if model.parent.name == BEST_DIR:
+        which = "the best-validation model"
+    elif shipped:
+        which = f"a shipped model: {shipped}"
+    else:
+        which = f"the final model (give {Path(path) / BEST_DIR} for the best-validation one)"
+    return f"loads {model}: {which}"
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    # SIGTERM (``kill``, ``timeout``) is handled like Ctrl-C: workers stopped, nothing written
+    if threading.current_thread() is not threading.main_thread():
+        return _main(argv)
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        return _main(argv)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    out: Path = args.out
+    if out.exists() and not out.is_dir():
+        parser.error(f"--out {str(out)!r} is a file: give a folder (it is created if missing)")
+    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
+        parser.error(f"--out {str(out)!r} is not writable")
     try:
         plan = leaderboard.plan(args.policies, args.scenarios, args.episodes, quick=args.quick)
-    except (ValueError, FileNotFoundError) as err:
-        parser.error(str(err))
+    except (ValueError, FileNotFoundError, TypeError) as err:
+        parser.error(str(err).replace("\n", " "))
+    for spec in plan.policies:
+        if spec.kind == "agent" and spec.path:
+            print(f"{spec.name}: {_model_loaded(spec.path)}", file=sys.stderr)
     try:
         board = leaderboard.run(plan, workers=args.workers, progress=not args.no_progress)
     except RuntimeError as err:
@@ -74,8 +121,19 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"evaluate.py: interrupted; nothing in {args.out}/ was changed", file=sys.stderr)
         return 130
-    paths = leaderboard.write(board, args.out, plots=not args.no_plots)
     print(leaderboard.to_markdown(board))
+    try:
+        paths = leaderboard.write(board, args.out, plots=not args.no_plots)
+    except Exception as err:
+        # the run is in memory and may have taken an hour: never lose it to a failed write
+        rescue = Path(tempfile.mkdtemp(prefix="alkyl_gym_leaderboard_"))
+        leaderboard.write(board, rescue, plots=False)
+        print(
+            f"evaluate.py: error: cannot write the leaderboard to {args.out}/ "
+            f"({type(err).__name__}: {err}); the tables are in {rescue}/",
+            file=sys.stderr,
+        )
+        return 1
     print(f"wrote {len(paths)} files to {args.out}/", file=sys.stderr)
     return 0
 

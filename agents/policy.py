@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
-import yaml
 
 from agents.vec_env import FRAME_SIZE, ObservationWindow
+from alkyl_gym import yaml_io
 
 CONFIG_FILE = "config.yml"
 MODEL_FILE = "model.zip"
@@ -109,13 +109,31 @@ def read_run_config(run: str | Path) -> dict[str, Any]:
         raise ValueError(
             f"{str(run)!r} is not a run folder: it has no {CONFIG_FILE} (train.py writes one)"
         )
-    try:
-        config = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{str(path)!r} is not valid YAML: {exc}") from exc
+    config = yaml_io.load(path.read_text(), repr(str(path)))
     if not isinstance(config, dict) or "algo" not in config:
         raise ValueError(f"{str(path)!r} does not describe a run (no `algo` field)")
     return config
+
+
+def model_files(path: str | Path, best: bool = False) -> tuple[Path, Path]:
+    """(run folder, model file) that :func:`load_policy` reads for ``path``: the one place that
+    says which model a path means.
+
+    A run folder means its final ``model.zip`` (``best=True``: ``best/model.zip``); a run's
+    ``best/`` folder, the model validation kept; a ``.zip``, itself. A shipped agent
+    (``agents/trained/<name>``) is a folder whose ``model.zip`` was exported from a run's
+    ``best/`` (its ``config.yml`` says so in ``shipped_model``).
+    """
+    path = Path(path)
+    if path.is_file() and path.suffix == ".zip":
+        run = path.parent
+        if run.name == BEST_DIR and not (run / CONFIG_FILE).is_file():
+            run = run.parent
+        return run, path
+    if path.name == BEST_DIR and not (path / CONFIG_FILE).is_file():
+        # a run's best/ folder: the model validation kept, with the run's config one level up
+        return path.parent, path / MODEL_FILE
+    return path, (path / BEST_DIR / MODEL_FILE if best else path / MODEL_FILE)
 
 
 def load_policy(path: str | Path, best: bool = False) -> AgentPolicy:
@@ -131,17 +149,7 @@ def load_policy(path: str | Path, best: bool = False) -> AgentPolicy:
     """
     from agents.training import ALGOS  # the SB3 classes, imported lazily
 
-    path = Path(path)
-    if path.is_file() and path.suffix == ".zip":
-        model_path, run = path, path.parent
-        if run.name == BEST_DIR and not (run / CONFIG_FILE).is_file():
-            run = run.parent
-    elif path.name == BEST_DIR and not (path / CONFIG_FILE).is_file():
-        # a run's best/ folder: the model validation kept, with the run's config one level up
-        run, model_path = path.parent, path / MODEL_FILE
-    else:
-        run = path
-        model_path = path / BEST_DIR / MODEL_FILE if best else path / MODEL_FILE
+    run, model_path = model_files(path, best)
     config = read_run_config(run)
     algo = str(config["algo"])
     if algo not in ALGOS:

@@ -1,4 +1,4 @@
-"""Alkylation-v0: temperature control of the H2SO4 alkylation CSTR as a Gymnasium environment.
+"""Alkylation-v1: temperature control of the H2SO4 alkylation CSTR as a Gymnasium environment.
 
 The physics and its bookkeeping live in :class:`PlantBatch`, which advances N reactors at once
 with the batched Rodas3 engine. :class:`AlkylationEnv` is a batch of one; :class:`AlkylationVectorEnv`
@@ -34,6 +34,16 @@ TEMP_SCALE = 10.0  # [K]
 OBS_TEMP_BOUND = 10.0
 #: Observation layout (indices); entries beyond ``OBS_HISTORY`` are past measurements, newest first.
 OBS_MEASUREMENT, OBS_SETPOINT, OBS_LAST_COOLANT, OBS_HISTORY = 0, 1, 2, 3
+#: Upper limits on sizes, so that a typo fails at once with a message instead of exhausting the
+#: memory: past measurements in the observation (1000 = 2.8 h at dt = 10 s), control intervals
+#: per episode (100,000 = 11.6 days at 10 s, or 36 ms steps over an hour), reactors per batch,
+#: and reactors × intervals per batch (the per-step setpoint and noise arrays of the batch).
+MAX_HISTORY = 1000
+MAX_EPISODE_STEPS = 100_000
+MAX_NUM_ENVS = 100_000
+MAX_BATCH_STEPS = 4_000_000
+#: Termination penalties (``EnvConfig.penalty``): v1's default first, then v0's.
+PENALTIES = ("bound", "edge")
 
 
 @dataclass(frozen=True)
@@ -49,15 +59,25 @@ class EnvConfig:
     safe_band: tuple[float, float] = (263.0, 303.0)  # [K] leaving it terminates the episode
     history: int = 0  # past measurements appended to the observation
     action_units: str = "normalized"  # or "kelvin"
+    #: termination penalty: "bound" (v1: bounds every in-band continuation) or "edge" (v0's:
+    #: the edge crossed, at the setpoint of termination, no move cost; kept so v0 reproduces)
+    penalty: str = "bound"
     solver: SolverOptions = field(default_factory=SolverOptions)
 
     def __post_init__(self) -> None:
         for name in ("dt", "episode_length", "u_low", "u_high", "rho", "reward_scale"):
             v = getattr(self, name)
-            if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+            if not _is_real(v):
                 raise ValueError(f"`{name}` must be a real number, got {v!r}")
-        if len(tuple(self.safe_band)) != 2:
-            raise ValueError(f"`safe_band` must be (low, high), got {self.safe_band!r}")
+        band = self.safe_band
+        if (
+            isinstance(band, (str, bytes))
+            or not isinstance(band, (tuple, list, np.ndarray))
+            or len(band) != 2
+            or not all(_is_real(v) for v in band)
+        ):
+            raise ValueError(f"`safe_band` must be (low, high) in K, got {band!r}")
+        object.__setattr__(self, "safe_band", (float(band[0]), float(band[1])))
         if not isinstance(self.solver, SolverOptions):
             raise ValueError(f"`solver` must be a SolverOptions, got {self.solver!r}")
         for name in ("dt", "episode_length", "reward_scale"):
@@ -77,13 +97,19 @@ class EnvConfig:
             raise ValueError(
                 f"`safe_band` must be (low, high) with low < high, got {self.safe_band!r}"
             )
-        if int(self.history) != self.history or self.history < 0:
-            raise ValueError(f"`history` must be a non-negative integer, got {self.history!r}")
+        object.__setattr__(self, "history", _count("history", self.history, 0, MAX_HISTORY))
         if self.action_units not in ("normalized", "kelvin"):
             raise ValueError(
                 f"`action_units` must be 'normalized' or 'kelvin', got {self.action_units!r}"
             )
+        if self.penalty not in PENALTIES:
+            raise ValueError(f"`penalty` must be one of {PENALTIES}, got {self.penalty!r}")
         steps = self.episode_length / self.dt
+        if steps > MAX_EPISODE_STEPS + 0.5:
+            raise ValueError(
+                f"`episode_length` / `dt` must be at most {MAX_EPISODE_STEPS:,} intervals, got "
+                f"{self.episode_length!r} / {self.dt!r} = {steps:,.0f}"
+            )
         if abs(steps - round(steps)) > 1e-9:
             raise ValueError(
                 f"`episode_length` must be a multiple of `dt`, got {self.episode_length!r} and {self.dt!r}"
@@ -137,6 +163,52 @@ class EnvConfig:
         return a.astype(np.float32).reshape(-1, 1)
 
 
+#: Actions are read as at most this magnitude (in the action's units) before they are mapped
+#: to a coolant request: any finite action saturates, none overflows to an infinite request.
+MAX_ACTION = 1e30
+
+
+def coolant_requests(action: Any, n: int, config: EnvConfig) -> np.ndarray:
+    """The coolant requests [K] (n,) of a batch of ``n`` actions: the one rule of both envs.
+
+    An action is a real number per reactor (a float or integer array of ``n`` values, shape
+    ``(n,)`` or ``(n, 1)``; for ``n = 1`` also a plain number). Every finite value is accepted and
+    saturated at the coolant bounds; NaN, ±inf, strings, booleans, complex and object arrays
+    raise ``ValueError``.
+    """
+    a = np.asarray(action)
+    if a.dtype.kind not in "fiu":
+        raise ValueError(
+            f"action must be real numbers (a float array), got {a.dtype} {_short(action)}"
+        )
+    if a.size != n or (a.ndim > 1 and a.shape[-1] != 1) or a.ndim > 2:
+        want = "one number" if n == 1 else f"shape ({n}, 1) or ({n},)"
+        raise ValueError(f"action must be {want}, got shape {a.shape}")
+    a = a.astype(np.float64).reshape(n)
+    bad = ~np.isfinite(a)
+    if bad.any():
+        where = "" if n == 1 else f" at {np.nonzero(bad)[0].tolist()}"
+        raise ValueError(f"action must be finite, got {float(a[bad][0])!r}{where}")
+    a = np.clip(a, -MAX_ACTION, MAX_ACTION)
+    return a if config.action_units == "kelvin" else config.u_mid + config.u_half * a
+
+
+def _short(x: object, n: int = 60) -> str:
+    r = repr(x)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
+def _count(name: str, v: object, lo: int, hi: int) -> int:
+    """``v`` as an int in ``lo..hi`` (an integer type: not a bool, a float or a string)."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral) or not lo <= v <= hi:  # type: ignore[operator]
+        raise ValueError(f"`{name}` must be an integer in {lo}..{hi}, got {v!r}")
+    return int(v)
+
+
+def _is_real(v: object) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+
+
 def scale_temperature(T: np.ndarray | float) -> np.ndarray:
     return np.clip((np.asarray(T) - TEMP_CENTER) / TEMP_SCALE, -OBS_TEMP_BOUND, OBS_TEMP_BOUND)
 
@@ -180,7 +252,7 @@ def decode_observation(obs: np.ndarray, config: EnvConfig | None = None) -> Obse
 _N_S = 11
 # Layout of the config vector that the kernel reads.
 _C_DT, _C_ULOW, _C_UHIGH, _C_UMID, _C_UHALF, _C_RHO, _C_LO, _C_HI = range(8)
-_C_RTOL, _C_ATOL, _C_MAXSTEPS, _C_NSTEPS = range(8, 12)
+_C_RTOL, _C_ATOL, _C_MAXSTEPS, _C_NSTEPS, _C_PENALTY = range(8, 13)
 #: Columns of PlantBatch.rec, the latest info of each reactor; the first ones are info keys.
 _REC_KEYS = (
     "temperature",
@@ -285,9 +357,18 @@ def _step_row(i, u_req, x, k, s, setpoint, noise, T_buf, y_hist, base_p, sched, 
     terminated = (low or T > hi) and not failed
     sp = setpoint[i, min(kk, ns - 1)]
     penalty = 0.0
-    if terminated:
+    if terminated and c[_C_PENALTY] == 1.0:
+        # v0 (penalty="edge"): the edge crossed, at the setpoint of termination, no move cost
         edge = lo if low else hi
         penalty = max(ns - kk, 0) * dt * (edge - sp) ** 2
+    elif terminated:
+        # the most that staying in the band could still cost: for every remaining interval the
+        # band edge farther from that interval's setpoint, plus the largest coolant move; so no
+        # episode that stays in the band can cost more than running away (v1)
+        move = c[_C_RHO] * (c[_C_UHIGH] - c[_C_ULOW]) ** 2
+        for j in range(kk, ns):
+            spj = setpoint[i, j]
+            penalty += (max((lo - spj) ** 2, (hi - spj) ** 2) + move) * dt
     kbuf = np.empty(_k.NR)
     rbuf = np.empty(_k.NR)
     eta = _k.heat_generation(x[i], p[i], kbuf, rbuf)
@@ -362,12 +443,15 @@ class PlantBatch:
             [
                 config.dt, config.u_low, config.u_high, config.u_mid, config.u_half, config.rho,
                 *config.safe_band, sv.rtol, sv.atol, sv.max_steps, ns,
+                PENALTIES.index(config.penalty),
             ],
             dtype=np.float64,
         )  # fmt: skip
         # a batch of one skips the thread pool; the kernels are looked up by name at each step
         # (so that pickles hold no compiled function)
         self._serial = n == 1
+        if not self._serial:
+            _k.prepare_parallel()
 
     # views of the per-reactor scalars, for readers of the plant
     u_prev = property(lambda self: self.s[:, _S_UPREV])
@@ -441,10 +525,10 @@ class PlantBatch:
 
         The results are in :attr:`rec` (the info record), :attr:`obs` and the state arrays.
         """
-        u = self._u
-        u[:] = np.asarray(u_request, dtype=np.float64).reshape(self.n)
+        u = np.asarray(u_request, dtype=np.float64).reshape(self.n)
         if not np.isfinite(u).all():
-            raise ValueError(f"action must be finite, got coolant request {u_request!r}")
+            raise ValueError(f"coolant requests must be finite, got {u_request!r}")
+        self._u[:] = u
         self._advance()
 
     def _advance(self) -> None:
@@ -496,17 +580,20 @@ def nominal_params(scenario: Scenario) -> ReactorParams:
     return p if isinstance(p, ReactorParams) else DEFAULT_PARAMS
 
 
-def _make_config(config: EnvConfig | None, kwargs: dict[str, Any]) -> EnvConfig:
+def _make_config(config: EnvConfig | None, kwargs: dict[str, Any], owner: str) -> EnvConfig:
+    if config is not None and not isinstance(config, EnvConfig):
+        raise ValueError(f"`config` must be an EnvConfig, got {type(config).__name__}")
     base = config or EnvConfig()
     if kwargs:
-        unknown = set(kwargs) - set(EnvConfig.__dataclass_fields__)
+        unknown = [k for k in kwargs if k not in EnvConfig.__dataclass_fields__]
         if unknown:
+            # Python's own wording first: clients such as TorchRL parse it to drop an argument
+            more = f" (and {', '.join(map(repr, unknown[1:]))})" if len(unknown) > 1 else ""
             raise TypeError(
-                f"unknown env argument(s) {sorted(unknown)}; known: "
-                f"{sorted(EnvConfig.__dataclass_fields__)} and scenario, split, render_mode, config"
+                f"{owner}.__init__() got an unexpected keyword argument {unknown[0]!r}{more}; "
+                f"known: {', '.join(sorted(EnvConfig.__dataclass_fields__))} and scenario, "
+                "split, render_mode, config"
             )
-        if "safe_band" in kwargs:
-            kwargs["safe_band"] = tuple(kwargs["safe_band"])
         base = EnvConfig(**{**base.__dict__, **kwargs})
     return base
 
@@ -556,10 +643,12 @@ class AlkylationEnv(gym.Env):
     Truncation after ``episode_length`` = 3600 s (360 steps), by the env itself, so that it holds
     for any ``dt`` (``gymnasium.make``'s ``max_episode_steps`` may still cut it shorter). Termination when the true
     temperature leaves ``safe_band`` (263–303 K), with a penalty (in the reward and in
-    ``info["penalty"]``) equal to the cost of staying at the band's edge for the rest of the
-    episode, so running away never pays. An integrator failure truncates with
-    ``info["failure"]`` giving the reason. The penalty is
-    ``(n_steps − k) · dt · (edge − T_ref)²`` after step ``k``, with ``edge`` the bound crossed.
+    ``info["penalty"]``) equal to the most that staying in the band could cost over the rest of
+    the episode, so running away never pays, by construction. After step ``k`` it is
+    ``Σ_{j=k}^{n_steps−1} dt · [max((lo − T_ref,j)², (hi − T_ref,j)²) + ρ (u_high − u_low)²]``:
+    every remaining interval charged the band edge farther from its own setpoint and the
+    largest coolant move. An integrator failure truncates with ``info["failure"]`` giving the
+    reason.
 
     ## Info
     At reset and every step: ``state`` (the true 21-vector), ``temperature`` (true T, K),
@@ -572,13 +661,19 @@ class AlkylationEnv(gym.Env):
     ``reset(options={"episode": Episode(...)})`` runs a given episode instead of drawing one.
 
     ## Arguments
-    ``gymnasium.make("Alkylation-v0", scenario="nominal", split="train", render_mode=None,
+    ``gymnasium.make("Alkylation-v1", scenario="nominal", split="train", render_mode=None,
     history=0, action_units="normalized", rho=0.1, reward_scale=10.0, safe_band=(263, 303),
-    dt=10.0, episode_length=3600.0, u_low=263.15, u_high=288.15, solver=SolverOptions())``,
+    dt=10.0, episode_length=3600.0, u_low=263.15, u_high=288.15, penalty="bound",
+    solver=SolverOptions())``,
     or ``config=EnvConfig(...)`` with the same fields; ``scenario`` is a family name, a
     :class:`~alkyl_gym.scenarios.Scenario` or a YAML/JSON path.
 
     ## Version History
+    * v1: the termination penalty charges, for every remaining interval, the band edge farther
+      from that interval's setpoint plus the largest coolant move (v0: the edge crossed, at the
+      setpoint of termination, no move cost), so that it bounds every in-band continuation.
+      ``Alkylation-v0`` stays registered: the same env with ``penalty="edge"``, so that what
+      was made on v0 (the shipped agents, earlier leaderboards) reproduces.
     * v0: initial release.
     """
 
@@ -592,7 +687,7 @@ class AlkylationEnv(gym.Env):
         config: EnvConfig | None = None,
         **kwargs: Any,
     ) -> None:
-        self.config = _make_config(config, kwargs)
+        self.config = _make_config(config, kwargs, type(self).__name__)
         self.scenario = resolve_scenario(scenario, split)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -614,7 +709,14 @@ class AlkylationEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"`options` must be a dict or None, got {type(options).__name__}")
         episode = (options or {}).get("episode")
+        if episode is not None and not isinstance(episode, Episode):
+            raise ValueError(
+                f'`options["episode"]` must be an Episode (e.g. Scenario.sample(...) or '
+                f"episode_from_values(info['scenario_values'])), got {_short(episode)}"
+            )
         if episode is None:
             episode = self.scenario.sample(self.np_random, n_steps=self.config.n_steps, dt=self.dt)
         self.episode = episode
@@ -628,16 +730,9 @@ class AlkylationEnv(gym.Env):
     def step(self, action):
         if self.episode is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.size != 1 or not math.isfinite(a[0]):
-            raise ValueError(f"action must be one finite number, got {action!r}")
         plant = self._plant
         cfg = self.config
-        # the request [K], as EnvConfig.action_to_coolant computes it
-        u = a[0] if cfg.action_units == "kelvin" else self._u_mid + self._u_half * a[0]
-        if not math.isfinite(u):
-            raise ValueError(f"action must be finite, got coolant request {u!r}")
-        plant._u[0] = u
+        plant._u[0] = coolant_requests(action, 1, cfg)[0]
         plant._advance()
         info = plant.info(0)
         rec = plant.rec[0]
@@ -662,12 +757,21 @@ class AlkylationEnv(gym.Env):
         return trend_image(np.asarray(self._trace), self.config)
 
 
-class AlkylationVectorEnv(gym.vector.VectorEnv):
-    """N reactors stepped in one call of the batched engine, with Gymnasium's next-step autoreset.
+_AUTORESET_MODES = tuple(gym.vector.AutoresetMode)
 
-    ``gymnasium.make_vec("Alkylation-v0", num_envs=N, vectorization_mode="vector_entry_point")``.
+
+class AlkylationVectorEnv(gym.vector.VectorEnv):
+    """N reactors stepped in one call of the batched engine, with Gymnasium's autoreset.
+
+    ``gymnasium.make_vec("Alkylation-v1", num_envs=N, vectorization_mode="vector_entry_point")``.
     Sub-env ``i`` seeded with ``seed + i`` behaves exactly as ``AlkylationEnv`` reset with that seed.
-    Episodes are truncated internally at ``episode_length``.
+    Episodes are truncated internally at ``episode_length``. ``autoreset_mode``: ``NEXT_STEP``
+    (default: the step after an episode's end resets it) or ``SAME_STEP`` (the ending step
+    returns the new episode's first observation, the last one in ``info["final_obs"]`` and its
+    info in ``info["final_info"]``, as Gymnasium's own vector envs do) or ``DISABLED`` (no
+    autoreset: ``reset(options={"reset_mask": mask})`` starts new episodes in the masked
+    sub-envs, from their own RNG streams; stepping an ended sub-env raises; what TorchRL's
+    ``GymWrapper`` prefers).
     """
 
     metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
@@ -680,15 +784,31 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         config: EnvConfig | None = None,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
+        autoreset_mode: gym.vector.AutoresetMode | str = gym.vector.AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
-        self.config = _make_config(config, kwargs)
+        try:
+            mode = gym.vector.AutoresetMode(autoreset_mode)
+        except ValueError:
+            mode = None
+        if mode not in _AUTORESET_MODES:
+            raise ValueError(
+                f"`autoreset_mode` must be one of {', '.join(m.value for m in _AUTORESET_MODES)}, "
+                f"got {autoreset_mode!r}"
+            )
+        self.config = _make_config(config, kwargs, type(self).__name__)
         if max_episode_steps is not None and max_episode_steps != self.config.n_steps:
             raise ValueError(
                 f"`max_episode_steps` ({max_episode_steps}) must equal episode_length / dt "
                 f"({self.config.n_steps}); set `episode_length` instead"
             )
-        self.num_envs = int(num_envs)
+        n = _count("num_envs", num_envs, 1, MAX_NUM_ENVS)
+        if n * self.config.n_steps > MAX_BATCH_STEPS:
+            raise ValueError(
+                f"`num_envs` × intervals per episode must be at most {MAX_BATCH_STEPS:,}, got "
+                f"{n} × {self.config.n_steps}: use fewer reactors or a shorter episode"
+            )
+        self.num_envs = int(n)
         self.scenario = resolve_scenario(scenario, split)
         self.dt = self.config.dt
         self.single_observation_space = self.config.observation_space()
@@ -696,9 +816,13 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
+        # Gymnasium's own vector envs carry it as an attribute as well (TorchRL reads that)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self._plant = PlantBatch(self.num_envs, self.config)
         self._rngs: list[np.random.Generator] = []
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._ended = np.zeros(self.num_envs, dtype=bool)  # DISABLED: ended, not yet reset
 
     @property
     def nominal_params(self) -> ReactorParams:
@@ -730,6 +854,19 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         return self._plant.observation()
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
+        mask = (options or {}).get("reset_mask")
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.dtype != bool or mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f'`options["reset_mask"]` must be a bool array of shape ({self.num_envs},), '
+                    f"got {mask.dtype} {mask.shape}"
+                )
+            if seed is not None:
+                raise ValueError("give `seed` or `reset_mask`, not both")
+            self.reset_done(mask)
+            self._ended[mask] = False
+            return self._plant.observation(), self._vector_info()
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
         elif isinstance(seed, numbers.Integral):
@@ -743,6 +880,7 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         for i in range(self.num_envs):
             self._reset_index(i)
         self._autoreset[:] = False
+        self._ended[:] = False
         return self._plant.observation(), self._vector_info()
 
     def _vector_info(self) -> dict[str, Any]:
@@ -764,13 +902,13 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
     def step(self, actions):
         if not self._rngs:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
-        if a.shape[1] != 1 or not np.isfinite(a).all():
-            raise ValueError(
-                f"actions must be finite with shape ({self.num_envs}, 1), got {np.shape(actions)}"
-            )
         plant = self._plant
-        u_req = self.config.action_to_coolant(a)
+        u_req = coolant_requests(actions, self.num_envs, self.config)
+        if self._ended.any():
+            raise RuntimeError(
+                f"sub-envs {np.nonzero(self._ended)[0].tolist()} have ended: with autoreset_mode "
+                "DISABLED, call reset(options={'reset_mask': mask}) first"
+            )
         resetting = self._autoreset.copy()
         # envs that finished last step are reset now and not stepped (next-step autoreset); they
         # still pass through the batch with a dummy step whose results the reset overwrites
@@ -786,6 +924,23 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
             rewards[resetting] = 0.0
             terminated[resetting] = False
             truncated[resetting] = False
+        done = terminated | truncated
+        if self.autoreset_mode == gym.vector.AutoresetMode.SAME_STEP and done.any():
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            final_info = np.full(self.num_envs, None, dtype=object)
+            for i in np.nonzero(done)[0]:
+                final_obs[i] = plant.obs[i].copy()
+                final_info[i] = plant.info(int(i))
+                if rec[i, _R_FAILED] != 0.0:
+                    final_info[i]["failure"] = plant.failure(int(i))
+                self._reset_index(int(i))
+            infos = self._vector_info()
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = final_info, done.copy()
+            return plant.observation(), rewards, terminated, truncated, infos
         infos = self._vector_info()
-        self._autoreset = terminated | truncated
+        if self.autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP:
+            self._autoreset = done
+        elif self.autoreset_mode == gym.vector.AutoresetMode.DISABLED:
+            self._ended = done
         return plant.observation(), rewards, terminated, truncated, infos

@@ -23,6 +23,7 @@ import json
 import math
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -51,6 +52,9 @@ from alkyl_gym.metrics import (
 REFERENCE = "observer_pi"
 #: The paper's controller with the paper's own tuning.
 PAPER = "observer_pi_paper"
+#: The clairvoyant bound (baselines/bound.py): every row's regret is its ISEC above it, paired
+#: per episode on the bound's cached seed subset (baselines/reference_cache.py).
+BOUND = "clairvoyant"
 SPLIT = "test"
 #: Seeds per (policy, family) of the default run: about 70 s for the five baselines and two
 #: agents on two cores (a job is one batched rollout, so seeds are cheap); ``--episodes 2000``
@@ -61,9 +65,20 @@ QUICK_EPISODES = 3
 QUICK_SCENARIOS = ("nominal", "load")
 #: Columns of ``leaderboard.csv`` and of the rows of ``leaderboard.json``, in order.
 ID_COLUMNS = ("policy", "scenario", "kind", "privileged", "episodes")
-COLUMNS = (*ID_COLUMNS, *summary_columns())
+#: Regret (ISEC − the bound, paired per episode on the bound's seeds) and the share of the
+#: observer-PI's headroom closed, 1 − regret / regret(observer_pi), with bootstrap intervals.
+REGRET_COLUMNS = (
+    "regret_mean",
+    "regret_ci_low",
+    "regret_ci_high",
+    "headroom_closed",
+    "headroom_closed_ci_low",
+    "headroom_closed_ci_high",
+    "regret_episodes",
+)
+COLUMNS = (*ID_COLUMNS, *summary_columns(), *REGRET_COLUMNS)
 FILES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json")
-ENV_ID = "Alkylation-v0"
+ENV_ID = "Alkylation-v1"
 
 
 # ------------------------------------------------------------------------------ policies
@@ -74,7 +89,7 @@ class PolicySpec:
     """How a worker process builds a policy: a baseline by name or an agent from its model path."""
 
     name: str
-    kind: str  # "baseline" or "agent"
+    kind: str  # "baseline", "agent" or "reference" (a cached per-episode result, see BOUND)
     path: str | None = None
 
 
@@ -110,11 +125,22 @@ def _shipped_agents() -> dict[str, Path]:
     return dict(shipped()) if callable(shipped) else {}
 
 
+def _references() -> list[str]:
+    try:
+        from baselines import reference_cache
+    except ImportError:
+        return []
+    return list(reference_cache.known_references())
+
+
 def known_policies() -> dict[str, PolicySpec]:
-    """Every policy the leaderboard knows by name: the baselines, then the shipped agents."""
+    """Every policy the leaderboard knows by name: the baselines, the shipped agents, then the
+    cached references (the clairvoyant bound)."""
     known = {name: PolicySpec(name, "baseline") for name in _baselines()}
     for name, path in _shipped_agents().items():
         known.setdefault(name, PolicySpec(name, "agent", str(path)))
+    for name in _references():
+        known.setdefault(name, PolicySpec(name, "reference"))
     return known
 
 
@@ -167,6 +193,11 @@ def resolve_policies(names: Sequence[str] | None = None) -> list[PolicySpec]:
     for name in names:
         if name in known:
             spec = known[name]
+        elif Path(name).is_file() and Path(name).suffix != ".zip":
+            raise ValueError(
+                f"policy {name!r} is a file but not a saved model: give a run folder or its "
+                "model.zip (or a name: see --help)"
+            )
         elif Path(name).exists():
             spec = PolicySpec(_agent_label(Path(name)), "agent", str(name))
         elif os.sep in name or name.endswith((".zip", ".pt", ".pkl")):
@@ -185,6 +216,8 @@ def resolve_policies(names: Sequence[str] | None = None) -> list[PolicySpec]:
         specs.append(spec)
     if REFERENCE in known and REFERENCE not in {s.name for s in specs}:
         specs.insert(0, known[REFERENCE])
+    if BOUND in known and BOUND not in {s.name for s in specs}:
+        specs.append(known[BOUND])  # every regret needs it
     specs.sort(key=lambda s: s.name != REFERENCE)
     for spec in specs:
         if spec.kind == "agent":
@@ -211,15 +244,35 @@ def resolve_scenarios(names: Sequence[str] | None = None) -> list[str]:
         ValueError: an unknown family, listing the known ones.
         FileNotFoundError: a scenario file that does not exist.
     """
-    from alkyl_gym.scenarios import SCENARIO_FAMILIES, resolve_scenario
+    return list(_scenario_sources(names))
+
+
+def scenario_name(name: str) -> str:
+    """``name`` as it may appear in a file name: letters, digits, ``_``, ``-`` and ``.`` only."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._-")
+    return safe or "scenario"
+
+
+def _scenario_sources(names: Sequence[str] | None) -> dict[str, str]:
+    """``{shown name: what the env is given}`` for ``names``: a family is shown as itself, a
+    scenario file by its ``name`` field, sanitised (:func:`scenario_name`) and made unique, so
+    that a path never ends up in a column or an output file name."""
+    from alkyl_gym.scenarios import FILE_SUFFIXES, SCENARIO_FAMILIES, resolve_scenario
 
     if names is None:
-        return list(SCENARIO_FAMILIES)
-    out: list[str] = []
-    for name in names:
-        resolve_scenario(name, split=SPLIT)
-        if name not in out:
-            out.append(name)
+        return {name: name for name in SCENARIO_FAMILIES}
+    out: dict[str, str] = {}
+    for source in names:
+        if source in out.values():
+            continue
+        scen = resolve_scenario(source, split=SPLIT)
+        is_file = str(source).lower().endswith(FILE_SUFFIXES)
+        base = scenario_name(scen.name if is_file else str(source))
+        label, k = base, 1
+        while label in out or (label in SCENARIO_FAMILIES and label != source):
+            k += 1
+            label = f"{base}_{k}"
+        out[label] = source
     return out
 
 
@@ -240,8 +293,14 @@ class Plan:
     """What :func:`run` runs: every policy on every scenario's test split, on ``seeds``."""
 
     policies: tuple[PolicySpec, ...]
-    scenarios: tuple[str, ...]
+    scenarios: tuple[str, ...]  # the names shown (a family, or a scenario file's name)
     seeds: tuple[int, ...]
+    #: (shown name, path) of the scenarios read from a file
+    files: tuple[tuple[str, str], ...] = ()
+
+    def source(self, scenario: str) -> str:
+        """What the env is given for the scenario shown as ``scenario``: a family or a path."""
+        return dict(self.files).get(scenario, scenario)
 
 
 def plan(
@@ -264,9 +323,10 @@ def plan(
         raise ValueError(f"`episodes` must be a positive integer, got {episodes!r}")
     if scenarios is None and quick:
         scenarios = QUICK_SCENARIOS
-    scen = resolve_scenarios(scenarios)
+    scen = _scenario_sources(scenarios)
+    files = tuple((name, src) for name, src in scen.items() if name != src)
     specs = resolve_policies(policies)
-    return Plan(tuple(specs), tuple(scen), tuple(episode_seeds(SPLIT, episodes)))
+    return Plan(tuple(specs), tuple(scen), tuple(episode_seeds(SPLIT, episodes)), files)
 
 
 # ------------------------------------------------------------------------------ running
@@ -294,10 +354,36 @@ class JobResult:
     skipped: dict[int, str] = field(default_factory=dict)
 
 
-def _worker_init() -> None:
+#: How often a worker checks that the process that started it is still alive [s].
+WATCHDOG_PERIOD = 0.5
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Exit this process as soon as ``parent`` is gone (its children are re-parented then).
+
+    A killed ``evaluate.py`` (SIGKILL, or ``timeout``'s SIGTERM) runs no cleanup, and its
+    workers would go on running their jobs for minutes, blocked on a pipe nobody reads.
+    Polling ``getppid`` covers every way the parent dies, on every POSIX system.
+    """
+    while os.getppid() == parent:
+        time.sleep(WATCHDOG_PERIOD)
+    os._exit(1)
+
+
+def _worker_init(parent: int | None = None) -> None:
+    if parent is not None:
+        import threading
+
+        threading.Thread(
+            target=_exit_with_parent, args=(parent,), name="parent-watchdog", daemon=True
+        ).start()
     # the pool parallelises over jobs: one thread each keeps two workers on two cores
     with contextlib.suppress(Exception):
         import numba
+
+        from alkyl_gym import _kernels
+
+        _kernels.prepare_parallel()  # before numba loads its OpenMP runtime
 
         numba.set_num_threads(1)
     with contextlib.suppress(Exception):
@@ -345,9 +431,12 @@ def _describe(policy: Any) -> dict[str, Any]:
     return out
 
 
-def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
+def run_job(
+    spec: PolicySpec, scenario: str, seeds: Sequence[int], name: str | None = None
+) -> JobResult:
     """Run ``spec`` on all ``seeds`` of ``scenario``'s test split in one batched rollout.
 
+    ``name`` is the scenario's name in the result (default ``scenario``, which may be a path).
     Seeds the env cannot start are found (only when a reset fails), skipped and reported.
     """
     from alkyl_gym.metrics import episode_metrics
@@ -357,6 +446,8 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
     seeds = [int(s) for s in seeds]
     skipped: dict[int, str] = {}
     try:
+        if spec.kind == "reference":
+            return _reference_job(spec, scenario, seeds, start)
         try:
             policy, result = _rollout(spec, scenario, seeds)
         except SteadyStateError:
@@ -366,7 +457,9 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
                 raise
             policy, result = _rollout(spec, scenario, kept)
     except Exception as err:
-        raise RuntimeError(f"{spec.name} on {scenario}: {type(err).__name__}: {err}") from err
+        raise RuntimeError(
+            f"{spec.name} on {name or scenario}: {type(err).__name__}: {err}"
+        ) from err
     n = int(result.length[0])
     tr = result.traces
     example = {
@@ -379,7 +472,7 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
     return JobResult(
         policy=spec.name,
         kind=spec.kind,
-        scenario=scenario,
+        scenario=name or scenario,
         privileged=bool(getattr(policy, "uses_info", False)),
         seeds=list(result.seeds),
         metrics=episode_metrics(result),
@@ -389,6 +482,98 @@ def run_job(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> JobResult:
         wall_s=time.perf_counter() - start,
         skipped=skipped,
     )
+
+
+def _reference_job(spec: PolicySpec, scenario: str, seeds: list[int], start: float) -> JobResult:
+    """A cached reference on the seeds of ``seeds`` that its cache covers: the stored coolant
+    sequences played back through the same rollout as every policy (all metrics), with the
+    stored ISEC (the float64 replay) in place of the float32 playback's."""
+    from alkyl_gym.env import AlkylationVectorEnv
+    from alkyl_gym.evaluation import rollout
+    from alkyl_gym.metrics import episode_metrics
+    from baselines import reference_cache as rc
+
+    ref = rc.get_reference(spec.name)
+    covered = set(rc.cache_seeds(scenario=scenario))
+    subset = [s for s in seeds if s in covered]
+    if not subset:
+        raise ValueError(
+            f"none of the seeds is in the {spec.name} cache ({rc.CACHE_EPISODES} seeds)"
+        )
+    try:
+        results = rc.lookup(ref, scenario, subset)
+    except ImportError as err:  # computing needs the optional extra; reading the cache does not
+        raise RuntimeError(
+            f"{spec.name} on {scenario}: not in the shipped cache, and computing it needs "
+            f"{err.name or 'casadi'} (pip install -e '.[optimal]')"
+        ) from err
+    unsolved = {s: why for s, r in results.items() if (why := rc.unsolved(r))}
+    kept = [s for s in subset if s not in unsolved]
+    if not kept:
+        raise ValueError(f"{spec.name} on {scenario}: no cached episode solved: {unsolved}")
+    env = AlkylationVectorEnv(num_envs=len(kept), scenario=scenario, split=SPLIT)
+    policy = rc.Playback([results[s]["coolant"] for s in kept], env.config)
+    result = rollout(policy, seeds=kept, env=env)
+    metrics = episode_metrics(result)
+    metrics["isec"] = np.array([float(results[s]["isec"]) for s in kept])
+    tr, n = result.traces, int(result.length[0])
+    example = {
+        "seed": np.asarray(kept[0]),
+        "time": np.concatenate([[0.0], result.time[:n]]),
+        "temperature": np.concatenate([[result.initial_temperature[0]], tr["temperature"][0, :n]]),
+        "setpoint": np.concatenate([[tr["setpoint"][0, 0]], tr["setpoint"][0, :n]]),
+        "coolant": np.concatenate([[result.initial_coolant[0]], tr["coolant"][0, :n]]),
+    }
+    return JobResult(
+        policy=spec.name,
+        kind=spec.kind,
+        scenario=scenario,
+        privileged=ref.privileged,
+        seeds=kept,
+        metrics=metrics,
+        example=example,
+        failures=[f for f in result.failure if f],
+        describe={
+            "settings_sha256": ref.sha256,
+            **dict(ref.settings),
+            **({"unsolved_seeds": {str(s): w for s, w in unsolved.items()}} if unsolved else {}),
+        },
+        wall_s=time.perf_counter() - start,
+        skipped={},  # the reference's own gaps, not the family's: the other rows keep them
+    )
+
+
+def _paired(res: JobResult, seeds: Sequence[int], metric: str = "isec") -> np.ndarray:
+    """``res``'s per-episode ``metric`` on ``seeds`` (a subset of its own), in that order."""
+    pos = {s: i for i, s in enumerate(res.seeds)}
+    return np.asarray(res.metrics[metric])[[pos[s] for s in seeds]]
+
+
+def _regret(res: JobResult, bound: JobResult | None, ref: JobResult | None) -> dict[str, float]:
+    """Regret (ISEC − bound, paired on the bound's seeds) and the headroom closed, relative to
+    the reference's regret on the same seeds (paired bootstrap)."""
+    from alkyl_gym.metrics import bootstrap_mean
+
+    out = dict.fromkeys(REGRET_COLUMNS, float("nan"))
+    if bound is None:
+        return out
+    mine = set(res.seeds)
+    common = [s for s in bound.seeds if s in mine and (ref is None or s in set(ref.seeds))]
+    if not common:
+        return out
+    b = _paired(bound, common)
+    diff = _paired(res, common) - b
+    est = bootstrap_mean(diff)
+    out.update(regret_mean=est.value, regret_ci_low=est.ci_low, regret_ci_high=est.ci_high)
+    out["regret_episodes"] = len(common)
+    if ref is not None:
+        share = paired_ratio(diff, _paired(ref, common) - b)
+        out.update(
+            headroom_closed=1.0 - share.value,
+            headroom_closed_ci_low=1.0 - share.ci_high,
+            headroom_closed_ci_high=1.0 - share.ci_low,
+        )
+    return out
 
 
 @dataclass
@@ -411,7 +596,10 @@ def _jobs(p: Plan) -> list[tuple[PolicySpec, str]]:
     # agents (torch per step) and hard families first, so the last jobs are short ones
     order = {"stress": 0, "cascade": 1, "delayed": 2, "startup": 3, "uncertain": 4, "load": 5}
     jobs = [(spec, s) for spec in p.policies for s in p.scenarios]
-    return sorted(jobs, key=lambda j: (j[0].kind != "agent", order.get(j[1], 9)))
+    # references last: they read the cache (and compute only for a scenario it has not seen)
+    return sorted(
+        jobs, key=lambda j: (j[0].kind == "reference", j[0].kind != "agent", order.get(j[1], 9))
+    )
 
 
 def run(
@@ -429,7 +617,12 @@ def run(
     t0 = time.perf_counter()
     jobs = _jobs(p)
     results: list[JobResult] = []
-    bar = tqdm(total=len(jobs), desc="leaderboard", unit="job", disable=not progress)
+    # no ETA: jobs differ by 100× in cost (agents and hard families first), so the rate of the
+    # first jobs predicted 54:39 for an 80 s run
+    bar = tqdm(
+        total=len(jobs), desc="leaderboard", unit="job", disable=not progress,
+        bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} jobs [{elapsed}]{postfix}",
+    )  # fmt: skip
 
     def done(res: JobResult) -> None:
         results.append(res)
@@ -441,7 +634,7 @@ def run(
     try:
         if workers == 1 or len(jobs) == 1:
             for spec, scen in jobs:
-                done(run_job(spec, scen, p.seeds))
+                done(run_job(spec, p.source(scen), p.seeds, scen))
         else:
             import multiprocessing as mp
 
@@ -450,18 +643,37 @@ def run(
                 max_workers=min(workers, len(jobs)),
                 mp_context=mp.get_context("spawn"),
                 initializer=_worker_init,
+                initargs=(os.getpid(),),
             )
             try:
-                futures = [pool.submit(run_job, spec, s, p.seeds) for spec, s in jobs]
+                futures = [pool.submit(run_job, spec, p.source(s), p.seeds, s) for spec, s in jobs]
                 for fut in as_completed(futures):
                     done(fut.result())
+            except BaseException:
+                # an error or an interrupt: drop the queued jobs and stop the running ones now
+                # rather than wait minutes for them
+                _stop_workers(pool)
+                raise
             finally:
-                # on an error or Ctrl-C, drop the queued jobs instead of running them out
                 pool.shutdown(wait=True, cancel_futures=True)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
     return aggregate(p, results, wall_s=wall, started=started)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued jobs of ``pool`` and terminate its workers."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if callable(terminate):
+        terminate()
+        return
+    # before Python 3.14 only the private table knows them (and shutdown() clears it)
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.terminate()
 
 
 def aggregate(
@@ -476,12 +688,17 @@ def aggregate(
     rows: list[dict[str, Any]] = []
     for scen in p.scenarios:
         ref = by_key.get((REFERENCE, scen))
+        bound = by_key.get((BOUND, scen))
         scen_rows = []
         for spec in p.policies:
             res = by_key.get((spec.name, scen))
             if res is None:
                 continue
-            if ref is not None and ref.seeds != res.seeds:
+            ref_metrics = None if ref is None else ref.metrics
+            if ref is not None and res.kind == "reference" and set(res.seeds) <= set(ref.seeds):
+                # a cached reference runs a subset of the seeds: pair on that subset
+                ref_metrics = {m: _paired(ref, res.seeds, m) for m in ref.metrics}
+            elif ref is not None and ref.seeds != res.seeds:
                 raise ValueError(
                     f"{res.policy} and {REFERENCE} on {scen} ran different seeds: cannot pair them"
                 )
@@ -492,10 +709,12 @@ def aggregate(
                 "privileged": res.privileged,
                 "episodes": len(res.seeds),
             }
-            stats = summarize(res.metrics, None if ref is None else ref.metrics)
+            stats = summarize(res.metrics, ref_metrics)
             row.update({c: stats.get(c, float("nan")) for c in summary_columns()})
+            row.update(_regret(res, bound, ref))
             scen_rows.append(row)
-        scen_rows.sort(key=lambda r: (r["isec_mean"], r["policy"]))
+        # the references (on their own seed subset) head their family, unranked
+        scen_rows.sort(key=lambda r: (r["kind"] != "reference", r["isec_mean"], r["policy"]))
         rows.extend(scen_rows)
     examples = {k: r.example for k, r in by_key.items()}
     meta = _meta(p, list(by_key.values()), wall_s, started)
@@ -564,7 +783,7 @@ def _meta(
         "split": SPLIT,
         "episodes": len(p.seeds),
         "seeds": list(p.seeds),
-        "scenarios": {s: scenario_record(s) for s in p.scenarios},
+        "scenarios": {s: scenario_record(p.source(s)) for s in p.scenarios},
         "policies": policies,
         "reference": REFERENCE,
         "metrics": {m.name: {"unit": m.unit, "description": m.description} for m in METRICS},
@@ -633,6 +852,51 @@ def _setting(v: Any) -> str:
     return str(v)
 
 
+def _regret_ci(row: dict[str, Any]) -> str:
+    """``regret [low, high]`` of a row, ``–`` without a bound."""
+    v = row.get("regret_mean", float("nan"))
+    if v is None or not math.isfinite(v):
+        return "–"
+    return (
+        f"{_fmt(v)} [{_fmt(row['regret_ci_low'], like=v)}, {_fmt(row['regret_ci_high'], like=v)}]"
+    )
+
+
+def _headroom(row: dict[str, Any]) -> str:
+    """The share of the reference's headroom a row closes, in percent with its interval."""
+    v = row.get("headroom_closed", float("nan"))
+    if (
+        v is None
+        or not math.isfinite(v)
+        or row["policy"] == REFERENCE
+        or row["kind"] == "reference"
+    ):
+        return "–"
+    lo, hi = row["headroom_closed_ci_low"], row["headroom_closed_ci_high"]
+    return f"{100 * v:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _bound_note(lb: Leaderboard) -> list[str]:
+    """The paragraph on the bound and regret (empty without a bound row)."""
+    rows = [r for r in lb.rows if r["policy"] == BOUND]
+    if not rows:
+        return []
+    n = max(int(r["episodes"]) for r in rows)
+    # a family with fewer episodes: seeds the solver did not converge on (in the cache's record)
+    gaps = ", ".join(f"{r['scenario']} ({r['episodes']})" for r in rows if r["episodes"] < n)
+    return [
+        f"`{BOUND} †` is the least ISEC each episode admits: the coolant sequence optimised "
+        "knowing the true plant and every disturbance in advance (direct collocation + IPOPT, "
+        "`baselines/bound.py`), computed once for the first "
+        f"{n} test seeds of each family and cached (`baselines/data/`). **Regret** is a "
+        "controller's ISEC minus the bound, paired episode by episode on those seeds (95 % "
+        f"bootstrap interval); **headroom closed** is 1 − regret / {REFERENCE}'s regret (paired "
+        "interval): 0 % is the tuned observer-PI, 100 % the optimum."
+        + (f" Fewer solved episodes in the cache for: {gaps}." if gaps else ""),
+        "",
+    ]
+
+
 def _label(row: dict[str, Any]) -> str:
     return f"{row['policy']} †" if row["privileged"] else row["policy"]
 
@@ -684,35 +948,45 @@ def to_markdown(lb: Leaderboard) -> str:
         "(paired bootstrap). † marks a privileged controller that reads the true state and heat "
         "generation: a bound on what is reachable, not a competitor.",
         "",
+        *_bound_note(lb),
         "## Who wins",
         "",
     ]
     has_agents = any(r["kind"] == "agent" for r in lb.rows)
     if has_agents:
         lines += [
-            f"| family | best RL agent | its ISEC | × {REFERENCE} | × {PAPER} | verdict | best non-privileged |",
-            "|---|---|---|---|---|---|---|",
+            f"| family | best RL agent | its ISEC | × {REFERENCE} | × {PAPER} | verdict | "
+            f"its regret | headroom closed | {REFERENCE}'s regret | best non-privileged |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
     else:
         lines += [
-            "| family | best non-privileged | its ISEC | × " + REFERENCE + " |",
-            "|---|---|---|---|",
+            f"| family | best non-privileged | its ISEC | × {REFERENCE} | its regret | "
+            f"headroom closed | {REFERENCE}'s regret |",
+            "|---|---|---|---|---|---|---|",
         ]
     sentences = []
     for scen in scenarios:
         v = _verdict(lb, scen)
         best = v["best"]
         best_txt = "–" if best is None else f"{best['policy']} ({_fmt(best['isec_mean'])})"
+        ref_row = next(
+            (r for r in lb.rows if r["scenario"] == scen and r["policy"] == REFERENCE), None
+        )
+        ref_regret = "–" if ref_row is None else _regret_ci(ref_row)
         if not has_agents:
             if best is not None:
                 lines.append(
                     f"| {scen} | {best['policy']} | {_ci(best, 'isec')} | "
-                    f"{_ci(best, 'isec', True)} |"
+                    f"{_ci(best, 'isec', True)} | {_regret_ci(best)} | {_headroom(best)} | "
+                    f"{ref_regret} |"
                 )
             continue
         a = v["agent"]
         if a is None:
-            lines.append(f"| {scen} | – | – | – | – | no agent | {best_txt} |")
+            lines.append(
+                f"| {scen} | – | – | – | – | no agent | – | – | {ref_regret} | {best_txt} |"
+            )
             continue
         vp = v.get("vs_paper")
         vp_txt = (
@@ -723,7 +997,8 @@ def to_markdown(lb: Leaderboard) -> str:
         )
         lines.append(
             f"| {scen} | {a['policy']} | {_ci(a, 'isec')} | {_ci(a, 'isec', True)} | "
-            f"{vp_txt} | **{v['verdict']}** | {best_txt} |"
+            f"{vp_txt} | **{v['verdict']}** | {_regret_ci(a)} | {_headroom(a)} | {ref_regret} | "
+            f"{best_txt} |"
         )
         ref = next((r for r in lb.rows if r["scenario"] == scen and r["policy"] == REFERENCE), None)
         ref_txt = "" if ref is None else f" against {_fmt(ref['isec_mean'])} for {REFERENCE}"
@@ -787,15 +1062,20 @@ def to_markdown(lb: Leaderboard) -> str:
             f"### {scen}",
             "",
             *([desc, ""] if desc else []),
-            f"| # | policy | ISEC [K² s] | × {REFERENCE} | IAE [K s] | max abs error [K] | "
-            "time in ±1 K | settling [s] | saturated | terminated |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            f"| # | policy | ISEC [K² s] | × {REFERENCE} | regret [K² s] | headroom closed | "
+            "IAE [K s] | max abs error [K] | time in ±1 K | settling [s] | saturated | terminated |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         rank = 0
         for r in (r for r in lb.rows if r["scenario"] == scen):
-            rank += 1
+            if r["kind"] == "reference":  # on its own seed subset: not ranked
+                shown = f"– | {_label(r)} ({r['episodes']} episodes)"
+            else:
+                rank += 1
+                shown = f"{rank} | {_label(r)}"
             lines.append(
-                f"| {rank} | {_label(r)} | {_ci(r, 'isec')} | {_ci(r, 'isec', True)} | "
+                f"| {shown} | {_ci(r, 'isec')} | {_ci(r, 'isec', True)} | "
+                f"{_regret_ci(r)} | {_headroom(r)} | "
                 f"{_fmt(r['iae_mean'])} | {_fmt(r['max_abs_error_mean'])} | "
                 f"{100 * r['time_in_band_mean']:.0f} % | {_fmt(r['settling_time_mean'])} | "
                 f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % |"
@@ -886,15 +1166,39 @@ def _stage(path: Path, data: bytes, staged: list[tuple[Path, Path]]) -> None:
     os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give it an ordinary file's mode
 
 
+def _is_output(name: str) -> bool:
+    """Whether ``name`` is a file that :func:`write` writes (the tables or a figure)."""
+    return (
+        name in FILES
+        or name == "isec_ratio.png"
+        or (name.startswith("trajectories_") and name.endswith(".png"))
+    )
+
+
+def _is_staged(name: str) -> bool:
+    """Whether ``name`` is one of :func:`_stage`'s temporaries (``.<output>.<random>.tmp``)."""
+    return (
+        name.startswith(".") and name.endswith(".tmp") and _is_output(name[1:-4].rsplit(".", 1)[0])
+    )
+
+
 def write(lb: Leaderboard, out: str | Path, plots: bool = True) -> list[Path]:
     """Write the leaderboard files (and the plots) into ``out``, atomically.
 
     Everything is rendered and staged in temporary files in ``out`` first; only when all of them
     are complete are they moved over the old ones (``os.replace``), so an interrupted or failed
-    run leaves the previous leaderboard as it was. Returns the paths written.
+    run leaves the previous leaderboard as it was. The run owns the leaderboard's files in
+    ``out``: temporaries left by a killed run are removed first, and the tables and figures of
+    an earlier run that this one does not write (another family's figure; the figures, with
+    ``plots=False``) after, so the folder never mixes two runs. Other files are left alone.
+    Returns the paths written.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    for stale in out.iterdir():
+        if _is_staged(stale.name) and stale.is_file():
+            with contextlib.suppress(OSError):
+                stale.unlink()
     staged: list[tuple[Path, Path]] = []
     try:
         texts = {"leaderboard.md": to_markdown(lb), "leaderboard.csv": to_csv(lb)}
@@ -913,4 +1217,9 @@ def write(lb: Leaderboard, out: str | Path, plots: bool = True) -> list[Path]:
         raise
     for tmp, final in staged:
         os.replace(tmp, final)
+    written = {final.name for _, final in staged}
+    for old in out.iterdir():
+        if _is_output(old.name) and old.name not in written and old.is_file():
+            with contextlib.suppress(OSError):
+                old.unlink()
     return [final for _, final in staged]

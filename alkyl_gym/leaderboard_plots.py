@@ -103,7 +103,7 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
     the policies in the same order in every panel."""
     from matplotlib.ticker import FuncFormatter
 
-    from alkyl_gym.leaderboard import REFERENCE
+    from alkyl_gym.leaderboard import BOUND, REFERENCE
 
     scenarios = list(lb.meta["scenarios"])
     policies = [p for p in lb.meta["policies"] if p != REFERENCE]
@@ -136,6 +136,17 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
                 capsize=2,
                 color=colors.get(pol, "0.5"),
             )
+            share = r.get("headroom_closed")
+            if pol != BOUND and share is not None and math.isfinite(share):
+                ax.annotate(
+                    f"{100 * share:.0f} %" if share > -1.0 else "< −100 %",
+                    (x + err[1][0], j),
+                    xytext=(3, 0),
+                    textcoords="offset points",
+                    va="center",
+                    fontsize=6,
+                    color="0.3",
+                )
         ax.axvline(1.0, color="k", lw=1.0)
         ax.set_xscale("log")
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
@@ -143,11 +154,69 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
         ax.set_title(scen, fontsize=9)
         ax.set_yticks(range(len(policies)), labels, fontsize=8)
         ax.set_ylim(len(policies) - 0.5, -0.5)
+    lim = axes.flat[0].get_xlim()  # shared by every panel
+    for k, scen in enumerate(scenarios):
+        b = by_key.get((BOUND, scen))
+        if b is not None and _finite(b["isec_ratio"]):
+            # below the bound no controller can go: the gap to it is the headroom
+            axes.flat[k].axvspan(lim[0], b["isec_ratio"], color="0.9", lw=0, zorder=0)
+    axes.flat[0].set_xlim(lim)
+    has_bound = any(r["policy"] == BOUND for r in lb.rows)
     fig.supxlabel(
-        f"mean ISEC / {REFERENCE}'s (1 = as good), 95 % paired bootstrap interval", fontsize=9
+        f"mean ISEC / {REFERENCE}'s (1 = as good), 95 % paired bootstrap interval"
+        + (
+            f"\ngrey: below the clairvoyant bound; labels: share of {REFERENCE}'s headroom "
+            "to the bound that a controller closes"
+            if has_bound
+            else ""
+        ),
+        fontsize=8,
     )
     fig.tight_layout()
     return fig
+
+
+def bound_trajectory_figure(
+    traces: dict[str, dict[str, np.ndarray]], title: str, bound_label: str = "clairvoyant †"
+) -> Figure:
+    """Controllers' T and coolant beside the optimum on one episode (docs/figures).
+
+    Args:
+        traces: ``{label: {"time" [s], "temperature", "setpoint", "coolant" [K]}}``, t = 0
+            first; the entry ``bound_label`` is drawn black and dashed.
+        title: the panel's title (family and seed).
+        bound_label: which entry is the bound.
+    """
+    fig = _figure(7.5, 5.0)
+    ax_t, ax_u = fig.subplots(2, 1, sharex=True)
+    first = next(iter(traces.values()))
+    t = np.asarray(first["time"]) / 60.0
+    sp = np.asarray(first["setpoint"])
+    ax_t.plot(t, sp, color="k", lw=0.8, ls=":", label="T_ref")
+    ax_t.fill_between(t, sp - 1.0, sp + 1.0, color="0.92", lw=0, label="±1 K")
+    for i, (label, tr) in enumerate(traces.items()):
+        tt = np.asarray(tr["time"]) / 60.0
+        style: dict[str, Any] = (
+            {"color": "k", "lw": 1.6, "ls": "--", "zorder": 4}
+            if label == bound_label
+            else {"color": f"C{i}", "lw": 1.2, "zorder": 3}
+        )
+        ax_t.plot(tt, tr["temperature"], label=label, **style)
+        ax_u.step(tt, tr["coolant"], where="post", **style)
+    for b in U_BOUNDS:
+        ax_u.axhline(b, color="0.6", lw=0.8)
+    ax_t.set_ylabel("reactor T [K]")
+    ax_u.set_ylabel("delivered coolant [K]")
+    ax_u.set_xlabel("time [min]")
+    ax_t.set_title(title, fontsize=10)
+    ax_t.legend(loc="best", fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def figure_png(fig: Figure) -> bytes:
+    """A figure as PNG bytes."""
+    return _png(fig)
 
 
 def _finite(x: Any) -> bool:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import pickle
+import re
 import subprocess
 import sys
 import warnings
@@ -116,7 +117,7 @@ def run(env: gym.Env, actions: np.ndarray, seed: int | None = 0, options=None) -
 def test_gymnasium_check_env() -> None:
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make("Alkylation-v0", render_mode="rgb_array")
+    env = gym.make("Alkylation-v1", render_mode="rgb_array")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=False)
@@ -137,7 +138,7 @@ def test_make_without_import_in_fresh_process() -> None:
     code = (
         "import sys, gymnasium as gym\n"
         "assert 'alkyl_gym' not in sys.modules\n"
-        "env = gym.make('alkyl_gym:Alkylation-v0')\n"
+        "env = gym.make('alkyl_gym:Alkylation-v1')\n"
         "obs, info = env.reset(seed=0)\n"
         "obs, r, te, tr, info = env.step(env.action_space.sample())\n"
         "assert env.unwrapped.config.n_steps == 360 and env.unwrapped.dt == 10.0\n"
@@ -149,7 +150,7 @@ def test_make_without_import_in_fresh_process() -> None:
 
 
 def test_make_ends_the_episode_at_3600_s() -> None:
-    env = gym.make("Alkylation-v0")
+    env = gym.make("Alkylation-v1")
     env.reset(seed=3)
     steps = 0
     truncated = terminated = False
@@ -171,7 +172,7 @@ def test_episode_length_and_dt_set_the_end() -> None:
         steps += 1
     assert steps == 60
     # through gymnasium.make, another dt keeps the 3600 s episode
-    env = gym.make("Alkylation-v0", dt=5.0)
+    env = gym.make("Alkylation-v1", dt=5.0)
     env.reset(seed=0)
     steps, truncated = 0, False
     while not truncated:
@@ -411,7 +412,12 @@ def test_leaving_the_safe_band_terminates_with_penalty() -> None:
         assert info["penalty"] == 0.0
     assert info["temperature"] < 282.0
     remaining = (N_STEPS - k) * cfg.dt
-    assert info["penalty"] == pytest.approx(remaining * (282.0 - 283.0) ** 2, rel=1e-12)
+    # v1: every remaining interval at the edge farther from its setpoint, plus the largest move
+    sp = env.episode.setpoint[k:]
+    worst = (
+        np.maximum((282.0 - sp) ** 2, (290.0 - sp) ** 2) + cfg.rho * (cfg.u_high - cfg.u_low) ** 2
+    )
+    assert info["penalty"] == pytest.approx(float(np.sum(worst)) * cfg.dt, rel=1e-12)
     assert reward == -(info["isec"] + info["penalty"]) / cfg.reward_scale
     # running away never pays: the penalty exceeds the cost of sitting at the edge
     assert info["penalty"] > 0 and reward < -remaining / cfg.reward_scale * 0.99
@@ -493,13 +499,48 @@ def test_config_validation_and_unknown_arguments() -> None:
         EnvConfig(safe_band=(300.0, 290.0))
     with pytest.raises(ValueError, match="multiple"):
         EnvConfig(episode_length=15.0)
-    with pytest.raises(TypeError, match="unknown env argument"):
+    # Python's own wording (TorchRL parses it), then the known arguments
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'histroy'; known: .*history"):
         AlkylationEnv(histroy=2)
 
 
 def test_nominal_params_is_the_scenario_nominal() -> None:
     assert AlkylationEnv().nominal_params == DEFAULT_PARAMS
-    assert alkyl_gym.ENV_ID == "Alkylation-v0"
+    assert alkyl_gym.ENV_ID == "Alkylation-v1"
+
+
+def test_v0_is_v1_with_the_edge_penalty() -> None:
+    """v1 changed the termination penalty; v0 stays registered with its own, so that what was
+    made on it reproduces: the same trajectory, only the penalty of a terminated step differs."""
+    ep = make_episode(np.random.default_rng(3), initial_temperature=283.0)
+    runs = {}
+    for env_id in (alkyl_gym.ENV_ID, alkyl_gym.ENV_ID_V0):
+        env = gym.make(env_id, action_units="kelvin", u_low=200.0, u_high=400.0)
+        env.reset(options={"episode": ep})
+        infos = []
+        for _ in range(N_STEPS):
+            info = env.step(np.array([400.0]))[4]  # full heat: runs away through the top edge
+            infos.append(info)
+            if info["penalty"]:
+                break
+        runs[env_id] = infos
+        env.close()
+    v1, v0 = runs[alkyl_gym.ENV_ID], runs[alkyl_gym.ENV_ID_V0]
+    assert len(v1) == len(v0) < N_STEPS  # it terminated, at the same step
+    assert [i["isec"] for i in v1] == [i["isec"] for i in v0]
+    k = len(v0)
+    # v0: the edge crossed, at the setpoint of termination, for the rest of the episode
+    sp = v0[-1]["setpoint"]
+    assert v0[-1]["penalty"] == pytest.approx((N_STEPS - k) * 10.0 * (303.0 - sp) ** 2)
+    # v1: the farther edge from each remaining interval's own setpoint, and the largest move
+    move = 0.1 * (400.0 - 200.0) ** 2
+    rest = ep.setpoint[k:]
+    assert len(np.unique(ep.setpoint)) > 1  # the episode has a setpoint change still to come
+    assert v1[-1]["penalty"] == pytest.approx(
+        10.0 * np.sum(np.maximum((263.0 - rest) ** 2, (303.0 - rest) ** 2) + move)
+    )
+    with pytest.raises(ValueError, match="`penalty`"):
+        EnvConfig(penalty="none")
 
 
 @pytest.mark.parametrize(
@@ -514,3 +555,70 @@ def test_nominal_params_is_the_scenario_nominal() -> None:
 def test_config_type_errors_name_the_field(kwargs: dict, field: str) -> None:
     with pytest.raises(ValueError, match=f"`{field}`"):
         EnvConfig(**kwargs)
+
+
+# --- bad input: one line naming it (issue 15) --------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"safe_band": 5}, "`safe_band` must be (low, high) in K, got 5"),
+        ({"safe_band": ("a", 1)}, "`safe_band` must be (low, high) in K"),
+        ({"history": 10**9}, "`history` must be an integer in 0..1000"),
+        ({"history": 2.5}, "`history` must be an integer in 0..1000"),
+        ({"dt": 1e-5}, "`episode_length` / `dt` must be at most 100,000 intervals"),
+        ({"episode_length": 1e9}, "`episode_length` / `dt` must be at most 100,000 intervals"),
+    ],
+    ids=["band-int", "band-str", "history-huge", "history-float", "dt-tiny", "episode-huge"],
+)
+def test_make_refuses_bad_sizes_at_once(kwargs: dict, message: str) -> None:
+    """Once ``dt=1e-5`` took 10 s and 5 GB before a MemoryError; ``safe_band=5`` a TypeError."""
+    with pytest.raises(ValueError, match=re.escape(message)):
+        gym.make("Alkylation-v1", **kwargs)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{"episode": "junk"}, {"episode": {"n_steps": 3}}, "junk"],
+    ids=["string", "dict", "options-string"],
+)
+def test_reset_refuses_a_non_episode(options) -> None:
+    env = AlkylationEnv()
+    with pytest.raises(ValueError, match=r"must be an Episode|`options` must be a dict"):
+        env.reset(seed=0, options=options)
+
+
+def test_running_away_costs_more_than_the_worst_in_band_episode() -> None:
+    """With wide coolant bounds a bang-bang episode that stays in the band once cost more than
+    running away (v0 charged the edge crossed and no moves); v1's penalty bounds every in-band
+    continuation, interval by interval (issue 15)."""
+    cfg = EnvConfig(u_low=223.15, u_high=343.15)
+    ep = make_episode(np.random.default_rng(0), initial_temperature=283.0)
+    env = AlkylationEnv(config=cfg)
+    # the worst in-band episode we can make: the largest move every interval
+    env.reset(options={"episode": ep})
+    costs = []
+    for k in range(N_STEPS):
+        info = env.step(np.array([1.0 if k % 2 else -1.0]))[4]
+        assert not info["penalty"] and 263.0 <= info["temperature"] <= 303.0
+        costs.append(info["isec"])
+    assert costs[5] > 0.9 * cfg.rho * (cfg.u_high - cfg.u_low) ** 2 * cfg.dt  # moves dominate
+    in_band = float(np.sum(costs))
+    # running away: full cold until the band is left
+    env.reset(options={"episode": ep})
+    total, k = 0.0, 0
+    while True:
+        _, reward, terminated, truncated, info = env.step(np.array([-1.0]))
+        k += 1
+        total += -reward * cfg.reward_scale
+        assert not truncated
+        if terminated:
+            break
+    assert k < N_STEPS // 2
+    assert total > in_band
+    # and the bound holds from the step of termination on, for the in-band episode's own costs
+    sp = ep.setpoint[k:]
+    bound = np.sum((np.maximum((263.0 - sp) ** 2, (303.0 - sp) ** 2) + cfg.rho * 120.0**2) * 10.0)
+    assert info["penalty"] == pytest.approx(bound, rel=1e-12)
+    assert float(np.sum(costs[k:])) <= info["penalty"]

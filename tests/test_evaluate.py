@@ -97,19 +97,39 @@ def test_constant_coolant_loses_to_the_observer_pi_under_load(quick):
         (["--policies", "runs/missing/model.zip"], "no model file or run folder"),
         (["--episodes", "0"], "`episodes` must be a positive integer"),
         (["--workers", "0"], "--workers must be >= 1"),
+        (["--policies", str(ROOT / "README.md")], "is a file but not a saved model"),
+        (["--scenarios", "{tmp}/bad.yaml"], "bad.yaml: `uncertainty` must be a mapping"),
+        (["--scenarios", "{tmp}/latin.yaml"], "latin.yaml: not a text file in UTF-8"),
     ],
-    ids=["policy", "scenario", "missing-model", "episodes", "workers"],
+    ids=["policy", "scenario", "missing-model", "episodes", "workers", "readme", "unc", "latin"],
 )
 def test_bad_input_exits_nonzero_with_a_message(argv, message, capsys, tmp_path):
+    files = tmp_path / "files"
+    files.mkdir()
+    (files / "bad.yaml").write_text("uncertainty: 5\n")
+    (files / "latin.yaml").write_bytes("name: caf\u00e9\n".encode("latin-1"))
+    argv = [a.replace("{tmp}", str(files)) for a in argv]
+    out = tmp_path / "out"
     with pytest.raises(SystemExit) as exc:
-        evaluate.main([*argv, "--out", str(tmp_path)])
+        evaluate.main([*argv, "--out", str(out)])
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert message in err
     if "unknown" in message:  # the known names are listed
         assert "known:" in err
         assert (lb.REFERENCE in err) if "policy" in message else ("load" in err)
-    assert not list(tmp_path.iterdir())
+    assert err.strip().count("\n") <= 4 and "Traceback" not in err  # usage, then one line
+    assert not out.exists()
+
+
+def test_out_that_is_a_file_is_refused_before_any_work(capsys, tmp_path):
+    target = tmp_path / "results"
+    target.write_text("not a folder")
+    with pytest.raises(SystemExit) as exc:
+        evaluate.main(["--policies", "constant", "--out", str(target)])
+    assert exc.value.code == 2
+    assert "is a file: give a folder" in capsys.readouterr().err
+    assert target.read_text() == "not a folder"
 
 
 def test_corrupt_model_file_exits_nonzero(capsys, tmp_path):
@@ -236,3 +256,156 @@ def test_unstartable_seeds_are_skipped_and_reported(monkeypatch):
     assert board.rows[0]["episodes"] == 2
     assert board.meta["skipped_seeds"] == {"nominal": {"13": "no steady state"}}
     assert "13 (no steady state)" in lb.to_markdown(board)
+
+
+# ------------------------------------------------------------------ a killed run
+
+
+def _children(pid: int) -> set[int]:
+    """The processes whose parent is ``pid`` (from /proc; Linux)."""
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(stat.parent.name))
+    return out
+
+
+def _alive(pids: set[int]) -> set[int]:
+    alive = set()
+    for pid in pids:
+        try:
+            state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":  # a zombie has exited; only its (re-)parent has not reaped it yet
+            alive.add(pid)
+    return alive
+
+
+def _wait_for(predicate, timeout: float) -> bool:
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.2)
+    return predicate()
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM"])
+def test_killed_run_takes_its_workers_with_it(sig, tmp_path):
+    """``kill`` or ``timeout`` on evaluate.py: no worker outlives it, nothing is written (issue 15)."""
+    import signal
+
+    out = tmp_path / "out"
+    argv = [sys.executable, str(ROOT / "evaluate.py"), "--quick", "--episodes", "100"]
+    proc = subprocess.Popen(
+        [*argv, "--no-progress", "--no-plots", "--workers", "2", "--out", str(out)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        # the two workers and the resource tracker: the jobs (100 episodes) are still running
+        assert _wait_for(lambda: len(_children(proc.pid)) >= 3, 90), "no workers started"
+        workers = _children(proc.pid)
+        proc.send_signal(getattr(signal, sig))
+        err = proc.communicate(timeout=30)[1]
+        assert _wait_for(lambda: not _alive(workers), 10), f"orphans: {_alive(workers)}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    if sig == "SIGTERM":  # handled like Ctrl-C
+        assert proc.returncode == 130, err
+        assert "interrupted" in err
+    assert not out.exists() or not list(out.iterdir())
+
+
+# ------------------------------------------------------------------ scenario files
+
+
+def _scenario_file(folder: Path, name: str = "my scenario") -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "my.yaml"
+    path.write_text(f"name: {name}\ninitial_temperature: 284.0\n")
+    return path
+
+
+def test_scenario_file_in_a_folder_is_named_by_its_scenario(tmp_path, capsys):
+    """A path with folders once broke the plots' file names after the whole run (issue 15)."""
+    path = _scenario_file(tmp_path / "a dir" / "sub")
+    out = tmp_path / "out"
+    argv = ["--policies", "constant", "--scenarios", str(path), "--episodes", "1"]
+    assert evaluate.main([*argv, "--workers", "1", "--no-progress", "--out", str(out)]) == 0
+    assert (out / "trajectories_my_scenario.png").is_file()
+    assert {r["scenario"] for r in _rows(out / "leaderboard.csv")} == {"my_scenario"}
+    meta = json.loads((out / "leaderboard.json").read_text())["meta"]
+    assert meta["scenarios"]["my_scenario"]["spec"]["initial_temperature"] == 284.0
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_scenario_names_are_sanitised_and_unique(tmp_path):
+    a = _scenario_file(tmp_path / "a", "load")  # the name of a built-in family
+    b = _scenario_file(tmp_path / "b", "'..x y*'")
+    sources = lb._scenario_sources(["load", str(a), str(b), "nominal/train"])
+    assert sources == {
+        "load": "load",
+        "load_2": str(a),
+        "x_y": str(b),
+        "nominal_train": "nominal/train",
+    }
+    assert lb.scenario_name("...") == "scenario"
+
+
+def test_a_failed_write_keeps_the_results(tmp_path, capsys, monkeypatch):
+    from alkyl_gym import leaderboard_plots
+
+    def broken(board):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(leaderboard_plots, "render_all", broken)
+    argv = ["--policies", "constant", "--scenarios", "nominal", "--episodes", "1", "--workers", "1"]
+    assert evaluate.main([*argv, "--no-progress", "--out", str(tmp_path / "out")]) == 1
+    captured = capsys.readouterr()
+    assert "disk full" in captured.err and "| constant |" in captured.out
+    rescue = Path(captured.err.rsplit("the tables are in ", 1)[1].strip().rstrip("/"))
+    try:
+        assert sorted(p.name for p in rescue.iterdir()) == sorted(lb.FILES)
+    finally:
+        shutil.rmtree(rescue)
+
+
+def test_a_run_owns_its_output_folder(tmp_path):
+    """Stale temporaries of a killed run and an earlier run's other files are cleared (issue 15)."""
+    stale = [".leaderboard.md.k3j2.tmp", ".trajectories_load.png.x1.tmp", "trajectories_old.png"]
+    for name in [*stale, "isec_ratio.png", "notes.txt", ".hidden.tmp"]:
+        (tmp_path / name).write_text("earlier run")
+    (tmp_path / "sub").mkdir()
+    written = lb.write(_board(2.0), tmp_path, plots=False)
+    assert sorted(p.name for p in written) == sorted(lb.FILES)
+    # only what this run wrote, plus what is not the leaderboard's
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == sorted([*lb.FILES, "notes.txt", ".hidden.tmp", "sub"])
+
+
+def test_the_cli_says_which_model_it_loads(tmp_path):
+    from agents.policy import model_files
+
+    shipped = next((s for s in lb.known_policies().values() if s.kind == "agent"), None)
+    if shipped is None:
+        pytest.skip("no shipped agent")
+    assert "a shipped model: best (lowest validation ISEC)" in evaluate._model_loaded(shipped.path)
+    run = tmp_path / "run"
+    shutil.copytree(shipped.path, run)
+    (run / "config.yml").write_text("algo: ppo\n")
+    assert "the final model (give" in evaluate._model_loaded(str(run))
+    assert model_files(run) == (run, run / "model.zip")
+    assert model_files(run / "best") == (run, run / "best" / "model.zip")
+    assert "the best-validation model" in evaluate._model_loaded(str(run / "best"))

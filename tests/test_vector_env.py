@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import alkyl_gym  # noqa: F401  (registers Alkylation-v0)
+import alkyl_gym  # noqa: F401  (registers Alkylation-v1)
 from alkyl_gym import env as env_module
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig
 from alkyl_gym.episode import Episode
@@ -83,7 +83,7 @@ def test_vector_equals_single_envs_across_autoreset(scenario: str) -> None:
 
 def test_make_vec_steps_all_reactors_in_one_batched_call(monkeypatch) -> None:
     n = 5
-    vec = gym.make_vec("Alkylation-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    vec = gym.make_vec("Alkylation-v1", num_envs=n, vectorization_mode="vector_entry_point")
     assert isinstance(vec.unwrapped, AlkylationVectorEnv)
     assert vec.observation_space.shape == (n, 3) and vec.action_space.shape == (n, 1)
     obs, info = vec.reset(seed=0)
@@ -105,7 +105,7 @@ def test_make_vec_steps_all_reactors_in_one_batched_call(monkeypatch) -> None:
 
 
 def test_vector_truncates_at_episode_end_and_resets() -> None:
-    vec = gym.make_vec("Alkylation-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    vec = gym.make_vec("Alkylation-v1", num_envs=2, vectorization_mode="vector_entry_point")
     vec.reset(seed=1)
     zeros = np.zeros((2, 1), dtype=np.float32)
     for k in range(359):
@@ -173,3 +173,136 @@ def test_vector_rewards_match_info_and_seeds_list() -> None:
         )
     with pytest.raises(ValueError, match="seeds"):
         vec.reset(seed=[1, 2])
+
+
+# --- one action rule for both envs (issue 15) -------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("action", "expected"),
+    [
+        (1e308, 288.15),  # any finite request saturates, however large
+        (-1e308, 263.15),
+        (np.float64(2.0), 288.15),
+        (3, 288.15),  # an integer is a real number
+    ],
+    ids=["huge", "huge-negative", "float64", "int"],
+)
+def test_single_and_vector_env_saturate_alike(action, expected: float) -> None:
+    env = AlkylationEnv()
+    env.reset(seed=0)
+    vec = AlkylationVectorEnv(num_envs=2)
+    vec.reset(seed=0)
+    info = env.step(np.array([action]))[4]
+    vinfo = vec.step(np.array([[action], [action]]))[4]
+    assert info["coolant_command"] == pytest.approx(expected)
+    np.testing.assert_allclose(vinfo["coolant_command"], expected)
+    assert info["saturated"] and vinfo["saturated"].all()
+    assert np.isfinite(info["coolant_requested"]) and np.isfinite(vinfo["coolant_requested"]).all()
+    np.testing.assert_array_equal(vinfo["temperature"][0], info["temperature"])
+
+
+@pytest.mark.parametrize(
+    "bad",
+    ["0.5", 0.5 + 0j, np.array([0.5], dtype=object), True, np.array([True]), None],
+    ids=["string", "complex", "object", "bool", "bool-array", "none"],
+)
+def test_single_and_vector_env_refuse_non_real_actions(bad) -> None:
+    env = AlkylationEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be real numbers"):
+        env.step(bad)
+    vec = AlkylationVectorEnv(num_envs=1)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be real numbers"):
+        vec.step([bad] if not isinstance(bad, np.ndarray) else bad[None])
+
+
+def test_vector_env_names_the_bad_action() -> None:
+    vec = AlkylationVectorEnv(num_envs=4)
+    vec.reset(seed=0)
+    a = np.zeros((4, 1))
+    a[2, 0] = np.nan
+    with pytest.raises(ValueError, match=r"action must be finite, got nan at \[2\]"):
+        vec.step(a)
+    with pytest.raises(ValueError, match=r"shape \(4, 1\) or \(4,\), got shape \(4, 2\)"):
+        vec.step(np.zeros((4, 2)))
+
+
+@pytest.mark.parametrize(
+    ("num_envs", "message"),
+    [
+        (-1, "`num_envs` must be an integer in 1..100000, got -1"),
+        (0, "`num_envs` must be an integer in 1..100000, got 0"),
+        (1.5, "`num_envs` must be an integer in 1..100000, got 1.5"),
+        ("2", "`num_envs` must be an integer in 1..100000, got '2'"),
+        (10**9, "`num_envs` must be an integer in 1..100000"),
+        (20_000, "`num_envs` × intervals per episode must be at most 4,000,000"),
+    ],
+    ids=["negative", "zero", "float", "string", "huge", "batch-too-big"],
+)
+def test_vector_env_refuses_bad_num_envs(num_envs, message: str) -> None:
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        AlkylationVectorEnv(num_envs=num_envs)
+
+
+@pytest.mark.parametrize("user", [None, "ACTIVE"], ids=["default", "user-set"])
+def test_openmp_threads_wait_passively_unless_the_user_says(user) -> None:
+    """libgomp's spinning waits made 2 threads 10× slower than 1 on a busy machine (issue 15)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import os, numpy as np\n"
+        "from alkyl_gym.env import AlkylationVectorEnv\n"
+        "assert 'OMP_WAIT_POLICY' not in os.environ or os.environ['OMP_WAIT_POLICY'] == 'ACTIVE'\n"
+        "env = AlkylationVectorEnv(num_envs=2); env.reset(seed=0); env.step(np.zeros((2, 1)))\n"
+        "import numba; print(os.environ['OMP_WAIT_POLICY'], numba.threading_layer())\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    if user:
+        env["OMP_WAIT_POLICY"] = user
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    policy, _layer = out.stdout.split()
+    assert policy == (user or "PASSIVE")
+
+
+def _ended_run(mode: str):
+    vec = AlkylationVectorEnv(num_envs=2, autoreset_mode=mode, episode_length=30.0)
+    obs0, _ = vec.reset(seed=5)
+    out = [vec.step(np.full((2, 1), 0.1)) for _ in range(3)]
+    return vec, obs0, out
+
+
+def test_same_step_autoreset_returns_the_new_episode_and_the_final_obs() -> None:
+    nxt, _, a = _ended_run("NextStep")
+    same, _, b = _ended_run("SameStep")
+    assert (
+        same.autoreset_mode == same.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    )
+    np.testing.assert_array_equal(a[1][0], b[1][0])  # identical before the end
+    obs, _, _term, trunc, info = b[2]
+    assert trunc.all() and info["_final_obs"].all()
+    np.testing.assert_array_equal(np.stack(info["final_obs"]), a[2][0])
+    assert info["final_info"][0]["time"] == 30.0 and info["time"][0] == 0.0
+    # the new episodes are those that next-step autoreset starts one step later
+    np.testing.assert_array_equal(obs, nxt.step(np.zeros((2, 1)))[0])
+
+
+def test_disabled_autoreset_resets_the_masked_sub_envs_only() -> None:
+    vec, _obs0, out = _ended_run("Disabled")
+    assert out[2][3].all()
+    with pytest.raises(RuntimeError, match="have ended"):
+        vec.step(np.zeros((2, 1)))
+    with pytest.raises(ValueError, match="reset_mask"):
+        vec.reset(options={"reset_mask": [1, 0]})
+    _obs, info = vec.reset(options={"reset_mask": np.array([True, False])})
+    assert info["time"].tolist() == [0.0, 30.0]
+    with pytest.raises(RuntimeError, match=r"sub-envs \[1\] have ended"):
+        vec.step(np.zeros((2, 1)))
+    with pytest.raises(ValueError, match="`autoreset_mode` must be one of"):
+        AlkylationVectorEnv(num_envs=2, autoreset_mode="sometimes")
