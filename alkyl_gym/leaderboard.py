@@ -140,7 +140,10 @@ def known_policies() -> dict[str, PolicySpec]:
     for name, path in _shipped_agents().items():
         known.setdefault(name, PolicySpec(name, "agent", str(path)))
     for name in _references():
-        known.setdefault(name, PolicySpec(name, "reference"))
+        spec = known.get(name)
+        if spec is None or (spec.kind == "baseline" and name not in _baselines_default()):
+            # an expensive baseline (NMPC) that has a cache is scored from it
+            known[name] = PolicySpec(name, "reference")
     return known
 
 

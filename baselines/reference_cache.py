@@ -306,7 +306,7 @@ def known_references() -> dict[str, Callable[[], Reference]]:
     with contextlib.suppress(ImportError, AttributeError):
         # issue 12: a slow policy scored through the same cache, if it offers a reference
         nmpc = importlib.import_module("baselines.nmpc")
-        refs[nmpc.NAME] = nmpc.reference
+        refs.update(getattr(nmpc, "REFERENCES", {nmpc.NAME: nmpc.reference}))
     return refs
 
 

@@ -130,13 +130,13 @@ def test_rate_limit_starts_declared_and_is_learnt_from_the_applied_commands():
     env = AlkylationEnv(scenario="cascade", split="test", action_units="kelvin")
     policy = NMPC(env, lag_tau="declared")
     assert policy.rate_limit == pytest.approx(0.05) and policy.rate_high == pytest.approx(0.3)
-    obs, info = env.reset(seed=0)
+    obs, _ = env.reset(seed=0)
     true_rate = env.episode.values["rate_limit"]
     assert true_rate > 0.055  # the test needs a limit above the declared lower end
     state, learnt = None, []
     for k in range(60):
         action, state = policy.predict(obs, state, np.array([k == 0]))
-        obs, _, _, _, info = env.step(action)
+        obs, _, _, _, _ = env.step(action)
         learnt.append(state[0, policy.RATE])
         # the request never asks for more than the scenario's highest limit allows
         assert abs(float(action[0]) - state[0, policy.U_PREV]) <= 0.3 * env.dt + 1e-4
@@ -209,11 +209,12 @@ def test_bad_settings_are_named():
         NMPC(delay=-1)
 
 
-def test_expensive_baselines_stay_out_of_the_default_leaderboard():
+def test_expensive_baselines_are_not_rolled_out_by_the_default_leaderboard():
+    """No expensive baseline runs live in a default run (each is a cached row, if any)."""
     from alkyl_gym import leaderboard
 
-    default = [s.name for s in leaderboard.resolve_policies(None)]
-    assert "nmpc" not in default and "nmpc_oracle" not in default
+    live = [s.name for s in leaderboard.resolve_policies(None) if s.kind == "baseline"]
+    assert "nmpc" not in live and "nmpc_oracle" not in live
     named = [s.name for s in leaderboard.resolve_policies(["nmpc"])]
     assert "nmpc" in named
 
@@ -229,3 +230,45 @@ def test_oracle_no_worse_than_the_tuned_observer_pi(family):
         ro = rollout(baselines.make_policy(name, env), seeds=seeds, env=env)
         cost[name] = float(np.nansum(ro.traces["isec"] + ro.traces["penalty"], axis=1).mean())
     assert cost["nmpc_oracle"] <= cost["observer_pi"], cost
+
+
+# --- the cached leaderboard rows (baselines/reference_cache.py) -----------------------------
+def test_cached_row_replays_the_live_rollout(tmp_path, monkeypatch):
+    """The cache stores an episode's requests; played back through the leaderboard's rollout
+    they score exactly what the NMPC scores live on the same seed."""
+    from alkyl_gym import leaderboard as lb
+    from baselines import reference_cache as rc
+
+    monkeypatch.setenv("ALKYL_GYM_CACHE", str(tmp_path))
+    monkeypatch.setattr(rc, "SHIPPED_DIR", tmp_path / "shipped")
+    seeds = rc.cache_seeds(1)
+    cached = lb.run_job(lb.PolicySpec("nmpc", "reference"), "nominal", seeds)
+    live = lb.run_job(lb.PolicySpec("nmpc", "baseline"), "nominal", seeds)
+    assert cached.seeds == live.seeds == seeds
+    np.testing.assert_allclose(cached.metrics["isec"], live.metrics["isec"], rtol=1e-12)
+    np.testing.assert_allclose(cached.metrics["iae"], live.metrics["iae"], rtol=1e-9)
+    assert list(tmp_path.glob("nmpc_nominal.json"))
+    assert not cached.privileged
+    assert rc.get_reference("nmpc_oracle").privileged
+
+
+def test_default_leaderboard_scores_nmpc_from_the_cache():
+    from alkyl_gym import leaderboard as lb
+
+    kinds = {s.name: s.kind for s in lb.resolve_policies(None)}
+    assert kinds["nmpc"] == kinds["nmpc_oracle"] == kinds["nmpc@family"] == "reference"
+
+
+def test_shipped_nmpc_cache_is_current():
+    """Every family's shipped NMPC results match the current settings, scenarios and env
+    version (a change to any of them must come with a rebuilt cache)."""
+    from alkyl_gym.scenarios import SCENARIO_FAMILIES
+    from baselines import reference_cache as rc
+
+    for name in ("nmpc", "nmpc_oracle"):
+        ref = rc.get_reference(name)
+        for fam in SCENARIO_FAMILIES:
+            if not (rc.SHIPPED_DIR / f"{name}_{fam}.json").exists():
+                pytest.skip(f"no shipped cache for {name} on {fam}")
+            res = rc.lookup(ref, fam, rc.cache_seeds(scenario=fam), compute_missing=False)
+            assert all(r.get("solver_failures", 0) == 0 for r in res.values())
