@@ -104,6 +104,18 @@ def _baselines() -> list[str]:
     return list(getattr(baselines, "POLICIES", {}))
 
 
+def _baselines_default() -> list[str]:
+    """The baselines of a default run: all but those registered as expensive."""
+    try:
+        import baselines
+    except ImportError:
+        return []
+    try:
+        return list(baselines.available(include_expensive=False))
+    except TypeError:  # a registry without the flag
+        return _baselines()
+
+
 def _shipped_agents() -> dict[str, Path]:
     try:
         import agents
@@ -128,7 +140,10 @@ def known_policies() -> dict[str, PolicySpec]:
     for name, path in _shipped_agents().items():
         known.setdefault(name, PolicySpec(name, "agent", str(path)))
     for name in _references():
-        known.setdefault(name, PolicySpec(name, "reference"))
+        spec = known.get(name)
+        if spec is None or (spec.kind == "baseline" and name not in _baselines_default()):
+            # an expensive baseline (NMPC) that has a cache is scored from it
+            known[name] = PolicySpec(name, "reference")
     return known
 
 
@@ -174,7 +189,9 @@ def resolve_policies(names: Sequence[str] | None = None) -> list[PolicySpec]:
     """
     known = known_policies()
     if names is None:
-        names = list(known)
+        # expensive baselines (NMPC: seconds per episode) are scored only when named
+        cheap = set(_baselines_default())
+        names = [n for n, s in known.items() if s.kind != "baseline" or n in cheap]
     specs: list[PolicySpec] = []
     for name in names:
         if name in known:

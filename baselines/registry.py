@@ -46,6 +46,34 @@ def tuned_defaults(name: str) -> dict[str, Any]:
     return dict(tuned.get(name, FALLBACK_DEFAULTS.get(name, {})))
 
 
+def per_family_settings(name: str) -> dict[str, dict[str, Any]]:
+    """``{family: settings}`` of controller ``name`` tuned on each family's train split
+    (tuned.json's ``per_family``; empty where the file has none)."""
+    table = _tuned_file().get("per_family", {}).get(name, {})
+    return {fam: dict(rec["params"]) for fam, rec in table.items()}
+
+
+def _family_of(env: Any) -> str | None:
+    scenario = getattr(getattr(env, "unwrapped", env), "scenario", None)
+    return getattr(scenario, "name", None)
+
+
+def _family_tuned(name: str, build: Callable[..., BaselinePolicy]) -> Callable[..., BaselinePolicy]:
+    """A factory that builds ``name`` with the settings tuned for the env's own family (the
+    robust ones, ``tuned_for = None``, for a family the tuner has not seen)."""
+
+    def factory(env: Any = None, **kw: Any) -> BaselinePolicy:
+        fam = _family_of(env)
+        settings = per_family_settings(name).get(fam or "")
+        if settings is None:
+            return build(env, **kw)
+        policy = build(env, **{**settings, **kw})
+        policy.tuned_for = fam
+        return policy
+
+    return factory
+
+
 @dataclass(frozen=True)
 class PolicyEntry:
     """One registered baseline: what it is and how to build it."""
@@ -53,6 +81,8 @@ class PolicyEntry:
     description: str
     factory: Callable[..., BaselinePolicy]
     privileged: bool = False  # reads the true state from ``info``
+    #: too slow for the leaderboard's default run (seconds per episode): scored when named
+    expensive: bool = False
 
 
 def _observer_pi(env: Any = None, **kw: Any) -> ObserverPI:
@@ -73,6 +103,20 @@ def _linearizing(env: Any = None, **kw: Any) -> LinearizingController:
 
 def _constant(env: Any = None, **kw: Any) -> ConstantCoolant:
     return ConstantCoolant(env, **kw)
+
+
+def _nmpc(env: Any = None, **kw: Any) -> BaselinePolicy:
+    from baselines.nmpc import NMPC, settings_from_point  # CasADi: the extra [optimal]
+
+    return NMPC(env, **settings_from_point({**tuned_defaults("nmpc"), **kw}))
+
+
+def _nmpc_oracle(env: Any = None, **kw: Any) -> BaselinePolicy:
+    from baselines.nmpc import NMPCOracle
+
+    skip = ("r", "delay", "declared")  # the true temperature: no noise, no delay
+    settings = {k: v for k, v in tuned_defaults("nmpc").items() if k not in skip}
+    return NMPCOracle(env, **{**settings, **kw})
 
 
 POLICIES: dict[str, PolicyEntry] = {
@@ -97,12 +141,40 @@ POLICIES: dict[str, PolicyEntry] = {
     "constant": PolicyEntry(
         "constant coolant holding the setpoint under the nominal model", _constant
     ),
+    "nmpc": PolicyEntry(
+        "nonlinear MPC (CasADi/IPOPT, the env's cost, hard coolant bounds) on the nominal "
+        "energy balance, with an EKF offset estimate (offset-free)",
+        _nmpc,
+        expensive=True,
+    ),
+    "nmpc_oracle": PolicyEntry(
+        "the same NMPC from the true temperature and heat generation (privileged: reads "
+        "info['state'], info['heat_generation']); no knowledge of future disturbances",
+        _nmpc_oracle,
+        privileged=True,
+        expensive=True,
+    ),
+    "observer_pi@family": PolicyEntry(
+        "the observer-PI with the setting tuned on each family's own train split "
+        "(tuned.json per_family, measurement filter included)",
+        _family_tuned("observer_pi", _observer_pi),
+    ),
+    "pi_simc@family": PolicyEntry(
+        "the SIMC PI with the setting tuned on each family's own train split",
+        _family_tuned("pi_simc", _pi_simc),
+    ),
+    "nmpc@family": PolicyEntry(
+        "the NMPC with the setting tuned on each family's own train split (the declared delay "
+        "and lag where that helped)",
+        _family_tuned("nmpc", _nmpc),
+        expensive=True,
+    ),
 }
 
 
-def available() -> list[str]:
-    """The registered baseline names."""
-    return list(POLICIES)
+def available(include_expensive: bool = True) -> list[str]:
+    """The registered baseline names (without the ``expensive`` ones if asked)."""
+    return [n for n, e in POLICIES.items() if include_expensive or not e.expensive]
 
 
 def make_policy(name: str, env: Any = None, **overrides: Any) -> BaselinePolicy:
