@@ -553,7 +553,7 @@ class PlantBatch:
 
     def batch_info(self) -> dict[str, np.ndarray]:
         """The info fields as arrays over the batch (see :class:`AlkylationEnv`)."""
-        info: dict[str, np.ndarray] = {"state": self.x.copy()}
+        info: dict[str, np.ndarray] = {"state": self.x.copy(), "params": self._p.copy()}
         cols = self.rec.T.copy()  # one copy, then contiguous rows
         for j, key in enumerate(_REC_KEYS):
             info[key] = cols[j]
@@ -562,7 +562,7 @@ class PlantBatch:
 
     def info(self, i: int) -> dict[str, Any]:
         """The info dict of reactor ``i`` (Python floats, the state as an array)."""
-        d: dict[str, Any] = {"state": self.x[i].copy()}
+        d: dict[str, Any] = {"state": self.x[i].copy(), "params": self._p[i].copy()}
         vals = self.rec[i].tolist()
         d.update(zip(_REC_KEYS, vals))
         d["saturated"] = vals[_R_SAT] != 0.0
@@ -651,7 +651,7 @@ class AlkylationEnv(gym.Env):
     reason.
 
     ## Info
-    At reset and every step: ``state`` (the true 21-vector), ``temperature`` (true T, K),
+    At reset and every step: ``state`` (the true 21-vector), ``params`` (the true plant parameters over the last interval, packed as ``ReactorParams.packed``: for privileged references only), ``temperature`` (true T, K),
     ``measurement`` (y, K), ``setpoint`` (T_ref for the coming interval, K), ``time`` (s),
     ``heat_generation`` (true η, K/s), ``coolant`` (mean delivered over the last interval, K),
     ``coolant_command`` (after saturation and rate limit, K), ``coolant_requested`` (K),

@@ -26,7 +26,8 @@ command falls back to the coolant applied over the last interval, counted in :at
 
 :class:`NMPCOracle` († privileged) runs the same optimiser from the true temperature and the
 true heat generation (``info["state"]``, ``info["heat_generation"]``), with the true θ, T_in,
-γ where ``info`` has ``"params"`` (packed, (N, N_PARAMS)); it knows no future disturbance.
+γ of the last interval (``info["params"]``, packed, (N, N_PARAMS)); it knows no future
+disturbance.
 """
 
 from __future__ import annotations
@@ -443,7 +444,9 @@ def episode_result(policy_name: str, scenario: Any, seed: int) -> dict[str, Any]
     }
 
 
-def _reference(name: str, privileged: bool, description: str) -> Any:
+def _reference(
+    name: str, privileged: bool, description: str, extra: dict[str, Any] | None = None
+) -> Any:
     import importlib
 
     from baselines.registry import make_policy, per_family_settings, tuned_defaults
@@ -460,6 +463,7 @@ def _reference(name: str, privileged: bool, description: str) -> Any:
     }
     if name.endswith("@family"):
         settings["per_family"] = per_family_settings(base)
+    settings.update(extra or {})
 
     def compute(scenario: Any, seed: int) -> dict[str, Any]:
         return episode_result(name, scenario, seed)
@@ -477,7 +481,12 @@ def reference() -> Any:
 def oracle_reference() -> Any:
     """† The ``nmpc_oracle`` row as a cached reference."""
     return _reference(
-        "nmpc_oracle", True, "the NMPC from the true temperature and heat generation, cached"
+        "nmpc_oracle",
+        True,
+        "the NMPC from the true temperature, heat generation and plant parameters, cached",
+        # info["params"] (the true θ, T_in, γ over the last interval) reached the env's info
+        # after the first cache was built: the results changed, so does the key
+        {"reads": "info: state, heat_generation, params"},
     )
 
 

@@ -21,6 +21,7 @@ from alkyl_gym.env import (
     OBS_MEASUREMENT,
     OBS_SETPOINT,
     AlkylationEnv,
+    AlkylationVectorEnv,
     EnvConfig,
     decode_observation,
 )
@@ -622,3 +623,22 @@ def test_running_away_costs_more_than_the_worst_in_band_episode() -> None:
     bound = np.sum((np.maximum((263.0 - sp) ** 2, (303.0 - sp) ** 2) + cfg.rho * 120.0**2) * 10.0)
     assert info["penalty"] == pytest.approx(bound, rel=1e-12)
     assert float(np.sum(costs[k:])) <= info["penalty"]
+
+
+def test_info_carries_the_true_plant_parameters() -> None:
+    """``info["params"]`` is the true plant over the last interval (for privileged references
+    such as ``nmpc_oracle``), never the nominal model the controller is told."""
+    p = DEFAULT_PARAMS.replace(gamma=0.8 * DEFAULT_PARAMS.gamma)
+    ep = make_episode(np.random.default_rng(0), params=p)
+    env = AlkylationEnv()
+    _, info = env.reset(options={"episode": ep})
+    np.testing.assert_array_equal(info["params"], p.packed)
+    info = env.step(np.array([0.0]))[4]
+    np.testing.assert_array_equal(info["params"], p.packed)
+    assert info["params"][P_TIN] == p.T_in and not np.array_equal(
+        info["params"], DEFAULT_PARAMS.packed
+    )
+    venv = AlkylationVectorEnv(num_envs=2, scenario="uncertain", split="test")
+    _, vinfo = venv.reset(seed=0)
+    assert vinfo["params"].shape == (2, N_PARAMS)
+    assert not np.array_equal(vinfo["params"][0], vinfo["params"][1])  # drawn per episode
