@@ -13,13 +13,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import tempfile
-import threading
 from pathlib import Path
 
 from alkyl_gym import leaderboard
+from alkyl_gym.signals import sigterm_as_interrupt
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -81,19 +80,10 @@ def _model_loaded(path: str) -> str:
     return f"loads {model}: {which}"
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
     # SIGTERM (``kill``, ``timeout``) is handled like Ctrl-C: workers stopped, nothing written
-    if threading.current_thread() is not threading.main_thread():
+    with sigterm_as_interrupt():
         return _main(argv)
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        return _main(argv)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _main(argv: list[str] | None) -> int:

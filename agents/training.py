@@ -717,22 +717,12 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """train.py: SIGTERM (``kill``, ``timeout``) is handled like Ctrl-C (the model is saved)."""
-    import signal
-    import threading
+    from alkyl_gym.signals import sigterm_as_interrupt
 
-    if threading.current_thread() is not threading.main_thread():
+    with sigterm_as_interrupt():
         return _main(argv)
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        return _main(argv)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _main(argv: Sequence[str] | None = None) -> int:

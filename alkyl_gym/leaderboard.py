@@ -434,6 +434,19 @@ def _describe(policy: Any) -> dict[str, Any]:
     return out
 
 
+def _example(result: Any, seed: int) -> dict[str, np.ndarray]:
+    """The first episode of a rollout as the trajectory figure draws it (t = 0 first)."""
+    n = int(result.length[0])
+    tr = result.traces
+    return {
+        "seed": np.asarray(seed),
+        "time": np.concatenate([[0.0], result.time[:n]]),
+        "temperature": np.concatenate([[result.initial_temperature[0]], tr["temperature"][0, :n]]),
+        "setpoint": np.concatenate([[tr["setpoint"][0, 0]], tr["setpoint"][0, :n]]),
+        "coolant": np.concatenate([[result.initial_coolant[0]], tr["coolant"][0, :n]]),
+    }
+
+
 def run_job(
     spec: PolicySpec, scenario: str, seeds: Sequence[int], name: str | None = None
 ) -> JobResult:
@@ -463,15 +476,7 @@ def run_job(
         raise RuntimeError(
             f"{spec.name} on {name or scenario}: {type(err).__name__}: {err}"
         ) from err
-    n = int(result.length[0])
-    tr = result.traces
-    example = {
-        "seed": np.asarray(result.seeds[0]),
-        "time": np.concatenate([[0.0], result.time[:n]]),
-        "temperature": np.concatenate([[result.initial_temperature[0]], tr["temperature"][0, :n]]),
-        "setpoint": np.concatenate([[tr["setpoint"][0, 0]], tr["setpoint"][0, :n]]),
-        "coolant": np.concatenate([[result.initial_coolant[0]], tr["coolant"][0, :n]]),
-    }
+    example = _example(result, result.seeds[0])
     return JobResult(
         policy=spec.name,
         kind=spec.kind,
@@ -519,14 +524,7 @@ def _reference_job(spec: PolicySpec, scenario: str, seeds: list[int], start: flo
     result = rollout(policy, seeds=kept, env=env)
     metrics = episode_metrics(result)
     metrics["isec"] = np.array([float(results[s]["isec"]) for s in kept])
-    tr, n = result.traces, int(result.length[0])
-    example = {
-        "seed": np.asarray(kept[0]),
-        "time": np.concatenate([[0.0], result.time[:n]]),
-        "temperature": np.concatenate([[result.initial_temperature[0]], tr["temperature"][0, :n]]),
-        "setpoint": np.concatenate([[tr["setpoint"][0, 0]], tr["setpoint"][0, :n]]),
-        "coolant": np.concatenate([[result.initial_coolant[0]], tr["coolant"][0, :n]]),
-    }
+    example = _example(result, kept[0])
     return JobResult(
         policy=spec.name,
         kind=spec.kind,
