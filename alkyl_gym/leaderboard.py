@@ -463,7 +463,7 @@ def run_job(
     skipped: dict[int, str] = {}
     try:
         if spec.kind == "reference":
-            return _reference_job(spec, scenario, seeds, start)
+            return _reference_job(spec, scenario, seeds, start, name)
         try:
             policy, result = _rollout(spec, scenario, seeds)
         except SteadyStateError:
@@ -492,7 +492,9 @@ def run_job(
     )
 
 
-def _reference_job(spec: PolicySpec, scenario: str, seeds: list[int], start: float) -> JobResult:
+def _reference_job(
+    spec: PolicySpec, scenario: str, seeds: list[int], start: float, name: str | None = None
+) -> JobResult:
     """A cached reference on the seeds of ``seeds`` that its cache covers: the stored coolant
     sequences played back through the same rollout as every policy (all metrics), with the
     stored ISEC (the float64 replay) in place of the float32 playback's."""
@@ -528,7 +530,7 @@ def _reference_job(spec: PolicySpec, scenario: str, seeds: list[int], start: flo
     return JobResult(
         policy=spec.name,
         kind=spec.kind,
-        scenario=scenario,
+        scenario=name or scenario,
         privileged=ref.privileged,
         seeds=kept,
         metrics=metrics,

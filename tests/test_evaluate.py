@@ -345,7 +345,12 @@ def test_scenario_file_in_a_folder_is_named_by_its_scenario(tmp_path, capsys):
     argv = ["--policies", "constant", "--scenarios", str(path), "--episodes", "1"]
     assert evaluate.main([*argv, "--workers", "1", "--no-progress", "--out", str(out)]) == 0
     assert (out / "trajectories_my_scenario.png").is_file()
-    assert {r["scenario"] for r in _rows(out / "leaderboard.csv")} == {"my_scenario"}
+    rows = _rows(out / "leaderboard.csv")
+    assert {r["scenario"] for r in rows} == {"my_scenario"}
+    # the cached references (the bound) are filed under the same name, so every regret pairs
+    by_policy = {r["policy"]: r for r in rows}
+    assert lb.BOUND in by_policy
+    assert by_policy["constant"]["regret_mean"] not in ("", "nan")
     meta = json.loads((out / "leaderboard.json").read_text())["meta"]
     assert meta["scenarios"]["my_scenario"]["spec"]["initial_temperature"] == 284.0
     assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
