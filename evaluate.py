@@ -3,6 +3,8 @@
     python evaluate.py                                  # baselines + shipped agents, all families
     python evaluate.py --quick                          # smoke test: few episodes, two families
     python evaluate.py --policies observer_pi runs/sac_load/best --scenarios load --episodes 200
+    python evaluate.py --backend ray                    # the same jobs as Ray tasks (local)
+    python evaluate.py --backend ray --address auto     # ... on the running Ray cluster
 
 Writes ``leaderboard.md`` (also printed), ``leaderboard.csv``, ``leaderboard.json`` and plots to
 ``--out``. The library behind it is :mod:`alkyl_gym.leaderboard`; docs/leaderboard.md explains
@@ -17,7 +19,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from alkyl_gym import leaderboard
+from alkyl_gym import backends, leaderboard
 from alkyl_gym.signals import sigterm_as_interrupt
 
 
@@ -39,14 +41,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--episodes",
         type=int,
+        metavar="N",
         help=f"test seeds per policy and family (default {leaderboard.DEFAULT_EPISODES}, "
         f"--quick {leaderboard.QUICK_EPISODES})",
     )
     p.add_argument(
         "--workers",
         type=int,
+        metavar="N",
         default=leaderboard.DEFAULT_WORKERS,
         help="worker processes (default %(default)s; 1 runs in this process)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=backends.BACKENDS,
+        default="process",
+        metavar="NAME",
+        help="where the jobs run: process (a process pool on this machine, the default), ray "
+        "(needs the extra [distributed]) or serial (in this process)",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="with --backend ray: the cluster to join (auto, HOST:6379, ray://HOST:10001); "
+        "default: start Ray locally with --workers CPUs",
     )
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (%(default)s)")
     p.add_argument(
@@ -91,6 +110,13 @@ def _main(argv: list[str] | None) -> int:
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.address is not None and args.backend != "ray":
+        parser.error(f"--address is for --backend ray, not --backend {args.backend}")
+    if args.backend == "ray":
+        try:
+            backends.import_ray()
+        except ImportError as err:
+            parser.error(str(err))
     out: Path = args.out
     if out.exists() and not out.is_dir():
         parser.error(f"--out {str(out)!r} is a file: give a folder (it is created if missing)")
@@ -104,8 +130,14 @@ def _main(argv: list[str] | None) -> int:
         if spec.kind == "agent" and spec.path:
             print(f"{spec.name}: {_model_loaded(spec.path)}", file=sys.stderr)
     try:
-        board = leaderboard.run(plan, workers=args.workers, progress=not args.no_progress)
-    except RuntimeError as err:
+        board = leaderboard.run(
+            plan,
+            workers=args.workers,
+            progress=not args.no_progress,
+            backend=args.backend,
+            address=args.address,
+        )
+    except (RuntimeError, ConnectionError) as err:
         print(f"evaluate.py: error: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

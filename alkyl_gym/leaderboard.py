@@ -3,9 +3,9 @@ and written out.
 
 :func:`plan` turns names into a validated :class:`Plan` (policies, scenario families, seeds),
 :func:`run` executes it as one job per (policy, scenario), each job one batched
-:func:`~alkyl_gym.evaluation.rollout` over all seeds, spread over a process pool, and
-:func:`write` renders ``leaderboard.md``, ``leaderboard.csv``, ``leaderboard.json`` and the
-plots atomically into a folder. ``evaluate.py`` is the command line over these three.
+:func:`~alkyl_gym.evaluation.rollout` over all seeds, spread over a process pool or Ray
+(:mod:`alkyl_gym.backends`), and :func:`write` renders ``leaderboard.md``, ``leaderboard.csv``,
+``leaderboard.json`` and the plots atomically into a folder. ``evaluate.py`` is the command line over these three.
 
 Every policy runs on the same test seeds (:func:`~alkyl_gym.scenarios.episode_seeds`), so
 ratios to the reference controller (:data:`REFERENCE`, the tuned observer-PI) are paired
@@ -29,7 +29,6 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from importlib import metadata
@@ -38,6 +37,7 @@ from typing import Any, cast
 
 import numpy as np
 
+from alkyl_gym.backends import Backend, make_backend
 from alkyl_gym.metrics import (
     BOOTSTRAP_SEED,
     CONFIDENCE,
@@ -357,44 +357,6 @@ class JobResult:
     skipped: dict[int, str] = field(default_factory=dict)
 
 
-#: How often a worker checks that the process that started it is still alive [s].
-WATCHDOG_PERIOD = 0.5
-
-
-def _exit_with_parent(parent: int) -> None:
-    """Exit this process as soon as ``parent`` is gone (its children are re-parented then).
-
-    A killed ``evaluate.py`` (SIGKILL, or ``timeout``'s SIGTERM) runs no cleanup, and its
-    workers would go on running their jobs for minutes, blocked on a pipe nobody reads.
-    Polling ``getppid`` covers every way the parent dies, on every POSIX system.
-    """
-    while os.getppid() == parent:
-        time.sleep(WATCHDOG_PERIOD)
-    os._exit(1)
-
-
-def _worker_init(parent: int | None = None) -> None:
-    if parent is not None:
-        import threading
-
-        threading.Thread(
-            target=_exit_with_parent, args=(parent,), name="parent-watchdog", daemon=True
-        ).start()
-    # the pool parallelises over jobs: one thread each keeps two workers on two cores
-    with contextlib.suppress(Exception):
-        import numba
-
-        from alkyl_gym import _kernels
-
-        _kernels.prepare_parallel()  # before numba loads its OpenMP runtime
-
-        numba.set_num_threads(1)
-    with contextlib.suppress(Exception):
-        import torch
-
-        torch.set_num_threads(1)
-
-
 def _rollout(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> tuple[Any, Any]:
     from alkyl_gym.env import AlkylationVectorEnv
     from alkyl_gym.evaluation import rollout
@@ -610,8 +572,16 @@ def run(
     workers: int = DEFAULT_WORKERS,
     progress: bool = True,
     on_result: Callable[[JobResult], None] | None = None,
+    backend: str | Backend = "process",
+    address: str | None = None,
 ) -> Leaderboard:
-    """Run every job of ``p`` (``workers`` processes; 1: in this process) and aggregate."""
+    """Run every job of ``p`` and aggregate.
+
+    The jobs run on ``backend`` (:mod:`alkyl_gym.backends`): ``"process"``, a pool of
+    ``workers`` processes (1: in this process); ``"ray"``, one Ray task per job, on a local Ray
+    with ``workers`` CPUs or on the cluster at ``address``; or a :class:`Backend` the caller
+    made (and closes). The result does not depend on the backend.
+    """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"`workers` must be a positive integer, got {workers!r}")
     from tqdm.auto import tqdm
@@ -635,48 +605,18 @@ def run(
             on_result(res)
 
     try:
-        if workers == 1 or len(jobs) == 1:
-            for spec, scen in jobs:
-                done(run_job(spec, p.source(scen), p.seeds, scen))
-        else:
-            import multiprocessing as mp
-
-            # spawn: numba's thread pool and torch are not fork-safe; kernels are cached on disk
-            pool = ProcessPoolExecutor(
-                max_workers=min(workers, len(jobs)),
-                mp_context=mp.get_context("spawn"),
-                initializer=_worker_init,
-                initargs=(os.getpid(),),
-            )
-            try:
-                futures = [pool.submit(run_job, spec, p.source(s), p.seeds, s) for spec, s in jobs]
-                for fut in as_completed(futures):
-                    done(fut.result())
-            except BaseException:
-                # an error or an interrupt: drop the queued jobs and stop the running ones now
-                # rather than wait minutes for them
-                _stop_workers(pool)
-                raise
-            finally:
-                pool.shutdown(wait=True, cancel_futures=True)
+        with contextlib.ExitStack() as stack:
+            if isinstance(backend, Backend):
+                pool = backend
+            else:
+                pool = stack.enter_context(make_backend(backend, workers, address))
+            args = [(spec, p.source(s), p.seeds, s) for spec, s in jobs]
+            for _, res in pool.imap_unordered(run_job, args):
+                done(res)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
     return aggregate(p, results, wall_s=wall, started=started)
-
-
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Cancel the queued jobs of ``pool`` and terminate its workers."""
-    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
-    if callable(terminate):
-        terminate()
-        return
-    # before Python 3.14 only the private table knows them (and shutdown() clears it)
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        with contextlib.suppress(Exception):
-            proc.terminate()
 
 
 def aggregate(

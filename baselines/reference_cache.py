@@ -23,9 +23,11 @@ trace of its own run: the env is deterministic given the seed, so the playback r
 run exactly. A slow policy becomes a leaderboard row by offering ``NAME`` and ``reference()``
 in its module (see :func:`known_references`).
 
-Build the shipped data (one core, about 20 min for the bound)::
+Build the shipped data (one core, about 20 min for the bound), or spread it over a process
+pool, a local Ray or a Ray cluster (one job per chunk of episodes, the same results)::
 
     python -m baselines.reference_cache --reference clairvoyant --shipped
+    python -m baselines.reference_cache --reference nmpc --backend ray --address auto
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ import math
 import os
 import tempfile
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -48,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from alkyl_gym import ENV_ID  # the env version the results were computed on: part of every key
+from alkyl_gym.backends import BACKENDS, Backend, make_backend
 from alkyl_gym.env import EnvConfig
 from alkyl_gym.scenarios import Scenario
 
@@ -64,6 +67,8 @@ FAMILY_EPISODES: dict[str, int] = {"stress": 7}
 #: The data shipped with the package.
 SHIPPED_DIR = Path(__file__).with_name("data")
 FORMAT = 1
+#: Episodes per job when a backend computes them (a bound episode takes 3–8 s).
+DEFAULT_CHUNK = 2
 
 
 def env_version() -> str:
@@ -200,17 +205,22 @@ def lookup(
     compute_missing: bool = True,
     write_to: Path | None = None,
     progress: bool = True,
+    backend: Backend | None = None,
+    chunk: int = DEFAULT_CHUNK,
 ) -> dict[int, dict[str, Any]]:
     """The results of ``ref`` on ``seeds`` (default :func:`cache_seeds`) of ``scenario``'s test
     split: from the shipped data, the user cache, or computed now (and written to ``write_to``,
     by default the user cache). A seed whose episode the env cannot start maps to
     ``{"skipped": reason}``.
 
+    The missing episodes are computed in this process, or with a ``backend``
+    (:mod:`alkyl_gym.backends`: a process pool, Ray) as one job per ``chunk`` of seeds, each
+    chunk written to the cache as it finishes. The results do not depend on the backend.
+
     Raises:
         KeyError: with ``compute_missing=False``, the seeds that are not cached.
     """
     from alkyl_gym.leaderboard import SPLIT
-    from alkyl_gym.model import SteadyStateError
     from alkyl_gym.scenarios import resolve_scenario
 
     seeds = cache_seeds(scenario=scenario) if seeds is None else [int(s) for s in seeds]
@@ -230,26 +240,86 @@ def lookup(
             f"scenario {sha}, env {env_version()})"
         )
     if missing:
-        from tqdm.auto import tqdm
-
         sc = resolve_scenario(str(scenario), SPLIT)
         entries = _read(target)
-        for s in tqdm(missing, desc=f"{ref.name} {label}", unit="episode", disable=not progress):
-            t0 = time.perf_counter()
-            try:
-                res = dict(ref.compute(sc, s))
-            except SteadyStateError as err:
-                res = {"skipped": str(err)}
-            except ref.failures as err:
-                res = {"failed": f"{type(err).__name__}: {err}"}
-            else:
-                isec = res.get("isec")
-                if not isinstance(isec, (int, float)) or not math.isfinite(isec):
-                    raise ValueError(f"{ref.name} on {label}, seed {s}: no finite 'isec' in {res}")
-            res["wall_s"] = round(time.perf_counter() - t0, 3)
+        for s, res in _compute(ref, label, sc, missing, backend, chunk, progress):
             found[s] = entries[keys[s]] = res
-            _write(target, ref, label, entries)
+            _write(target, ref, label, entries)  # an interrupted run keeps what it finished
     return {s: found[s] for s in seeds}
+
+
+def _episode(ref: Reference, label: str, scenario: Scenario, seed: int) -> dict[str, Any]:
+    """One episode's entry: ``ref``'s result (checked), or why it has none, and its wall time."""
+    from alkyl_gym.model import SteadyStateError
+
+    t0 = time.perf_counter()
+    try:
+        res = dict(ref.compute(scenario, seed))
+    except SteadyStateError as err:
+        res = {"skipped": str(err)}
+    except ref.failures as err:
+        res = {"failed": f"{type(err).__name__}: {err}"}
+    else:
+        isec = res.get("isec")
+        if not isinstance(isec, (int, float)) or not math.isfinite(isec):
+            raise ValueError(f"{ref.name} on {label}, seed {seed}: no finite 'isec' in {res}")
+    res["wall_s"] = round(time.perf_counter() - t0, 3)
+    return res
+
+
+def compute_chunk(
+    ref: Reference | str, sha256: str, label: str, scenario: Scenario, seeds: Sequence[int]
+) -> list[tuple[int, dict[str, Any]]]:
+    """A backend's job: the entries of ``seeds``. ``ref`` is a reference's name when the worker
+    can build it (:func:`get_reference`; its settings must hash to ``sha256``, else the worker
+    runs other code than the caller), or the :class:`Reference` itself (Ray pickles closures).
+    """
+    if isinstance(ref, str):
+        ref = get_reference(ref)
+        if ref.sha256 != sha256:
+            raise RuntimeError(
+                f"{ref.name}: the worker's settings hash to {ref.sha256}, the caller's to "
+                f"{sha256}: install the same code on every node"
+            )
+    return [(int(s), _episode(ref, label, scenario, int(s))) for s in seeds]
+
+
+def _compute(
+    ref: Reference,
+    label: str,
+    scenario: Scenario,
+    seeds: Sequence[int],
+    backend: Backend | None,
+    chunk: int,
+    progress: bool,
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    """``(seed, entry)`` for ``seeds``, as they are computed (here, or as chunks on ``backend``)."""
+    from tqdm.auto import tqdm
+
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise ValueError(f"`chunk` must be a positive integer, got {chunk!r}")
+    bar = tqdm(total=len(seeds), desc=f"{ref.name} {label}", unit="episode", disable=not progress)
+    try:
+        if backend is None:
+            for s in seeds:
+                res = _episode(ref, label, scenario, s)
+                bar.update()
+                yield s, res
+            return
+        known = known_references()
+        # by name where the worker can rebuild it (the process pool pickles no closures)
+        shipped: Reference | str = ref
+        if ref.name in known and known[ref.name]().sha256 == ref.sha256:
+            shipped = ref.name
+        jobs = [
+            (shipped, ref.sha256, label, scenario, list(seeds[i : i + chunk]))
+            for i in range(0, len(seeds), chunk)
+        ]
+        for _, done in backend.imap_unordered(compute_chunk, jobs):
+            bar.update(len(done))
+            yield from done
+    finally:
+        bar.close()
 
 
 def isec_by_seed(results: Mapping[int, Mapping[str, Any]]) -> dict[int, float]:
@@ -332,21 +402,43 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--shipped", action="store_true", help=f"write into the shipped data ({SHIPPED_DIR})"
     )
+    ap.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="serial",
+        help="where the episodes are computed: this process (default), a process pool, or Ray",
+    )
+    ap.add_argument("--workers", type=int, default=2, help="pool processes or local Ray CPUs")
+    ap.add_argument("--address", default=None, help="with --backend ray: the cluster to join")
+    ap.add_argument(
+        "--chunk", type=int, default=DEFAULT_CHUNK, help="episodes per job (%(default)s)"
+    )
     args = ap.parse_args(argv)
+    if args.chunk < 1:
+        ap.error(f"--chunk must be >= 1, got {args.chunk}")
     try:
         ref = get_reference(args.reference)
         if args.episodes is not None:
             cache_seeds(args.episodes)  # checks it
-    except ValueError as err:
+        backend = make_backend(args.backend, args.workers, args.address)
+    except (ValueError, ImportError) as err:
         ap.error(str(err))
-    for scen in args.scenarios:
-        seeds = cache_seeds(args.episodes, scen)
-        res = lookup(ref, scen, seeds, write_to=SHIPPED_DIR if args.shipped else None)
-        done = isec_by_seed(res)
-        print(f"{ref.name} {scen}: {len(done)} episodes, {len(res) - len(done)} unsolved")
-        for s, r in res.items():
-            if unsolved(r):
-                print(f"  seed {s}: {unsolved(r)}")
+    with backend:
+        for scen in args.scenarios:
+            seeds = cache_seeds(args.episodes, scen)
+            res = lookup(
+                ref,
+                scen,
+                seeds,
+                write_to=SHIPPED_DIR if args.shipped else None,
+                backend=backend,
+                chunk=args.chunk,
+            )
+            done = isec_by_seed(res)
+            print(f"{ref.name} {scen}: {len(done)} episodes, {len(res) - len(done)} unsolved")
+            for s, r in res.items():
+                if unsolved(r):
+                    print(f"  seed {s}: {unsolved(r)}")
     return 0
 
 
