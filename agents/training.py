@@ -269,7 +269,13 @@ def episode_costs(policy: Any, scenario: str, seeds: Sequence[int], split: str =
 
 
 class ValidationCallback(BaseCallback):
-    """Scores the policy on held-out seeds every ``eval_freq`` steps and keeps the best model."""
+    """Scores the policy on held-out seeds every ``eval_freq`` steps and keeps the best model.
+
+    Attributes:
+        last_score: The score of the latest validation (``inf`` before the first).
+        n_validations: How many validations have run in this ``learn`` call.
+        best: The best score so far (carried over a ``--resume``).
+    """
 
     def __init__(self, run: Path, scenario: str, hp: dict[str, Any], best: float = np.inf) -> None:
         super().__init__()
@@ -279,6 +285,8 @@ class ValidationCallback(BaseCallback):
         self.eval_freq = int(hp["eval_freq"])
         self.seeds = validation_seeds(int(hp["eval_episodes"]))
         self.best = best
+        self.last_score = np.inf
+        self.n_validations = 0
         self.path = run / "logs" / "validation.csv"
         self._last = 0
 
@@ -307,6 +315,8 @@ class ValidationCallback(BaseCallback):
             "terminated": int(sum(r["terminated"] for r in results)),
         }
         mean = res["mean_isec"]
+        self.last_score = mean
+        self.n_validations += 1
         improved = mean < self.best
         if improved:
             self.best = mean
@@ -428,8 +438,14 @@ def train(
     progress_bar: bool = True,
     verbose: int = 1,
     command: str | None = None,
+    callbacks: Sequence[BaseCallback] | None = None,
 ) -> Path:
-    """Train ``algo`` on ``scenario`` (train split) and write a run folder; returns its path."""
+    """Train ``algo`` on ``scenario`` (train split) and write a run folder; returns its path.
+
+    ``callbacks`` are further SB3 callbacks, run after the validation callback (which is
+    ``callbacks[0]`` of the list SB3 sees: its ``last_score`` and ``n_validations`` say how
+    validation stands).
+    """
     check_algo(algo)
     check_scenario(scenario)
     overrides = dict(hyperparams or {})
@@ -470,7 +486,7 @@ def train(
     }
     _write_config(run, config)
     _append_command(run, command)
-    return _learn(run, config, hp, env, model, True, progress_bar, verbose)
+    return _learn(run, config, hp, env, model, True, progress_bar, verbose, callbacks)
 
 
 def resume(
@@ -479,8 +495,10 @@ def resume(
     progress_bar: bool = True,
     verbose: int = 1,
     command: str | None = None,
+    callbacks: Sequence[BaseCallback] | None = None,
 ) -> Path:
-    """Continue a run for ``timesteps`` more steps (the step count carries on)."""
+    """Continue a run for ``timesteps`` more steps (the step count carries on); ``callbacks`` as
+    in :func:`train`."""
     run = Path(run)
     try:
         config = read_run_config(run)
@@ -496,7 +514,7 @@ def resume(
     env, model = _setup(algo, seed, config["scenario"], hp, run)
     _append_command(run, command)
     config.setdefault("resumes", []).append({"command": command or "", "timesteps": int(timesteps)})
-    return _learn(run, config, hp, env, model, False, progress_bar, verbose)
+    return _learn(run, config, hp, env, model, False, progress_bar, verbose, callbacks)
 
 
 def _setup(
@@ -554,6 +572,7 @@ def _learn(
     reset: bool,
     progress_bar: bool,
     verbose: int,
+    extra_callbacks: Sequence[BaseCallback] | None = None,
 ) -> Path:
     scenario = config["scenario"]
     formats = ["csv", "tensorboard"] if _has_tensorboard() else ["csv"]
@@ -572,6 +591,7 @@ def _learn(
                 str(run / "checkpoints"), name_prefix="model", save_vecnormalize=True,
             )
         )  # fmt: skip
+    callbacks += list(extra_callbacks or ())
     t0 = time.perf_counter()
     interrupted = False
     try:

@@ -266,7 +266,10 @@ class RayBackend(Backend):
         self._ray = import_ray()
         self._started = False
 
-    def _connect(self) -> Any:
+    def connect(self) -> Any:
+        """``ray``, initialised: a local instance started here, the cluster at ``address``, or
+        the Ray this process already initialised. Called by the first job; :meth:`close` shuts
+        down what this started."""
         ray = self._ray
         if ray.is_initialized():
             return ray
@@ -298,7 +301,7 @@ class RayBackend(Backend):
     ) -> Iterator[tuple[int, Any]]:
         if not jobs:
             return
-        ray = self._connect()
+        ray = self.connect()
         task = ray.remote(_ray_call).options(
             num_cpus=1, max_retries=self.max_retries, retry_exceptions=False
         )
