@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+import re
 import shlex
 import sys
 import time
@@ -311,3 +312,43 @@ def test_bad_backend_requests_are_refused():
 
 def test_serial_and_process_backends_agree(plan, pooled):
     assert_same_leaderboard(pooled, lb.run(plan, workers=1, progress=False, backend="serial"))
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"timesteps": {"choice": [1000, 2000]}}, "`timesteps` must be a fixed positive integer"),
+        ({"hyperparams": {"gamma": 0.9}}, "`hyperparams.eval_freq` must be a fixed positive"),
+        ({"algo": "ddpg"}, "unknown algorithm 'ddpg'"),
+        ({"scenario": "nomnal"}, "scenario"),
+        ({"seed": {"uniform": [1]}}, "`seed`: uniform takes [low, high]"),
+        ({"hyperparams": {"eval_freq": 400, "learning_rate": {"loguniform": [0, 1]}}}, "low > 0"),
+        ({"per_algo": {"td3": {"tau": 0.01}}}, "`per_algo.td3`: not among the algorithms"),
+        ({"epochs": 3}, "unknown keys ['epochs']"),
+    ],
+    ids=["sampled-timesteps", "no-eval-freq", "algo", "scenario", "sampler", "loguniform", "per-algo", "key"],
+)  # fmt: skip
+def test_bad_search_spaces_are_refused_naming_the_key(tmp_path, change, message):
+    import yaml
+
+    from agents import sweep
+
+    path = tmp_path / "space.yml"
+    path.write_text(yaml.safe_dump({**SPACE, **change}))
+    with pytest.raises(sweep.SweepError, match=re.escape(message)):
+        sweep.load_space(path)
+
+
+def test_the_shipped_space_loads_and_a_trial_is_a_train_py_command(tmp_path):
+    from agents import sweep, training
+
+    space = sweep.load_space()
+    assert space["samples"] >= 8
+    config = {"algo": "td3", "scenario": "nominal,load", "seed": 3, "history": 4, "n_envs": 8}
+    config |= {"timesteps": 30000, "hyperparams": {"eval_freq": 5000, "gamma": 0.95}}
+    config["per_algo"] = {"sac": {"tau": 0.01}, "td3": {"noise_std": np.float64(0.1234567891234)}}
+    argv = sweep.trial_argv(config, tmp_path, "t0")
+    args = training.build_parser().parse_args(argv)
+    assert (args.algo, args.scenario, args.seed, args.history) == ("td3", "nominal,load", 3, 4)
+    hp = training.parse_overrides(args.hyperparams)
+    assert hp == {"eval_freq": 5000, "gamma": 0.95, "noise_std": 0.1234567891234}  # no tau: sac's
