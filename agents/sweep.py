@@ -331,6 +331,8 @@ def run_trial(
     extra = [make() for make in callbacks]
     checkpoint = tune.get_checkpoint()
     if checkpoint is None:
+        if run.exists():  # an attempt of this trial that died before its first checkpoint
+            shutil.rmtree(run)
         args = build_parser().parse_args(argv)
         train(
             args.algo, args.scenario, args.seed, args.timesteps, args.out, args.n_envs,

@@ -10,7 +10,8 @@ is. :func:`make_backend` builds one by name:
   numba and one torch thread each with passive OpenMP waits (the pool parallelises over jobs),
   and exit as soon as the process that started them is gone.
 - ``ray``: one Ray task per job (``num_cpus=1``, the same thread settings), on a Ray instance
-  started here (``address=None``: local, embedded, ``num_cpus=workers``, no dashboard) or on a
+  started here (``address=None``: local, embedded, ``num_cpus=workers``, no dashboard, its
+  workers at this process's priority rather than Ray's default niceness +15) or on a
   running cluster (``address="auto"`` or ``"ray://host:10001"``). A task whose worker dies
   (killed, out of memory, node lost) is retried (``max_retries``); an exception raised by the
   job itself is not. Ray is imported only here, when this backend is asked for: it is the
@@ -280,6 +281,10 @@ class RayBackend(Backend):
         }
         if self.address is None:
             kwargs["num_cpus"] = self.workers
+            # Ray runs its workers at niceness +15 by default (to keep its own daemons
+            # responsive); on a machine shared with other work that starves the jobs, which a
+            # process pool's workers are not: the same priority as this process
+            kwargs["_system_config"] = {"worker_niceness": 0}
             if self.object_store_memory is not None:
                 kwargs["object_store_memory"] = int(self.object_store_memory)
         else:

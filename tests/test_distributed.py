@@ -198,6 +198,24 @@ def test_reference_cache_on_ray_equals_the_serial_computation(cluster, tmp_path,
     assert strip(again) == strip(serial)
 
 
+@pytest.mark.slow
+def test_the_bound_on_the_process_pool_equals_the_serial_computation(tmp_path, monkeypatch):
+    """A known reference travels to the pool's workers by name (its compute is a closure)."""
+    pytest.importorskip("casadi")
+    from baselines import reference_cache as rc
+
+    ref = rc.get_reference("clairvoyant")
+    seeds = [10_000_900, 10_000_901]  # beyond the shipped cache's seeds: computed
+    monkeypatch.setenv("ALKYL_GYM_CACHE", str(tmp_path / "serial"))
+    serial = rc.lookup(ref, "nominal", seeds, progress=False)
+    monkeypatch.setenv("ALKYL_GYM_CACHE", str(tmp_path / "pool"))
+    with backends.make_backend("process", workers=2) as pool:
+        pooled = rc.lookup(ref, "nominal", seeds, progress=False, backend=pool, chunk=1)
+    for s in seeds:
+        assert pooled[s]["isec"] == serial[s]["isec"]
+        assert pooled[s]["coolant"] == serial[s]["coolant"]
+
+
 # ------------------------------------------------------------------------------ the sweep
 
 SPACE = {
