@@ -28,6 +28,8 @@ from __future__ import annotations
 import abc
 import contextlib
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -132,8 +134,6 @@ def worker_init(parent: int | None = None) -> None:
     """Set up a worker process: one numba and one torch thread, passive OpenMP waits, and
     (given the ``parent``'s pid) a watchdog that exits when the parent is gone."""
     if parent is not None:
-        import threading
-
         threading.Thread(
             target=_exit_with_parent, args=(parent,), name="parent-watchdog", daemon=True
         ).start()
@@ -291,6 +291,10 @@ class RayBackend(Backend):
             kwargs["address"] = self.address
         if self.runtime_env is not None:
             kwargs["runtime_env"] = self.runtime_env
+        # ray.init replaces the SIGTERM handler with sys.exit: keep the caller's (evaluate.py
+        # and train.py turn SIGTERM into KeyboardInterrupt, and stop cleanly on it)
+        main = threading.current_thread() is threading.main_thread()
+        sigterm = signal.getsignal(signal.SIGTERM) if main else None
         try:
             ray.init(**kwargs)
         except ConnectionError as err:
@@ -298,6 +302,9 @@ class RayBackend(Backend):
                 f"cannot join the Ray cluster at {self.address!r}: {err} (start one with "
                 "`ray start --head`, or leave the address out to run Ray locally)"
             ) from err
+        finally:
+            if main and sigterm is not None:
+                signal.signal(signal.SIGTERM, sigterm)
         self._started = True
         return ray
 

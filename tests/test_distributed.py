@@ -304,6 +304,94 @@ def _validations(run: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+# ------------------------------------------------------------------------------ signals
+
+
+def _descendants(pid: int) -> dict[int, str]:
+    """``{pid: command line}`` of every live descendant of ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z":
+            children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    out, todo = {}, [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            try:
+                out[child] = (Path("/proc") / str(child) / "cmdline").read_text().replace("\0", " ")
+            except OSError:
+                continue
+            todo.append(child)
+    return out
+
+
+def _wait_for(predicate, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.2)
+    return bool(predicate())
+
+
+@needs_ray
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
+def test_a_killed_ray_run_takes_ray_with_it_and_writes_nothing(sig, tmp_path):
+    """``kill`` or ``timeout`` on ``evaluate.py --backend ray`` mid-run: the local Ray (its
+    daemons and workers) goes with it, nothing is written; SIGTERM is handled like Ctrl-C."""
+    import signal
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "out"
+    argv = [sys.executable, "evaluate.py", "--quick", "--episodes", "100", "--backend", "ray"]
+    proc = subprocess.Popen(
+        [*argv, "--no-progress", "--no-plots", "--out", str(out)],
+        cwd=root,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+
+        def running() -> bool:
+            return any(c.startswith("ray::_ray_call") for c in _descendants(proc.pid).values())
+
+        assert _wait_for(running, 120), "no job started"
+        tree = _descendants(proc.pid)
+        proc.send_signal(getattr(signal, sig))
+        err = proc.communicate(timeout=60)[1]
+        # the workers and the daemons that run them go at once; Ray's idle agents
+        # (DashboardAgent, RuntimeEnvAgent) exit when they notice their raylet gone (~1 min)
+        busy = {p for p, c in tree.items() if "Agent" not in c}
+        assert _wait_for(lambda: not left(busy), 30), f"left running: {left(busy)}"
+        assert _wait_for(lambda: not left(tree), 150), f"left running: {left(tree)}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    if sig == "SIGTERM":
+        assert proc.returncode == 130, err
+        assert "interrupted" in err
+    assert not out.exists() or not list(out.iterdir())
+
+
+def left(pids) -> list[int]:
+    return [p for p in pids if _alive(p)]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 # ------------------------------------------------------------------------------ without Ray
 
 
