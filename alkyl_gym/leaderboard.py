@@ -24,7 +24,6 @@ import math
 import os
 import platform
 import re
-import subprocess
 import sys
 import tempfile
 import time
@@ -32,12 +31,12 @@ from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
-from importlib import metadata
 from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
 
+from alkyl_gym._util import ENV_ID, close_match, jsonable, pin_threads
 from alkyl_gym.metrics import (
     BOOTSTRAP_SEED,
     CONFIDENCE,
@@ -47,6 +46,7 @@ from alkyl_gym.metrics import (
     summarize,
     summary_columns,
 )
+from alkyl_gym.provenance import git_commit, modified_files, versions
 
 #: The controller every ratio is taken against: the paper's observer-PI, tuned at dt = 10 s.
 REFERENCE = "observer_pi"
@@ -78,7 +78,6 @@ REGRET_COLUMNS = (
 )
 COLUMNS = (*ID_COLUMNS, *summary_columns(), *REGRET_COLUMNS)
 FILES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json")
-ENV_ID = "Alkylation-v1"
 
 
 # ------------------------------------------------------------------------------ policies
@@ -206,10 +205,8 @@ def resolve_policies(names: Sequence[str] | None = None) -> list[PolicySpec]:
         elif os.sep in name or name.endswith((".zip", ".pt", ".pkl")):
             raise FileNotFoundError(f"no model file or run folder at {name!r}")
         else:
-            import difflib
-
-            close = difflib.get_close_matches(name, list(known), n=1)
-            hint = f"did you mean {close[0]!r}? " if close else ""
+            close = close_match(name, known)
+            hint = f"did you mean {close!r}? " if close else ""
             raise ValueError(
                 f"unknown policy {name!r}; {hint}known: {', '.join(known) or '(none)'} "
                 "(or a path to a saved model or run folder)"
@@ -381,18 +378,7 @@ def _worker_init(parent: int | None = None) -> None:
             target=_exit_with_parent, args=(parent,), name="parent-watchdog", daemon=True
         ).start()
     # the pool parallelises over jobs: one thread each keeps two workers on two cores
-    with contextlib.suppress(Exception):
-        import numba
-
-        from alkyl_gym import _kernels
-
-        _kernels.prepare_parallel()  # before numba loads its OpenMP runtime
-
-        numba.set_num_threads(1)
-    with contextlib.suppress(Exception):
-        import torch
-
-        torch.set_num_threads(1)
+    pin_threads(1, 1)
 
 
 def _rollout(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> tuple[Any, Any]:
@@ -728,38 +714,13 @@ def aggregate(
 # ------------------------------------------------------------------------------ the record
 
 
-def _git(*args: str) -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", *args],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip()
-
-
-def _versions() -> dict[str, str | None]:
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for pkg in ("alkyl_gym", "numpy", "scipy", "numba", "gymnasium", "stable_baselines3", "torch"):
-        try:
-            out[pkg] = metadata.version(pkg.replace("_", "-"))
-        except metadata.PackageNotFoundError:
-            out[pkg] = None
-    return out
-
-
 def _meta(
     p: Plan, results: list[JobResult], wall_s: float, started: datetime | None
 ) -> dict[str, Any]:
     import alkyl_gym
     from alkyl_gym.env import EnvConfig
 
-    dirty = _git("status", "--porcelain", "--untracked-files=no")
+    dirty = modified_files()
     first: dict[str, JobResult] = {}
     for res in results:
         first.setdefault(res.policy, res)
@@ -798,7 +759,7 @@ def _meta(
         },
         "integrator_failures": failures,
         "skipped_seeds": skipped,
-        "git_commit": _git("rev-parse", "HEAD"),
+        "git_commit": git_commit(),
         "git_dirty": None if dirty is None else bool(dirty),
         "started_utc": None if started is None else started.isoformat(timespec="seconds"),
         "wall_time_s": round(wall_s, 2) if math.isfinite(wall_s) else None,
@@ -806,7 +767,7 @@ def _meta(
         "command": " ".join(sys.argv),
         "platform": platform.platform(),
         "cpu_count": os.cpu_count(),
-        "versions": _versions(),
+        "versions": versions(),
     }
 
 
@@ -1110,29 +1071,10 @@ def to_markdown(lb: Leaderboard) -> str:
     return "\n".join(lines)
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.bool_, bool)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return x if math.isfinite(x) else None
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if x is None or isinstance(x, (str, int)):
-        return x
-    return str(x)
-
-
 def to_json(lb: Leaderboard) -> str:
     """``leaderboard.json``: ``{"meta": ..., "columns": [...], "rows": [...]}``; NaN is ``null``."""
     doc = {"meta": lb.meta, "columns": list(COLUMNS), "rows": lb.rows}
-    return json.dumps(_jsonable(doc), indent=1, allow_nan=False) + "\n"
+    return json.dumps(jsonable(doc), indent=1, allow_nan=False) + "\n"
 
 
 def to_csv(lb: Leaderboard) -> str:

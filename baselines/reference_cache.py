@@ -49,6 +49,7 @@ import numpy as np
 
 from alkyl_gym import ENV_ID  # the env version the results were computed on: part of every key
 from alkyl_gym.env import EnvConfig
+from alkyl_gym.provenance import git_commit, versions
 from alkyl_gym.scenarios import Scenario
 
 #: Test seeds per family in the cache: the first ``CACHE_EPISODES`` of the leaderboard's seeds.
@@ -159,8 +160,6 @@ def _read(path: Path) -> dict[str, Any]:
 
 def _write(path: Path, ref: Reference, label: str, entries: Mapping[str, Any]) -> None:
     """Write atomically (a temporary file, then ``os.replace``), with the provenance."""
-    from alkyl_gym.leaderboard import _git, _versions
-
     path.parent.mkdir(parents=True, exist_ok=True)
     doc = {
         "format": FORMAT,
@@ -173,8 +172,8 @@ def _write(path: Path, ref: Reference, label: str, entries: Mapping[str, Any]) -
         "env_version": env_version(),
         "provenance": {
             "written_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "git_commit": _git("rev-parse", "HEAD"),
-            "versions": _versions(),
+            "git_commit": git_commit(),
+            "versions": versions(),
             "command": "python -m baselines.reference_cache",
         },
         "entries": dict(sorted(entries.items())),

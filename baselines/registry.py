@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import difflib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -10,6 +9,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from alkyl_gym._util import close_match
 from baselines.controllers import (
     BaselinePolicy,
     ConstantCoolant,
@@ -185,7 +185,7 @@ def make_policy(name: str, env: Any = None, **overrides: Any) -> BaselinePolicy:
     """
     entry = POLICIES.get(name)
     if entry is None:
-        close = difflib.get_close_matches(str(name), POLICIES, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        close = close_match(name, POLICIES)
+        hint = f"; did you mean {close!r}?" if close else ""
         raise ValueError(f"unknown baseline {name!r}; known: {', '.join(POLICIES)}{hint}")
     return entry.factory(env, **overrides)

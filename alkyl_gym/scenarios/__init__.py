@@ -15,9 +15,9 @@ See ``docs/scenarios.md`` for the families and the file format.
 
 from __future__ import annotations
 
-import difflib
 from pathlib import Path
 
+from alkyl_gym._util import close_match
 from alkyl_gym.scenarios.builtin import FAMILY_SPLITS, SCENARIO_FAMILIES
 from alkyl_gym.scenarios.distributions import (
     Dist,
@@ -94,14 +94,14 @@ def resolve_scenario(spec: str | Path | Scenario | None = None, split: str = "tr
         name, split = name.split("/", 1)
     if name not in SCENARIO_FAMILIES:
         known = list(SCENARIO_FAMILIES)
-        close = difflib.get_close_matches(name, known, n=1)
-        hint = f"did you mean {close[0]!r}? " if close else ""
+        close = close_match(name, known)
+        hint = f"did you mean {close!r}? " if close else ""
         raise ValueError(
             f"unknown scenario {spec!r}; {hint}known: {', '.join(known)} "
             f"(or a Scenario, or a path ending {'/'.join(FILE_SUFFIXES)})"
         )
     if split not in FAMILY_SPLITS:
-        close = difflib.get_close_matches(str(split), FAMILY_SPLITS, n=1)
-        hint = f"did you mean {close[0]!r}? " if close else ""
+        close = close_match(split, FAMILY_SPLITS)
+        hint = f"did you mean {close!r}? " if close else ""
         raise ValueError(f"unknown split {split!r}; {hint}known: {', '.join(FAMILY_SPLITS)}")
     return SCENARIO_FAMILIES[name][split]

@@ -33,6 +33,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from alkyl_gym._util import close_match
 from alkyl_gym.scenarios.distributions import Dist, Fixed, Uniform, as_dist, check_support
 
 ABSOLUTE_TARGETS = ("T_in", "setpoint")
@@ -59,10 +60,8 @@ def step_interval(t0: float, dt: float) -> int:
 
 def _check_target(path: str, target: object) -> str:
     if target not in TARGETS:
-        import difflib
-
-        close = difflib.get_close_matches(str(target), TARGETS, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        close = close_match(target, TARGETS)
+        hint = f" (did you mean {close!r}?)" if close else ""
         raise ValueError(
             f"`{path}.target` must be one of {', '.join(TARGETS)}, got {target!r}{hint}"
         )

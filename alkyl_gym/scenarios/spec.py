@@ -9,7 +9,6 @@ the :class:`~alkyl_gym.episode.Episode` from that dict alone, with no randomness
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -21,6 +20,7 @@ import numpy as np
 import yaml
 
 from alkyl_gym import yaml_io
+from alkyl_gym._util import close_match
 from alkyl_gym.episode import Episode
 from alkyl_gym.kinetics import N_REACTIONS
 from alkyl_gym.params import (
@@ -65,9 +65,8 @@ _SCALAR_PARAMS = tuple(
 
 
 def _suggest(word: str, options: Sequence[str]) -> str:
-    close = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
-    close = close or [o for o in options if word and o.startswith(word)][:1]
-    return f" (did you mean {close[0]!r}?)" if close else ""
+    close = close_match(word, options, prefix=True)
+    return f" (did you mean {close!r}?)" if close else ""
 
 
 def _check_keys(path: str, spec: Mapping[str, Any], allowed: Sequence[str]) -> None:
