@@ -59,7 +59,7 @@ for _id, _kwargs in ((ENV_ID, {}), (ENV_ID_V0, {"penalty": "edge"})):
         _gym.register(
             id=_id,
             entry_point="alkyl_gym.env:AlkylationEnv",
-            vector_entry_point="alkyl_gym.env:AlkylationVectorEnv",
+            vector_entry_point="alkyl_gym.vector:AlkylationVectorEnv",
             kwargs=_kwargs,
             # no max_episode_steps: the env truncates at its own episode_length / dt (360 steps
             # by default), which a fixed TimeLimit would contradict for any other dt or length

@@ -642,3 +642,37 @@ def test_info_carries_the_true_plant_parameters() -> None:
     _, vinfo = venv.reset(seed=0)
     assert vinfo["params"].shape == (2, N_PARAMS)
     assert not np.array_equal(vinfo["params"][0], vinfo["params"][1])  # drawn per episode
+
+
+def test_record_columns_are_named_by_their_keys() -> None:
+    """The kernels write the info record by named column: each name is its key's index, and a
+    step's info holds, under each key, the quantity that key means."""
+    from alkyl_gym import plant
+    from alkyl_gym.kinetics import T_INDEX
+    from alkyl_gym.model import heat_generation
+
+    for key in plant.REC_KEYS:
+        assert getattr(plant, f"R_{key.upper()}") == plant.REC_KEYS.index(key), key
+    flags = [plant.R_TERMINATED, plant.R_FAILED, plant.R_STATUS]
+    assert flags == list(range(len(plant.REC_KEYS), plant.N_REC))
+    env = AlkylationEnv(scenario="nominal")
+    cfg = env.config
+    _, info0 = env.reset(seed=3)
+    obs, reward, terminated, truncated, info = env.step(np.array([2.0], dtype=np.float32))
+    assert not (terminated or truncated)
+    view = decode_observation(obs, cfg)
+    assert info["temperature"] == info["state"][T_INDEX]
+    assert info["time"] == cfg.dt
+    assert info["setpoint"] == pytest.approx(view.setpoint[0], abs=1e-4)
+    assert info["measurement"] == pytest.approx(view.measurement[0], abs=1e-4)
+    assert info["coolant_requested"] == pytest.approx(cfg.u_mid + 2.0 * cfg.u_half)
+    assert info["saturated"] is True
+    assert info["coolant_command"] == cfg.u_high  # nominal: no rate limit
+    assert info["coolant_command"] == pytest.approx(view.last_coolant[0], abs=1e-4)
+    params = ReactorParams.from_packed(info["params"])
+    assert info["heat_generation"] == pytest.approx(heat_generation(info["state"], params))
+    move = info["coolant_command"] - info0["coolant_command"]
+    assert info["isc"] == pytest.approx(cfg.rho * move**2 * cfg.dt)
+    assert info["isec"] == pytest.approx(info["ise"] + info["isc"])
+    assert info["ise"] > 0.0 and info["penalty"] == 0.0
+    assert reward == pytest.approx(-info["isec"] / cfg.reward_scale)

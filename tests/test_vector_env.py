@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import alkyl_gym  # noqa: F401  (registers Alkylation-v1)
-from alkyl_gym import env as env_module
+from alkyl_gym import plant as plant_module
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig
 from alkyl_gym.episode import Episode
 from alkyl_gym.integrator import SolverOptions
@@ -89,13 +89,13 @@ def test_make_vec_steps_all_reactors_in_one_batched_call(monkeypatch) -> None:
     obs, info = vec.reset(seed=0)
     assert obs.shape == (n, 3) and obs.dtype == np.float32
     calls = []
-    batched = env_module._step_plants_parallel
+    batched = plant_module._step_plants_parallel
 
     def counting(*args):
         calls.append(args[1].shape[0])
         return batched(*args)
 
-    monkeypatch.setattr(env_module, "_step_plants_parallel", counting)
+    monkeypatch.setattr(plant_module, "_step_plants_parallel", counting)
     for _ in range(3):
         obs, rew, term, trunc, info = vec.step(vec.action_space.sample())
     assert calls == [n, n, n]
