@@ -20,6 +20,15 @@ from pathlib import Path
 from alkyl_gym import leaderboard
 from alkyl_gym.signals import sigterm_as_interrupt
 
+#: Where the leaderboard's policies come from (entry strings of functions that register them):
+#: the classical baselines, the cached references (the clairvoyant bound, the NMPC rows) and the
+#: shipped agents (which need the ``agents`` extra: skipped with a note without it).
+PROVIDERS = (
+    "baselines.registry:register_all",
+    "agents:register_shipped",
+    "baselines.references:register_references",
+)
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -60,6 +69,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def register_policies(providers: tuple[str, ...] = PROVIDERS) -> None:
+    """Register the leaderboard's policies; a provider whose extra is not installed is skipped
+    with a note on stderr."""
+    for entry in providers:
+        try:
+            leaderboard.use_providers([entry])
+        except ImportError as err:
+            print(
+                f"evaluate.py: skipping {entry} ({err}); pip install -e '.[all]'", file=sys.stderr
+            )
+
+
 def _model_loaded(path: str) -> str:
     """Which model file an agent's path means, in words (agents.policy.model_files decides)."""
     try:
@@ -96,6 +117,7 @@ def _main(argv: list[str] | None) -> int:
         parser.error(f"--out {str(out)!r} is a file: give a folder (it is created if missing)")
     if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
         parser.error(f"--out {str(out)!r} is not writable")
+    register_policies()
     try:
         plan = leaderboard.plan(args.policies, args.scenarios, args.episodes, quick=args.quick)
     except (ValueError, FileNotFoundError, TypeError) as err:

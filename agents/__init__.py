@@ -34,4 +34,22 @@ def shipped_agents() -> dict[str, Path]:
     return {str(name): TRAINED_DIR / str(entry["path"]) for name, entry in agents.items()}
 
 
-__all__ = ["TRAINED_DIR", "AgentPolicy", "load_policy", "read_run_config", "shipped_agents"]
+def register_shipped() -> None:
+    """Register the shipped agents with the leaderboard, and :func:`load_policy` as the loader
+    of a model path given on the command line (the provider ``evaluate.py`` names:
+    ``"agents:register_shipped"``)."""
+    from alkyl_gym.leaderboard import register_agent_loader, register_policy
+
+    register_agent_loader("agents:load_policy")
+    for name, run in shipped_agents().items():
+        register_policy(name, "agents:load_policy", kind="agent", path=run)
+
+
+__all__ = [
+    "TRAINED_DIR",
+    "AgentPolicy",
+    "load_policy",
+    "read_run_config",
+    "register_shipped",
+    "shipped_agents",
+]

@@ -4,14 +4,17 @@
 - :func:`close_match`: the "did you mean ...?" candidate of an unknown name.
 - :func:`jsonable`: a nested result (numpy scalars and arrays, tuples, NaN) as plain JSON values.
 - :func:`pin_threads`: one numba (and torch) thread per process, for a pool over two cores.
+- :func:`require`: an optional dependency, or a one-line error naming the extra to install.
 """
 
 from __future__ import annotations
 
 import contextlib
 import difflib
+import importlib
 import math
 from collections.abc import Iterable
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -76,3 +79,20 @@ def pin_threads(numba_threads: int = 1, torch_threads: int | None = 1) -> None:
             import torch
 
             torch.set_num_threads(int(torch_threads))
+
+
+def require(module: str, extra: str, feature: str) -> ModuleType:
+    """Import the optional dependency ``module`` that ``feature`` needs.
+
+    Raises:
+        ImportError: ``module`` is not installed, naming the extra that installs it.
+    """
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as err:
+        if err.name != module.split(".")[0]:
+            raise
+        raise ImportError(
+            f"{feature} needs {module}, which is not installed: pip install 'alkyl_gym[{extra}]' "
+            f"(from a checkout: pip install -e '.[{extra}]')"
+        ) from None

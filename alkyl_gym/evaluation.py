@@ -165,3 +165,37 @@ def rollout(
         scenario=scenario_name,
         scenario_values=scenario_values,
     )
+
+
+class Playback:
+    """An SB3-style policy that plays fixed coolant sequences back, one row per sub-env: how a
+    cached reference runs through the leaderboard's rollout (and gets every metric).
+
+    Args:
+        coolant: one sequence of requests [K] per episode (all of the episode's length).
+        config: the env's config (for the action units).
+    """
+
+    def __init__(
+        self, coolant: Sequence[Sequence[float]] | Sequence[np.ndarray], config: EnvConfig
+    ) -> None:
+        self.coolant = np.asarray(coolant, dtype=np.float64)
+        if self.coolant.ndim != 2 or self.coolant.shape[1] != config.n_steps:
+            raise ValueError(
+                f"`coolant` must be (episodes, {config.n_steps}), got {self.coolant.shape}"
+            )
+        self.config = config
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, int]:
+        t = 0 if state is None else int(state)
+        n = np.atleast_2d(observation).shape[0]
+        if n != self.coolant.shape[0]:
+            raise ValueError(f"{self.coolant.shape[0]} sequences for {n} observations")
+        u = self.coolant[:, min(t, self.config.n_steps - 1)]
+        return self.config.coolant_to_action(u), t + 1

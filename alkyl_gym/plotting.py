@@ -6,14 +6,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from alkyl_gym._util import require
+
 if TYPE_CHECKING:
     from alkyl_gym.env import EnvConfig
 
 
 def _figure(width: float = 6.4, height: float = 4.0):
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
+    # a bare Figure drawn on its own Agg canvas: pyplot's state and the user's backend untouched
+    require("matplotlib", "plots", "render()")
     from matplotlib.figure import Figure
 
     return Figure(figsize=(width, height), dpi=100)

@@ -220,12 +220,11 @@ def paper_eq8(Kc: float = -0.02, L: float = 0.5, params: ReactorParams = DEFAULT
 
 # --- sampled time --------------------------------------------------------------------------
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation ``(e^{A dt}, ∫_0^dt e^{A s} ds B)``."""
+    """Exact zero-order-hold discretisation ``(e^{A dt}, ∫_0^dt e^{A s} ds B)``
+    (``scipy.signal.cont2discrete``'s ``"zoh"``)."""
     n, m = A.shape[0], B.shape[1]
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = A, B
-    E = scipy.linalg.expm(M * dt)
-    return E[:n, :n], E[:n, n:]
+    Ad, Bd, *_ = scipy.signal.cont2discrete((A, B, np.eye(n), np.zeros((n, m))), dt, method="zoh")
+    return Ad, Bd
 
 
 def sampled_observer(

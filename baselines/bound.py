@@ -31,6 +31,10 @@ The reported ``isec`` is the replay of the returned sequence through ``Alkylatio
 (``action_units="kelvin"``); ``solver["objective"]`` is the NLP's value and
 ``solver["replay_rel_gap"]`` their relative difference.
 
+Over 400 lines: the NLP's construction, its scaling, the warm starts and the replay that
+checks it are one method, each part sized by the others; a split would pass the same
+discretisation and scaling tables between modules.
+
 Command line::
 
     python -m baselines.bound --scenario nominal --split test --seeds 10000000 10000001 --out b.json
@@ -660,9 +664,11 @@ def comparison_figure(
     """PNG of ``policies``' trajectories beside the optimum on one test episode (the bound from
     the reference cache, computed if missing), and every trajectory's ISEC."""
     from alkyl_gym import leaderboard as lb
-    from alkyl_gym import leaderboard_plots as plots
+    from alkyl_gym.leaderboard import plots
     from baselines import reference_cache as rc
+    from baselines.registry import register_all
 
+    register_all()
     res = rc.lookup(reference(), scenario, [int(seed)])[int(seed)]
     if "skipped" in res:
         raise ValueError(f"seed {seed} of {scenario}: {res['skipped']}")

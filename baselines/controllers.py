@@ -8,6 +8,9 @@ batch of observations from a vector env is handled at once) and returns the acti
 units (:meth:`EnvConfig.coolant_to_action`). Requests beyond the coolant bounds are returned as
 they are: the env saturates them, and the observation's ``last_coolant`` reports what was applied.
 
+Over 400 lines: four small controllers and the step test that tunes them, sharing one
+observation decoding and one state layout; each class is short.
+
 Timing (all controllers): at step ``k`` the observation holds ``y_k`` (the sample at ``t_k``) and
 the coolant applied over ``[t_{k-1}, t_k]``; the action chosen is applied over ``[t_k, t_{k+1}]``.
 """

@@ -21,7 +21,7 @@ leaderboard plays them back through the same rollout as every policy (:class:`Pl
 every metric. For a closed-loop policy (the NMPC of issue 12) that is the ``coolant_command``
 trace of its own run: the env is deterministic given the seed, so the playback reproduces the
 run exactly. A slow policy becomes a leaderboard row by offering ``NAME`` and ``reference()``
-in its module (see :func:`known_references`).
+in its module (see :func:`baselines.references.known_references`).
 
 Build the shipped data (one core, about 20 min for the bound)::
 
@@ -30,10 +30,8 @@ Build the shipped data (one core, about 20 min for the bound)::
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import hashlib
-import importlib
 import json
 import math
 import os
@@ -45,10 +43,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from alkyl_gym import ENV_ID  # the env version the results were computed on: part of every key
-from alkyl_gym.env import EnvConfig
 from alkyl_gym.provenance import git_commit, versions
 from alkyl_gym.scenarios import Scenario
 
@@ -262,92 +257,9 @@ def unsolved(result: Mapping[str, Any]) -> str | None:
     return None if why is None else str(why)
 
 
-class Playback:
-    """An SB3-style policy that plays fixed coolant sequences back, one row per sub-env: how a
-    cached reference runs through the leaderboard's rollout (and gets every metric).
-
-    Args:
-        coolant: one sequence of requests [K] per episode (all of the episode's length).
-        config: the env's config (for the action units).
-    """
-
-    def __init__(self, coolant: Sequence[Sequence[float]], config: EnvConfig) -> None:
-        self.coolant = np.asarray(coolant, dtype=np.float64)
-        if self.coolant.ndim != 2 or self.coolant.shape[1] != config.n_steps:
-            raise ValueError(
-                f"`coolant` must be (episodes, {config.n_steps}), got {self.coolant.shape}"
-            )
-        self.config = config
-
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, int]:
-        t = 0 if state is None else int(state)
-        n = np.atleast_2d(observation).shape[0]
-        if n != self.coolant.shape[0]:
-            raise ValueError(f"{self.coolant.shape[0]} sequences for {n} observations")
-        u = self.coolant[:, min(t, self.config.n_steps - 1)]
-        return self.config.coolant_to_action(u), t + 1
-
-
-# ------------------------------------------------------------------------------ references
-
-
-def known_references() -> dict[str, Callable[[], Reference]]:
-    """Every reference by name (factories: building one may import CasADi)."""
-    from baselines import bound
-
-    refs: dict[str, Callable[[], Reference]] = {bound.NAME: bound.reference}
-    with contextlib.suppress(ImportError, AttributeError):
-        # issue 12: a slow policy scored through the same cache, if it offers a reference
-        nmpc = importlib.import_module("baselines.nmpc")
-        refs.update(getattr(nmpc, "REFERENCES", {nmpc.NAME: nmpc.reference}))
-    return refs
-
-
-def get_reference(name: str) -> Reference:
-    known = known_references()
-    if name not in known:
-        raise ValueError(f"unknown reference {name!r}; known: {', '.join(known)}")
-    return known[name]()
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    from alkyl_gym.scenarios import SCENARIO_FAMILIES
-
-    ap = argparse.ArgumentParser(
-        prog="python -m baselines.reference_cache",
-        description="Compute (or complete) the cache of an expensive per-episode reference.",
-    )
-    ap.add_argument("--reference", default="clairvoyant")
-    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIO_FAMILIES))
-    ap.add_argument(
-        "--episodes", type=int, default=None, help="seeds per family (default: the cache's)"
-    )
-    ap.add_argument(
-        "--shipped", action="store_true", help=f"write into the shipped data ({SHIPPED_DIR})"
-    )
-    args = ap.parse_args(argv)
-    try:
-        ref = get_reference(args.reference)
-        if args.episodes is not None:
-            cache_seeds(args.episodes)  # checks it
-    except ValueError as err:
-        ap.error(str(err))
-    for scen in args.scenarios:
-        seeds = cache_seeds(args.episodes, scen)
-        res = lookup(ref, scen, seeds, write_to=SHIPPED_DIR if args.shipped else None)
-        done = isec_by_seed(res)
-        print(f"{ref.name} {scen}: {len(done)} episodes, {len(res) - len(done)} unsolved")
-        for s, r in res.items():
-            if unsolved(r):
-                print(f"  seed {s}: {unsolved(r)}")
-    return 0
-
-
 if __name__ == "__main__":
+    # the command line lives with the list of references (baselines/references.py), which
+    # imports this module: ``python -m baselines.reference_cache`` is kept as its old name
+    from baselines.references import main
+
     raise SystemExit(main())

@@ -189,3 +189,19 @@ def make_policy(name: str, env: Any = None, **overrides: Any) -> BaselinePolicy:
         hint = f"; did you mean {close!r}?" if close else ""
         raise ValueError(f"unknown baseline {name!r}; known: {', '.join(POLICIES)}{hint}")
     return entry.factory(env, **overrides)
+
+
+def register_all() -> None:
+    """Register every baseline with the leaderboard (the provider ``evaluate.py`` names:
+    ``"baselines.registry:register_all"``), each built by :func:`make_policy` in the worker."""
+    from alkyl_gym.leaderboard import register_policy
+
+    for name, entry in POLICIES.items():
+        register_policy(
+            name,
+            "baselines.registry:make_policy",
+            kwargs={"name": name},
+            privileged=entry.privileged,
+            expensive=entry.expensive,
+            description=entry.description,
+        )

@@ -17,8 +17,6 @@ from pathlib import Path
 from typing import cast
 
 import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -238,6 +236,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("docs/figures"))
     args = parser.parse_args(argv)
+    matplotlib.use("Agg")  # files only; set when the script runs, not when it is imported
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     eta_nom = nominal_heat_generation(DEFAULT_PARAMS)

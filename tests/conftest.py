@@ -27,6 +27,14 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(skip)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _leaderboard_policies() -> None:
+    """The policies ``evaluate.py`` registers with the leaderboard (the library knows none)."""
+    import evaluate
+
+    evaluate.register_policies()
+
+
 @pytest.fixture(scope="session")
 def nominal_state() -> np.ndarray:
     """The steady state (21,) at the nominal coolant and the default parameters (read-only)."""

@@ -158,3 +158,22 @@ def test_sampled_loop_predicts_env() -> None:
     early1 = np.abs(T1[:, :100] - 283.0).max(axis=1)
     late1 = np.abs(T1[:, -100:] - 283.0).max(axis=1)
     assert np.all(late1 < 1e-3 * early1)  # at dt = 1 s all settle
+
+
+def test_zoh_is_the_exact_discretisation() -> None:
+    """``zoh`` (scipy's cont2discrete) against the closed form of a first-order lag and against
+    the block-matrix exponential it replaced, on the observer's own matrices."""
+    import scipy.linalg
+
+    a, b, dt = 0.03, 2.0, 10.0
+    Ad, Bd = an.zoh(np.array([[-a]]), np.array([[b]]), dt)
+    assert Ad[0, 0] == pytest.approx(np.exp(-a * dt), rel=1e-13)
+    assert Bd[0, 0] == pytest.approx(b * (1 - np.exp(-a * dt)) / a, rel=1e-13)
+    A0, B0, _, _ = an.open_observer_ss(0.5, DEFAULT_PARAMS)
+    n, m = A0.shape[0], B0.shape[1]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A0, B0
+    E = scipy.linalg.expm(M * dt)
+    Phi, Gam = an.zoh(A0, B0, dt)
+    np.testing.assert_allclose(Phi, E[:n, :n], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(Gam, E[:n, n:], rtol=1e-12, atol=1e-15)

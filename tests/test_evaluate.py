@@ -216,7 +216,9 @@ def test_write_is_atomic(tmp_path, monkeypatch):
     assert set(before) == set(lb.FILES)
     assert oct((tmp_path / "leaderboard.md").stat().st_mode & 0o777) != "0o600"
 
-    real_stage = lb._stage
+    from alkyl_gym.leaderboard import io as lb_io
+
+    real_stage = lb_io._stage
 
     def interrupted(path, data, staged):
         if path.name == "leaderboard.csv":  # half the file, then the run is interrupted
@@ -224,30 +226,33 @@ def test_write_is_atomic(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real_stage(path, data, staged)
 
-    monkeypatch.setattr(lb, "_stage", interrupted)
+    monkeypatch.setattr(lb_io, "_stage", interrupted)
     with pytest.raises(KeyboardInterrupt):
         lb.write(new, tmp_path, plots=False)
     after = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     assert after == before  # nothing replaced, no temporary file left behind
 
-    monkeypatch.setattr(lb, "_stage", real_stage)
+    monkeypatch.setattr(lb_io, "_stage", real_stage)
     lb.write(new, tmp_path, plots=False)
     assert (tmp_path / "leaderboard.md").read_bytes() != before["leaderboard.md"]
     assert sorted(os.listdir(tmp_path)) == sorted(lb.FILES)
 
 
 def test_unstartable_seeds_are_skipped_and_reported(monkeypatch):
+    from alkyl_gym.leaderboard import runner
     from alkyl_gym.model import SteadyStateError
 
-    real = lb._rollout
+    real = runner._rollout
 
     def rollout(spec, scenario, seeds):
         if 13 in seeds:  # as the env does when no steady state holds the drawn start
             raise SteadyStateError("no physical steady state holds T=999 K")
         return real(spec, scenario, seeds)
 
-    monkeypatch.setattr(lb, "_rollout", rollout)
-    monkeypatch.setattr(lb, "unstartable_seeds", lambda scenario, seeds: {13: "no steady state"})
+    monkeypatch.setattr(runner, "_rollout", rollout)
+    monkeypatch.setattr(
+        runner, "unstartable_seeds", lambda scenario, seeds: {13: "no steady state"}
+    )
     res = lb.run_job(lb.PolicySpec("constant", "baseline"), "nominal", [1, 13, 2])
     assert res.seeds == [1, 2] and res.skipped == {13: "no steady state"}
     assert res.metrics["isec"].shape == (2,)
@@ -359,7 +364,9 @@ def test_scenario_file_in_a_folder_is_named_by_its_scenario(tmp_path, capsys):
 def test_scenario_names_are_sanitised_and_unique(tmp_path):
     a = _scenario_file(tmp_path / "a", "load")  # the name of a built-in family
     b = _scenario_file(tmp_path / "b", "'..x y*'")
-    sources = lb._scenario_sources(["load", str(a), str(b), "nominal/train"])
+    from alkyl_gym.leaderboard.planning import _scenario_sources
+
+    sources = _scenario_sources(["load", str(a), str(b), "nominal/train"])
     assert sources == {
         "load": "load",
         "load_2": str(a),
@@ -370,12 +377,12 @@ def test_scenario_names_are_sanitised_and_unique(tmp_path):
 
 
 def test_a_failed_write_keeps_the_results(tmp_path, capsys, monkeypatch):
-    from alkyl_gym import leaderboard_plots
+    from alkyl_gym.leaderboard import plots
 
     def broken(board):
         raise OSError("disk full")
 
-    monkeypatch.setattr(leaderboard_plots, "render_all", broken)
+    monkeypatch.setattr(plots, "render_all", broken)
     argv = ["--policies", "constant", "--scenarios", "nominal", "--episodes", "1", "--workers", "1"]
     assert evaluate.main([*argv, "--no-progress", "--out", str(tmp_path / "out")]) == 1
     captured = capsys.readouterr()

@@ -249,7 +249,9 @@ def test_cached_row_replays_the_live_rollout(tmp_path, monkeypatch):
     np.testing.assert_allclose(cached.metrics["iae"], live.metrics["iae"], rtol=1e-9)
     assert list(tmp_path.glob("nmpc_nominal.json"))
     assert not cached.privileged
-    assert rc.get_reference("nmpc_oracle").privileged
+    from baselines.references import get_reference
+
+    assert get_reference("nmpc_oracle").privileged
 
 
 def test_default_leaderboard_scores_nmpc_from_the_cache():
@@ -264,9 +266,10 @@ def test_shipped_nmpc_cache_is_current():
     version (a change to any of them must come with a rebuilt cache)."""
     from alkyl_gym.scenarios import SCENARIO_FAMILIES
     from baselines import reference_cache as rc
+    from baselines.references import get_reference
 
     for name in ("nmpc", "nmpc_oracle"):
-        ref = rc.get_reference(name)
+        ref = get_reference(name)
         for fam in SCENARIO_FAMILIES:
             if not (rc.SHIPPED_DIR / f"{name}_{fam}.json").exists():
                 pytest.skip(f"no shipped cache for {name} on {fam}")

@@ -4,6 +4,9 @@ A scenario is drawn in two stages. :meth:`Scenario.draw` turns every distributio
 returns them as one JSON-ready dict (the episode's ``values``); :func:`episode_from_values` builds
 the :class:`~alkyl_gym.episode.Episode` from that dict alone, with no randomness. So
 ``Episode.values`` is complete by construction: an episode stored from ``info`` replays exactly.
+
+Over 400 lines because the spec, its validation with the path of every field, its file form and
+the draw are one concept: the fields' names and checks would otherwise be written twice.
 """
 
 from __future__ import annotations

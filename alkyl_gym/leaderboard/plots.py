@@ -13,10 +13,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from alkyl_gym._util import require
+from alkyl_gym.leaderboard.policies import BOUND, PAPER, REFERENCE
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from alkyl_gym.leaderboard import Leaderboard
+    from alkyl_gym.leaderboard.record import Leaderboard
 
 #: At most this many controllers overlaid in one trajectory panel (the best by ISEC, plus the
 #: reference and the paper's tuning, which are always shown).
@@ -25,6 +28,7 @@ U_BOUNDS = (263.15, 288.15)  # [K] the env's default coolant bounds
 
 
 def _figure(width: float, height: float) -> Figure:
+    require("matplotlib", "plots", "the leaderboard's figures (or pass --no-plots)")
     from matplotlib.figure import Figure
 
     return Figure(figsize=(width, height), dpi=110)
@@ -45,8 +49,6 @@ def _colors(lb: Leaderboard) -> dict[str, str]:
 
 
 def _traced_policies(lb: Leaderboard, scenario: str) -> list[str]:
-    from alkyl_gym.leaderboard import PAPER, REFERENCE
-
     ranked = [r["policy"] for r in lb.rows if r["scenario"] == scenario]
     keep = [p for p in (REFERENCE, PAPER) if p in ranked]
     for p in ranked:
@@ -61,8 +63,6 @@ def trajectory_figure(lb: Leaderboard, scenario: str) -> Figure:
     """T and coolant against time for several controllers on the first test seed of ``scenario``."""
     fig = _figure(7.5, 5.5)
     ax_t, ax_u = fig.subplots(2, 1, sharex=True)
-    from alkyl_gym.leaderboard import REFERENCE
-
     seed = None
     privileged = {r["policy"]: r["privileged"] for r in lb.rows if r["scenario"] == scenario}
     colors = _colors(lb)
@@ -102,8 +102,6 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
     """Mean ISEC / the observer-PI's with 95 % paired intervals, log scale: one panel per family,
     the policies in the same order in every panel."""
     from matplotlib.ticker import FuncFormatter
-
-    from alkyl_gym.leaderboard import BOUND, REFERENCE
 
     scenarios = list(lb.meta["scenarios"])
     policies = [p for p in lb.meta["policies"] if p != REFERENCE]

@@ -1,0 +1,111 @@
+"""What a leaderboard run runs: the scenario families (or scenario files) and seeds, checked,
+with the policies, as a :class:`Plan`."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from alkyl_gym.leaderboard.policies import PolicySpec, resolve_policies
+
+SPLIT = "test"
+#: Seeds per (policy, family) of the default run: about 70 s for the five baselines and two
+#: agents on two cores (a job is one batched rollout, so seeds are cheap); ``--episodes 2000``
+#: gives the full statistics (docs/leaderboard.md).
+DEFAULT_EPISODES = 300
+QUICK_EPISODES = 3
+QUICK_SCENARIOS = ("nominal", "load")
+
+
+def resolve_scenarios(names: Sequence[str] | None = None) -> list[str]:
+    """The scenario families ``names`` (all built-in families for ``None``), checked.
+
+    Raises:
+        ValueError: an unknown family, listing the known ones.
+        FileNotFoundError: a scenario file that does not exist.
+    """
+    return list(_scenario_sources(names))
+
+
+def scenario_name(name: str) -> str:
+    """``name`` as it may appear in a file name: letters, digits, ``_``, ``-`` and ``.`` only."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._-")
+    return safe or "scenario"
+
+
+def _scenario_sources(names: Sequence[str] | None) -> dict[str, str]:
+    """``{shown name: what the env is given}`` for ``names``: a family is shown as itself, a
+    scenario file by its ``name`` field, sanitised (:func:`scenario_name`) and made unique, so
+    that a path never ends up in a column or an output file name."""
+    from alkyl_gym.scenarios import FILE_SUFFIXES, SCENARIO_FAMILIES, resolve_scenario
+
+    if names is None:
+        return {name: name for name in SCENARIO_FAMILIES}
+    out: dict[str, str] = {}
+    for source in names:
+        if source in out.values():
+            continue
+        scen = resolve_scenario(source, split=SPLIT)
+        is_file = str(source).lower().endswith(FILE_SUFFIXES)
+        base = scenario_name(scen.name if is_file else str(source))
+        label, k = base, 1
+        while label in out or (label in SCENARIO_FAMILIES and label != source):
+            k += 1
+            label = f"{base}_{k}"
+        out[label] = source
+    return out
+
+
+def scenario_record(name: str) -> dict[str, Any]:
+    """The test split's full spec and a short hash of it, which changes whenever the spec does."""
+    from alkyl_gym.scenarios import resolve_scenario
+
+    spec = resolve_scenario(name, split=SPLIT).to_dict()
+    blob = json.dumps(spec, sort_keys=True, default=str).encode()
+    return {"sha256": hashlib.sha256(blob).hexdigest()[:16], "spec": spec}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What :func:`~alkyl_gym.leaderboard.runner.run` runs: every policy on every scenario's
+    test split, on ``seeds``."""
+
+    policies: tuple[PolicySpec, ...]
+    scenarios: tuple[str, ...]  # the names shown (a family, or a scenario file's name)
+    seeds: tuple[int, ...]
+    #: (shown name, path) of the scenarios read from a file
+    files: tuple[tuple[str, str], ...] = ()
+
+    def source(self, scenario: str) -> str:
+        """What the env is given for the scenario shown as ``scenario``: a family or a path."""
+        return dict(self.files).get(scenario, scenario)
+
+
+def plan(
+    policies: Sequence[str] | None = None,
+    scenarios: Sequence[str] | None = None,
+    episodes: int | None = None,
+    quick: bool = False,
+) -> Plan:
+    """A validated :class:`Plan`. ``quick``: few episodes of :data:`QUICK_SCENARIOS` unless given.
+
+    Raises:
+        ValueError: an unknown policy or scenario, a model that does not load, ``episodes < 1``.
+        FileNotFoundError: a model or scenario path that does not exist.
+    """
+    from alkyl_gym.scenarios import episode_seeds
+
+    if episodes is None:
+        episodes = QUICK_EPISODES if quick else DEFAULT_EPISODES
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"`episodes` must be a positive integer, got {episodes!r}")
+    if scenarios is None and quick:
+        scenarios = QUICK_SCENARIOS
+    scen = _scenario_sources(scenarios)
+    files = tuple((name, src) for name, src in scen.items() if name != src)
+    specs = resolve_policies(policies)
+    return Plan(tuple(specs), tuple(scen), tuple(episode_seeds(SPLIT, episodes)), files)

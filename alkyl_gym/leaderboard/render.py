@@ -1,0 +1,333 @@
+"""The leaderboard as text: ``leaderboard.md`` (who wins, the ratio matrix, a table per
+family), ``leaderboard.csv`` and ``leaderboard.json``."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from alkyl_gym._util import jsonable
+from alkyl_gym.leaderboard.policies import BOUND, PAPER, REFERENCE
+from alkyl_gym.leaderboard.record import COLUMNS, Leaderboard
+from alkyl_gym.metrics import paired_ratio
+
+# ------------------------------------------------------------------------------ rendering
+
+
+def _fmt(x: float, ratio: bool = False, like: float | None = None) -> str:
+    """``x`` to a precision set by its size (or by ``like``'s, so that an interval's bounds read
+    as its value does)."""
+    if x is None or not math.isfinite(x):
+        return "–"
+    ax = abs(x if like is None or not math.isfinite(like) else like)
+    if ratio:  # three decimals near 1, where wins and losses are decided
+        return f"{x:.3f}" if ax < 10 else f"{x:.1f}" if ax < 100 else f"{x:.0f}"
+    if ax >= 100:
+        return f"{x:,.0f}"
+    if ax >= 10:
+        return f"{x:.1f}"
+    return f"{x:.2f}"
+
+
+def _ci(row: dict[str, Any], metric: str, ratio: bool = False) -> str:
+    """``value [low, high]`` of ``metric``'s mean, or of its ratio to the reference."""
+    col = f"{metric}_ratio" if ratio else f"{metric}_mean"
+    low = f"{metric}_ratio_ci_low" if ratio else f"{metric}_ci_low"
+    high = f"{metric}_ratio_ci_high" if ratio else f"{metric}_ci_high"
+    v = row[col]
+    return f"{_fmt(v, ratio)} [{_fmt(row[low], ratio, v)}, {_fmt(row[high], ratio, v)}]"
+
+
+def _shown_path(path: str, root: str | None = None) -> str:
+    """``path`` relative to ``root`` (the application's folder; default the current one) when
+    it lies inside it (the table reads the same on every checkout)."""
+    base = Path.cwd() if root is None else Path(root)
+    try:
+        return str(Path(path).resolve().relative_to(base.resolve()))
+    except ValueError:
+        return path
+
+
+def _setting(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, dict):
+        return "(" + ", ".join(f"{k}={_setting(x)}" for k, x in v.items()) + ")"
+    return str(v)
+
+
+def _regret_ci(row: dict[str, Any]) -> str:
+    """``regret [low, high]`` of a row, ``–`` without a bound."""
+    v = row.get("regret_mean", float("nan"))
+    if v is None or not math.isfinite(v):
+        return "–"
+    return (
+        f"{_fmt(v)} [{_fmt(row['regret_ci_low'], like=v)}, {_fmt(row['regret_ci_high'], like=v)}]"
+    )
+
+
+def _headroom(row: dict[str, Any]) -> str:
+    """The share of the reference's headroom a row closes, in percent with its interval."""
+    v = row.get("headroom_closed", float("nan"))
+    if (
+        v is None
+        or not math.isfinite(v)
+        or row["policy"] == REFERENCE
+        or row["kind"] == "reference"
+    ):
+        return "–"
+    lo, hi = row["headroom_closed_ci_low"], row["headroom_closed_ci_high"]
+    return f"{100 * v:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _bound_note(lb: Leaderboard) -> list[str]:
+    """The paragraph on the bound and regret (empty without a bound row)."""
+    rows = [r for r in lb.rows if r["policy"] == BOUND]
+    if not rows:
+        return []
+    n = max(int(r["episodes"]) for r in rows)
+    # a family with fewer episodes: seeds the solver did not converge on (in the cache's record)
+    gaps = ", ".join(f"{r['scenario']} ({r['episodes']})" for r in rows if r["episodes"] < n)
+    return [
+        f"`{BOUND} †` is the least ISEC each episode admits: the coolant sequence optimised "
+        "knowing the true plant and every disturbance in advance (direct collocation + IPOPT, "
+        "`baselines/bound.py`), computed once for the first "
+        f"{n} test seeds of each family and cached (`baselines/data/`). **Regret** is a "
+        "controller's ISEC minus the bound, paired episode by episode on those seeds (95 % "
+        f"bootstrap interval); **headroom closed** is 1 − regret / {REFERENCE}'s regret (paired "
+        "interval): 0 % is the tuned observer-PI, 100 % the optimum."
+        + (f" Fewer solved episodes in the cache for: {gaps}." if gaps else ""),
+        "",
+    ]
+
+
+def _label(row: dict[str, Any]) -> str:
+    return f"{row['policy']} †" if row["privileged"] else row["policy"]
+
+
+def _verdict(lb: Leaderboard, scen: str) -> dict[str, Any]:
+    """The best agent on ``scen`` against the observer-PI: wins when the whole interval of the
+    paired ISEC ratio lies below 1, loses when it lies above, a tie otherwise."""
+    rows = [r for r in lb.rows if r["scenario"] == scen]
+    agents = [r for r in rows if r["kind"] == "agent"]
+    fair = [r for r in rows if not r["privileged"]]
+    best = min(fair, key=lambda r: r["isec_mean"]) if fair else None
+    out: dict[str, Any] = {"scenario": scen, "best": best, "agent": None, "verdict": None}
+    if not agents:
+        return out
+    agent = min(agents, key=lambda r: r["isec_mean"])
+    out["agent"] = agent
+    lo, hi = agent["isec_ratio_ci_low"], agent["isec_ratio_ci_high"]
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        out["verdict"] = "no reference"
+    elif hi < 1.0:
+        out["verdict"] = "RL wins"
+    elif lo > 1.0:
+        out["verdict"] = "RL loses"
+    else:
+        out["verdict"] = "tie"
+    paper = lb.per_episode.get((PAPER, scen))
+    if paper is not None:
+        est = paired_ratio(lb.per_episode[(agent["policy"], scen)]["isec"], paper["isec"])
+        out["vs_paper"] = est
+    return out
+
+
+def to_markdown(lb: Leaderboard) -> str:
+    """``leaderboard.md``: who wins per family, the ISEC ratio matrix and a table per family."""
+    m = lb.meta
+    scenarios = list(m["scenarios"])
+    seeds = m["seeds"]
+    lines = [
+        f"# Leaderboard: {m['env_id']}, test splits",
+        "",
+        f"{m['episodes']} episodes per policy and family (test seeds {seeds[0]}–{seeds[-1]}, the "
+        f"same for every policy), commit `{(m['git_commit'] or 'unknown')[:10]}`"
+        f"{' (with uncommitted changes)' if m['git_dirty'] else ''}, {m['started_utc'] or ''}, "
+        f"wall time {_fmt(m['wall_time_s'] or float('nan'))} s on {m['cpu_count']} cores.",
+        "",
+        "ISEC is the paper's index (∫ (T − T_ref)² dt + ρ Σ Δu² dt, plus the termination "
+        "penalty), lower is better. Intervals are 95 % bootstrap intervals over episodes; "
+        f"`× {REFERENCE}` is the ratio of mean ISEC to the tuned observer-PI on the same seeds "
+        "(paired bootstrap). † marks a privileged controller that reads the true state and heat "
+        "generation: a bound on what is reachable, not a competitor.",
+        "",
+        *_bound_note(lb),
+        "## Who wins",
+        "",
+    ]
+    has_agents = any(r["kind"] == "agent" for r in lb.rows)
+    if has_agents:
+        lines += [
+            f"| family | best RL agent | its ISEC | × {REFERENCE} | × {PAPER} | verdict | "
+            f"its regret | headroom closed | {REFERENCE}'s regret | best non-privileged |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+    else:
+        lines += [
+            f"| family | best non-privileged | its ISEC | × {REFERENCE} | its regret | "
+            f"headroom closed | {REFERENCE}'s regret |",
+            "|---|---|---|---|---|---|---|",
+        ]
+    sentences = []
+    for scen in scenarios:
+        v = _verdict(lb, scen)
+        best = v["best"]
+        best_txt = "–" if best is None else f"{best['policy']} ({_fmt(best['isec_mean'])})"
+        ref_row = next(
+            (r for r in lb.rows if r["scenario"] == scen and r["policy"] == REFERENCE), None
+        )
+        ref_regret = "–" if ref_row is None else _regret_ci(ref_row)
+        if not has_agents:
+            if best is not None:
+                lines.append(
+                    f"| {scen} | {best['policy']} | {_ci(best, 'isec')} | "
+                    f"{_ci(best, 'isec', True)} | {_regret_ci(best)} | {_headroom(best)} | "
+                    f"{ref_regret} |"
+                )
+            continue
+        a = v["agent"]
+        if a is None:
+            lines.append(
+                f"| {scen} | – | – | – | – | no agent | – | – | {ref_regret} | {best_txt} |"
+            )
+            continue
+        vp = v.get("vs_paper")
+        vp_txt = (
+            "–"
+            if vp is None
+            else f"{_fmt(vp.value, True)} [{_fmt(vp.ci_low, True, vp.value)}, "
+            f"{_fmt(vp.ci_high, True, vp.value)}]"
+        )
+        lines.append(
+            f"| {scen} | {a['policy']} | {_ci(a, 'isec')} | {_ci(a, 'isec', True)} | "
+            f"{vp_txt} | **{v['verdict']}** | {_regret_ci(a)} | {_headroom(a)} | {ref_regret} | "
+            f"{best_txt} |"
+        )
+        ref = next((r for r in lb.rows if r["scenario"] == scen and r["policy"] == REFERENCE), None)
+        ref_txt = "" if ref is None else f" against {_fmt(ref['isec_mean'])} for {REFERENCE}"
+        how = {
+            "RL wins": "RL wins",
+            "RL loses": "RL loses",
+            "tie": "no clear winner (the interval spans 1)",
+        }.get(v["verdict"], v["verdict"])
+        paper_txt = (
+            ""
+            if vp is None
+            else f" Against the paper's own tuning ({PAPER}) it scores {_fmt(vp.value, True)}× "
+            f"({_fmt(vp.ci_low, True, vp.value)}–{_fmt(vp.ci_high, True, vp.value)})."
+        )
+        sentences.append(
+            f"- **{scen}**: {how}. The best agent, {a['policy']}, scores ISEC "
+            f"{_fmt(a['isec_mean'])}{ref_txt}: {_fmt(a['isec_ratio'], True)}× "
+            f"(95 % CI {_fmt(a['isec_ratio_ci_low'], True, a['isec_ratio'])}–"
+            f"{_fmt(a['isec_ratio_ci_high'], True, a['isec_ratio'])})."
+            f"{paper_txt}"
+        )
+    if sentences:
+        lines += ["", *sentences]
+    if has_agents:
+        note = (
+            "The verdict compares the best agent on each family with the tuned observer-PI: RL "
+            "wins when the whole 95 % interval of the paired ISEC ratio lies below 1, loses when "
+            "it lies above 1. Picking the best of several agents on the test seeds flatters RL "
+            "slightly."
+        )
+    else:
+        note = "No RL agent took part in this run: the table names the best classical controller."
+    lines += [
+        "",
+        note,
+        "",
+        f"## ISEC relative to {REFERENCE} (lower is better)",
+        "",
+        "| policy | " + " | ".join(scenarios) + " |",
+        "|---|" + "---|" * len(scenarios),
+    ]
+    policies = list(dict.fromkeys(r["policy"] for r in lb.rows))
+    by_key = {(r["policy"], r["scenario"]): r for r in lb.rows}
+    for pol in policies:
+        cells = []
+        label = pol
+        for scen in scenarios:
+            r = by_key.get((pol, scen))
+            if r is None:
+                cells.append("–")
+                continue
+            label = _label(r)
+            cells.append(_ci(r, "isec", True))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "## Per family"]
+    for scen in scenarios:
+        rec = m["scenarios"][scen]
+        desc = rec["spec"].get("description", "")
+        lines += [
+            "",
+            f"### {scen}",
+            "",
+            *([desc, ""] if desc else []),
+            f"| # | policy | ISEC [K² s] | × {REFERENCE} | regret [K² s] | headroom closed | "
+            "IAE [K s] | max abs error [K] | time in ±1 K | settling [s] | saturated | terminated |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        rank = 0
+        for r in (r for r in lb.rows if r["scenario"] == scen):
+            if r["kind"] == "reference":  # on its own seed subset: not ranked
+                shown = f"– | {_label(r)} ({r['episodes']} episodes)"
+            else:
+                rank += 1
+                shown = f"{rank} | {_label(r)}"
+            lines.append(
+                f"| {shown} | {_ci(r, 'isec')} | {_ci(r, 'isec', True)} | "
+                f"{_regret_ci(r)} | {_headroom(r)} | "
+                f"{_fmt(r['iae_mean'])} | {_fmt(r['max_abs_error_mean'])} | "
+                f"{100 * r['time_in_band_mean']:.0f} % | {_fmt(r['settling_time_mean'])} | "
+                f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % |"
+            )
+    lines += ["", "## Controllers", "", "| policy | kind | settings |", "|---|---|---|"]
+    for name, rec in m["policies"].items():
+        kind = rec["kind"] + (", privileged †" if rec["privileged"] else "")
+        settings = ", ".join(f"{k}={_setting(v)}" for k, v in (rec["settings"] or {}).items())
+        if rec.get("path"):
+            settings = f"`{_shown_path(rec['path'], lb.root)}`" + (
+                f"; {settings}" if settings else ""
+            )
+        lines.append(f"| {name} | {kind} | {settings or '–'} |")
+    if m.get("skipped_seeds"):
+        lines += ["", "Seeds skipped for every policy (the env cannot start their episode):", ""]
+        lines += [
+            f"- {scen}: " + "; ".join(f"{seed} ({why})" for seed, why in seeds_.items())
+            for scen, seeds_ in m["skipped_seeds"].items()
+        ]
+    if m.get("integrator_failures"):
+        lines += ["", "Integrator failures (episodes cut short):", ""]
+        lines += [f"- {k}: {len(v)}× {v[0]}" for k, v in m["integrator_failures"].items()]
+    lines += [
+        "",
+        "Columns other than ISEC are episode means. Settling: the time after which |T − T_ref| "
+        "stays within 0.5 K (the episode length if it never does). Definitions: "
+        "`alkyl_gym/metrics.py`; the full record (seeds, scenario specs, controller settings, versions, commit): "
+        "`leaderboard.json`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def to_json(lb: Leaderboard) -> str:
+    """``leaderboard.json``: ``{"meta": ..., "columns": [...], "rows": [...]}``; NaN is ``null``."""
+    doc = {"meta": lb.meta, "columns": list(COLUMNS), "rows": lb.rows}
+    return json.dumps(jsonable(doc), indent=1, allow_nan=False) + "\n"
+
+
+def to_csv(lb: Leaderboard) -> str:
+    """``leaderboard.csv``: one row per (policy, scenario), the columns of :data:`COLUMNS`."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(COLUMNS), lineterminator="\n")
+    writer.writeheader()
+    for r in lb.rows:
+        writer.writerow({c: r[c] for c in COLUMNS})
+    return buf.getvalue()

@@ -1,0 +1,290 @@
+"""Running a :class:`~alkyl_gym.leaderboard.planning.Plan`: one job per (policy, scenario),
+each job one batched :func:`~alkyl_gym.evaluation.rollout` over all seeds, spread over a
+process pool (:func:`run_pool`), then :func:`~alkyl_gym.leaderboard.record.aggregate`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from alkyl_gym._util import pin_threads
+from alkyl_gym.evaluation import Playback
+from alkyl_gym.leaderboard.planning import SPLIT, Plan
+from alkyl_gym.leaderboard.policies import PolicySpec, make_policy, reference_episodes
+from alkyl_gym.leaderboard.record import JobResult, Leaderboard, aggregate
+
+DEFAULT_WORKERS = 2
+#: A job: a policy, the scenario the env is given (a family or a path), the seeds and the
+#: scenario's shown name.
+Job = tuple[PolicySpec, str, tuple[int, ...], str]
+
+
+#: How often a worker checks that the process that started it is still alive [s].
+WATCHDOG_PERIOD = 0.5
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Exit this process as soon as ``parent`` is gone (its children are re-parented then).
+
+    A killed ``evaluate.py`` (SIGKILL, or ``timeout``'s SIGTERM) runs no cleanup, and its
+    workers would go on running their jobs for minutes, blocked on a pipe nobody reads.
+    Polling ``getppid`` covers every way the parent dies, on every POSIX system.
+    """
+    while os.getppid() == parent:
+        time.sleep(WATCHDOG_PERIOD)
+    os._exit(1)
+
+
+def _worker_init(parent: int | None = None) -> None:
+    if parent is not None:
+        import threading
+
+        threading.Thread(
+            target=_exit_with_parent, args=(parent,), name="parent-watchdog", daemon=True
+        ).start()
+    # the pool parallelises over jobs: one thread each keeps two workers on two cores
+    pin_threads(1, 1)
+
+
+def _rollout(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> tuple[Any, Any]:
+    from alkyl_gym.env import AlkylationVectorEnv
+    from alkyl_gym.evaluation import rollout
+
+    env = AlkylationVectorEnv(num_envs=len(seeds), scenario=scenario, split=SPLIT)
+    policy = make_policy(spec, env)
+    return policy, rollout(policy, seeds=seeds, env=env)
+
+
+def unstartable_seeds(scenario: str, seeds: Sequence[int]) -> dict[int, str]:
+    """The seeds of ``scenario``'s test split whose episode the env cannot start (no steady
+    state holds the drawn initial temperature), with the reason."""
+    from alkyl_gym.env import AlkylationEnv
+    from alkyl_gym.model import SteadyStateError
+
+    env = AlkylationEnv(scenario=scenario, split=SPLIT)
+    bad: dict[int, str] = {}
+    for seed in seeds:
+        try:
+            env.reset(seed=int(seed))
+        except SteadyStateError as err:
+            bad[int(seed)] = str(err)
+    return bad
+
+
+def _describe(policy: Any) -> dict[str, Any]:
+    """A controller's settings: its ``describe()``, or an agent's algorithm and window."""
+    describe = getattr(policy, "describe", None)
+    if callable(describe):
+        return dict(describe())
+    out: dict[str, Any] = {}
+    model = getattr(policy, "model", None)
+    if model is not None:
+        out["algo"] = type(model).__name__
+    if hasattr(policy, "history"):
+        out["history"] = policy.history
+    return out
+
+
+def _example(result: Any, seed: int) -> dict[str, np.ndarray]:
+    """The first episode of a rollout as the trajectory figure draws it (t = 0 first)."""
+    n = int(result.length[0])
+    tr = result.traces
+    return {
+        "seed": np.asarray(seed),
+        "time": np.concatenate([[0.0], result.time[:n]]),
+        "temperature": np.concatenate([[result.initial_temperature[0]], tr["temperature"][0, :n]]),
+        "setpoint": np.concatenate([[tr["setpoint"][0, 0]], tr["setpoint"][0, :n]]),
+        "coolant": np.concatenate([[result.initial_coolant[0]], tr["coolant"][0, :n]]),
+    }
+
+
+def run_job(
+    spec: PolicySpec, scenario: str, seeds: Sequence[int], name: str | None = None
+) -> JobResult:
+    """Run ``spec`` on all ``seeds`` of ``scenario``'s test split in one batched rollout.
+
+    ``name`` is the scenario's name in the result (default ``scenario``, which may be a path).
+    Seeds the env cannot start are found (only when a reset fails), skipped and reported.
+    """
+    from alkyl_gym.metrics import episode_metrics
+    from alkyl_gym.model import SteadyStateError
+
+    start = time.perf_counter()
+    seeds = [int(s) for s in seeds]
+    skipped: dict[int, str] = {}
+    try:
+        if spec.kind == "reference":
+            return _reference_job(spec, scenario, seeds, start, name)
+        try:
+            policy, result = _rollout(spec, scenario, seeds)
+        except SteadyStateError:
+            skipped = unstartable_seeds(scenario, seeds)
+            kept = [s for s in seeds if s not in skipped]
+            if not skipped or not kept:
+                raise
+            policy, result = _rollout(spec, scenario, kept)
+    except Exception as err:
+        raise RuntimeError(
+            f"{spec.name} on {name or scenario}: {type(err).__name__}: {err}"
+        ) from err
+    example = _example(result, result.seeds[0])
+    return JobResult(
+        policy=spec.name,
+        kind=spec.kind,
+        scenario=name or scenario,
+        privileged=bool(getattr(policy, "uses_info", False)),
+        seeds=list(result.seeds),
+        metrics=episode_metrics(result),
+        example=example,
+        failures=[f for f in result.failure if f],
+        describe=_describe(policy),
+        wall_s=time.perf_counter() - start,
+        skipped=skipped,
+    )
+
+
+def _reference_job(
+    spec: PolicySpec, scenario: str, seeds: list[int], start: float, name: str | None = None
+) -> JobResult:
+    """A cached reference on the seeds of ``seeds`` that its cache covers: the stored coolant
+    sequences played back through the same rollout as every policy (all metrics), with the
+    stored ISEC (the float64 replay) in place of the float32 playback's."""
+    from alkyl_gym.env import AlkylationVectorEnv
+    from alkyl_gym.evaluation import rollout
+    from alkyl_gym.metrics import episode_metrics
+
+    ref = reference_episodes(spec, scenario, seeds)
+    unsolved = dict(ref.unsolved)
+    kept = [s for s in seeds if s in ref.coolant]
+    if not kept:
+        raise ValueError(f"{spec.name} on {scenario}: no cached episode solved: {unsolved}")
+    env = AlkylationVectorEnv(num_envs=len(kept), scenario=scenario, split=SPLIT)
+    policy = Playback([ref.coolant[s] for s in kept], env.config)
+    result = rollout(policy, seeds=kept, env=env)
+    metrics = episode_metrics(result)
+    metrics["isec"] = np.array([float(ref.isec[s]) for s in kept])
+    example = _example(result, kept[0])
+    return JobResult(
+        policy=spec.name,
+        kind=spec.kind,
+        scenario=name or scenario,
+        privileged=ref.privileged,
+        seeds=kept,
+        metrics=metrics,
+        example=example,
+        failures=[f for f in result.failure if f],
+        describe={
+            "settings_sha256": ref.settings_sha256,
+            **dict(ref.settings),
+            **({"unsolved_seeds": {str(s): w for s, w in unsolved.items()}} if unsolved else {}),
+        },
+        wall_s=time.perf_counter() - start,
+        skipped={},  # the reference's own gaps, not the family's: the other rows keep them
+    )
+
+
+def jobs_of(p: Plan) -> list[Job]:
+    """The jobs of ``p``, the longest first so that the last ones are short."""
+    # agents (torch per step) and hard families first, so the last jobs are short ones
+    order = {"stress": 0, "cascade": 1, "delayed": 2, "startup": 3, "uncertain": 4, "load": 5}
+    jobs = [(spec, s) for spec in p.policies for s in p.scenarios]
+    # references last: they read the cache (and compute only for a scenario it has not seen)
+    jobs.sort(key=lambda j: (j[0].kind == "reference", j[0].kind != "agent", order.get(j[1], 9)))
+    return [(spec, p.source(s), tuple(p.seeds), s) for spec, s in jobs]
+
+
+def run(
+    p: Plan,
+    workers: int = DEFAULT_WORKERS,
+    progress: bool = True,
+    on_result: Callable[[JobResult], None] | None = None,
+    cwd: str | Path | None = None,
+) -> Leaderboard:
+    """Run every job of ``p`` (``workers`` processes; 1: in this process) and aggregate.
+
+    ``cwd``: the application's folder, whose git commit the record names (default: the
+    current directory).
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"`workers` must be a positive integer, got {workers!r}")
+    from tqdm.auto import tqdm
+
+    started = datetime.now(timezone.utc)
+    t0 = time.perf_counter()
+    jobs = jobs_of(p)
+    results: list[JobResult] = []
+    # no ETA: jobs differ by 100× in cost (agents and hard families first), so the rate of the
+    # first jobs predicted 54:39 for an 80 s run
+    bar = tqdm(
+        total=len(jobs), desc="leaderboard", unit="job", disable=not progress,
+        bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} jobs [{elapsed}]{postfix}",
+    )  # fmt: skip
+
+    def done(res: JobResult) -> None:
+        results.append(res)
+        bar.set_postfix_str(f"{res.policy} on {res.scenario}")
+        bar.update()
+        if on_result is not None:
+            on_result(res)
+
+    try:
+        if workers == 1 or len(jobs) == 1:
+            for job in jobs:
+                done(run_job(*job))
+        else:
+            run_pool(jobs, workers, done)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    return aggregate(p, results, wall_s=wall, started=started, cwd=cwd)
+
+
+def run_pool(jobs: Sequence[Job], workers: int, done: Callable[[JobResult], None]) -> None:
+    """Run ``jobs`` (each :func:`run_job`'s arguments) on a pool of ``workers`` spawned
+    processes, calling ``done`` with each result as it comes (in the order they finish).
+
+    An error or an interrupt drops the queued jobs and stops the running ones at once.
+    """
+    import multiprocessing as mp
+
+    # spawn: numba's thread pool and torch are not fork-safe; kernels are cached on disk
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(jobs)),
+        mp_context=mp.get_context("spawn"),
+        initializer=_worker_init,
+        initargs=(os.getpid(),),
+    )
+    try:
+        futures = [pool.submit(run_job, *job) for job in jobs]
+        for fut in as_completed(futures):
+            done(fut.result())
+    except BaseException:
+        # an error or an interrupt: drop the queued jobs and stop the running ones now rather
+        # than wait minutes for them
+        _stop_workers(pool)
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued jobs of ``pool`` and terminate its workers."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if callable(terminate):
+        terminate()
+        return
+    # before Python 3.14 only the private table knows them (and shutdown() clears it)
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.terminate()

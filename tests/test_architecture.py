@@ -1,0 +1,215 @@
+"""The shape of the house: the env library imports none of its applications, nothing heavy on
+``import alkyl_gym``, and no import cycle among the repository's modules."""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LIBRARY = "alkyl_gym"
+APPLICATIONS = ("baselines", "agents")
+#: What ``import alkyl_gym`` and ``gymnasium.make`` must not load (the extras and the apps).
+HEAVY = ("torch", "stable_baselines3", "sb3_contrib", "matplotlib", "casadi", *APPLICATIONS)
+
+
+def _modules() -> dict[str, Path]:
+    """Every module of the library and the applications (and the two scripts), by dotted name."""
+    out = {"evaluate": ROOT / "evaluate.py", "train": ROOT / "train.py"}
+    for pkg in (LIBRARY, *APPLICATIONS):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            parts = list(path.relative_to(ROOT).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join(parts)] = path
+    return out
+
+
+def _is_type_checking(node: ast.If) -> bool:
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _is_main_guard(node: ast.If) -> bool:
+    """``if __name__ == "__main__":``: runs only as a script, when the module is ``__main__``
+    and not the package's module, so its imports close no cycle of modules."""
+    test = node.test
+    return (
+        isinstance(test, ast.Compare)
+        and isinstance(test.left, ast.Name)
+        and test.left.id == "__name__"
+        and any(isinstance(c, ast.Constant) and c.value == "__main__" for c in test.comparators)
+    )
+
+
+def _imports(path: Path, name: str, known: set[str]) -> set[str]:
+    """The repository modules ``path`` imports, at the top or inside functions (lazy imports
+    count), leaving out ``if TYPE_CHECKING:`` blocks (never run) and ``__main__`` guards."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and (_is_type_checking(node) or _is_main_guard(node)):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                found.add(alias.name)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*anchor, *([base] if base else [])])
+            for alias in node.names:
+                sub = f"{base}.{alias.name}"
+                found.add(sub if sub in known else base)
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    out = set()
+    for mod in found:
+        # the deepest repository module the name lies in (``a.b.c`` -> ``a.b`` if ``c`` is a name)
+        while mod and mod not in known:
+            mod = mod.rpartition(".")[0]
+        if mod and mod != name:
+            out.add(mod)
+    return out
+
+
+def _graph() -> dict[str, set[str]]:
+    mods = _modules()
+    known = set(mods)
+    return {name: _imports(path, name, known) for name, path in mods.items()}
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components with more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+
+    def strong(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    sys.setrecursionlimit(max(sys.getrecursionlimit(), 10_000))
+    for v in sorted(graph):
+        if v not in index:
+            strong(v)
+    return out
+
+
+def test_the_graph_sees_lazy_imports() -> None:
+    """The parser finds an import inside a function and resolves relative and ``from`` forms
+    (so that the checks below can fail)."""
+    graph = _graph()
+    assert "alkyl_gym.leaderboard.plots" in graph["alkyl_gym.leaderboard.io"]  # in write()
+    assert "alkyl_gym._kernels" in graph["alkyl_gym.plant"]  # ``from alkyl_gym import _kernels``
+    assert "alkyl_gym.leaderboard" in graph["baselines.registry"]  # in register_all()
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_the_library_imports_no_application() -> None:
+    graph = _graph()
+    wrong = {
+        mod: sorted(
+            dep for dep in deps if dep.split(".")[0] in (*APPLICATIONS, "evaluate", "train")
+        )
+        for mod, deps in graph.items()
+        if mod.split(".")[0] == LIBRARY
+    }
+    assert not {m: d for m, d in wrong.items() if d}
+    # nor by name in a string (an entry point, a provider, import_module); docstrings aside
+    for path in (ROOT / LIBRARY).rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        docs = {
+            id(node.body[0].value)
+            for node in ast.walk(tree)
+            if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.body
+            and isinstance(node.body[0], ast.Expr)
+        }
+        for node in ast.walk(tree):
+            if (
+                isinstance(node, ast.Constant)
+                and isinstance(node.value, str)
+                and id(node) not in docs
+            ):
+                word = node.value.split(":")[0].split(".")[0]
+                assert word not in APPLICATIONS, (path, node.value)
+
+
+def test_no_import_cycle_in_the_library_and_baselines() -> None:
+    graph = _graph()
+    part = {m: d for m, d in graph.items() if m.split(".")[0] in (LIBRARY, "baselines")}
+    assert _cycles(part) == []
+
+
+def test_the_top_level_packages_point_one_way() -> None:
+    """Collapsed to packages: the scripts over agents over baselines over the library."""
+    top: dict[str, set[str]] = {}
+    for mod, deps in _graph().items():
+        top.setdefault(mod.split(".")[0], set()).update(d.split(".")[0] for d in deps)
+    for pkg in top:
+        top[pkg].discard(pkg)
+    assert top[LIBRARY] == set()
+    assert _cycles(top) == []
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="agents/policy.py <-> agents/training.py: the agents part of issue 14 (the generalist "
+    "helper's branch); remove this mark when it merges",
+)
+def test_no_import_cycle_anywhere() -> None:
+    assert _cycles(_graph()) == []
+
+
+@pytest.mark.parametrize(
+    "code",
+    [
+        "import alkyl_gym",
+        "import gymnasium as gym; gym.make('alkyl_gym:Alkylation-v1').reset(seed=0)",
+        "import alkyl_gym.leaderboard",
+    ],
+    ids=["import", "make", "leaderboard"],
+)
+def test_import_loads_nothing_heavy(code: str) -> None:
+    """``import alkyl_gym`` (and making the env, and the leaderboard library) in a fresh
+    interpreter loads neither torch, SB3, matplotlib, CasADi nor the applications."""
+    probe = f"{code}\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))"
+    out = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=ROOT
+    )
+    loaded = set(json.loads(out.stdout.strip().splitlines()[-1]))
+    assert "alkyl_gym" in loaded
+    assert not sorted(m for m in loaded if m.split(".")[0] in HEAVY)
