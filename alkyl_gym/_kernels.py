@@ -4,6 +4,9 @@ Everything here works on raw arrays: a state ``x`` (21,), a coolant ``u`` [K] an
 parameter vector ``p`` (``params.N_PARAMS``,). The public, validated API is in
 :mod:`alkyl_gym.model` and :mod:`alkyl_gym.integrator`. Kernels are cached on disk
 (``cache=True``) so that compilation is paid once per machine, not once per process.
+
+Over 400 lines because numba inlines and caches kernels per module: the rate law, the rhs, its
+Jacobian and the Rodas3 step that calls both are compiled as one unit from one file.
 """
 
 from __future__ import annotations
