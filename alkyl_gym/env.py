@@ -198,7 +198,7 @@ class AlkylationEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         plant = self._plant
         cfg = self.config
-        plant.step(coolant_requests(action, 1, cfg))
+        plant.step(coolant_requests(action, 1, cfg), checked=True)
         info = plant.info(0)
         rec = plant.rec[0]
         reward = -(info["isec"] + info["penalty"]) / cfg.reward_scale

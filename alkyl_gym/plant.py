@@ -306,15 +306,25 @@ class PlantBatch:
         )  # fmt: skip
 
     # --- step ----------------------------------------------------------------------------
-    def step(self, u_request: np.ndarray) -> None:
+    def step(self, u_request: np.ndarray, *, checked: bool = False) -> None:
         """Advance every reactor one interval with the requested coolants (N,) [K].
 
         The results are in :attr:`rec` (the info record), :attr:`obs` and the state arrays.
+        ``checked``: the requests are already finite floats of shape (N,), as the envs'
+        :func:`~alkyl_gym.config.coolant_requests` returns them, and are not checked again
+        (the check costs about a fifth of a single env's step).
+
+        Raises:
+            ValueError: unchecked requests that are not N finite numbers.
         """
-        u = np.asarray(u_request, dtype=np.float64).reshape(self.n)
-        if not np.isfinite(u).all():
-            raise ValueError(f"coolant requests must be finite, got {u_request!r}")
-        self._u[:] = u
+        if not checked:
+            u = np.asarray(u_request, dtype=np.float64)
+            if u.size != self.n or not np.isfinite(u).all():
+                raise ValueError(
+                    f"coolant requests must be {self.n} finite numbers [K], got {u_request!r}"
+                )
+            u_request = u.reshape(self.n)
+        self._u[:] = u_request
         kernel = _step_plants if self._serial else _step_plants_parallel
         kernel(
             self._u, self.x, self.k, self.s, self.setpoint, self.noise, self.T_buffer,

@@ -190,7 +190,8 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
         resetting = self._autoreset.copy()
         # envs that finished last step are reset now and not stepped (next-step autoreset); they
         # still pass through the batch with a dummy step whose results the reset overwrites
-        plant.step(np.where(resetting, plant.u_prev, u_req) if resetting.any() else u_req)
+        u = np.where(resetting, plant.u_prev, u_req) if resetting.any() else u_req
+        plant.step(u, checked=True)  # finite: coolant_requests checked them
         rec = plant.rec
         rewards = -(rec[:, R_ISEC] + rec[:, R_PENALTY]) / self.config.reward_scale
         terminated = rec[:, R_TERMINATED] != 0.0

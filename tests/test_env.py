@@ -676,3 +676,17 @@ def test_record_columns_are_named_by_their_keys() -> None:
     assert info["isec"] == pytest.approx(info["ise"] + info["isc"])
     assert info["ise"] > 0.0 and info["penalty"] == 0.0
     assert reward == pytest.approx(-info["isec"] / cfg.reward_scale)
+
+
+def test_plant_step_checks_unchecked_requests() -> None:
+    """PlantBatch.step, public: requests of the wrong size or not finite raise, naming them."""
+    from alkyl_gym.plant import R_TIME, PlantBatch
+
+    env = AlkylationEnv()
+    env.reset(seed=0)
+    plant: PlantBatch = env._plant
+    for bad in (np.array([np.nan]), np.array([275.0, 276.0]), np.array([np.inf])):
+        with pytest.raises(ValueError, match="coolant requests must be 1 finite numbers"):
+            plant.step(bad)
+    plant.step(np.array([275.0]))
+    assert plant.k[0] == 1 and plant.rec[0, R_TIME] == env.config.dt
