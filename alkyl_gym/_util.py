@@ -81,11 +81,12 @@ def pin_threads(numba_threads: int = 1, torch_threads: int | None = 1) -> None:
             torch.set_num_threads(int(torch_threads))
 
 
-def require(module: str, extra: str, feature: str) -> ModuleType:
+def require(module: str, extra: str, feature: str, hint: str = "") -> ModuleType:
     """Import the optional dependency ``module`` that ``feature`` needs.
 
     Raises:
-        ImportError: ``module`` is not installed, naming the extra that installs it.
+        ImportError: ``module`` is not installed: one line naming the extra that installs it
+            (and ``hint``, another way out).
     """
     try:
         return importlib.import_module(module)
@@ -94,5 +95,5 @@ def require(module: str, extra: str, feature: str) -> ModuleType:
             raise
         raise ImportError(
             f"{feature} needs {module}, which is not installed: pip install 'alkyl_gym[{extra}]' "
-            f"(from a checkout: pip install -e '.[{extra}]')"
+            f"(from a checkout: pip install -e '.[{extra}]'){hint}"
         ) from None

@@ -14,7 +14,6 @@ if TYPE_CHECKING:
 
 def _figure(width: float = 6.4, height: float = 4.0):
     # a bare Figure drawn on its own Agg canvas: pyplot's state and the user's backend untouched
-    require("matplotlib", "plots", "render()")
     from matplotlib.figure import Figure
 
     return Figure(figsize=(width, height), dpi=100)
@@ -22,6 +21,7 @@ def _figure(width: float = 6.4, height: float = 4.0):
 
 def trend_image(trace: np.ndarray, config: EnvConfig) -> np.ndarray:
     """RGB array (H, W, 3) of T, T_ref and the coolant against time; ``trace`` rows (t, T, T_ref, u)."""
+    require("matplotlib", "plots", "render()")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     fig = _figure()

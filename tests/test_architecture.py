@@ -213,3 +213,16 @@ def test_import_loads_nothing_heavy(code: str) -> None:
     loaded = set(json.loads(out.stdout.strip().splitlines()[-1]))
     assert "alkyl_gym" in loaded
     assert not sorted(m for m in loaded if m.split(".")[0] in HEAVY)
+
+
+def test_a_missing_extra_names_what_to_install() -> None:
+    code = (
+        "import sys; sys.modules['matplotlib'] = None\n"
+        "import gymnasium as gym\n"
+        "env = gym.make('alkyl_gym:Alkylation-v1', render_mode='rgb_array'); env.reset(seed=0)\n"
+        "env.render()\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode != 0
+    last = out.stderr.strip().splitlines()[-1]
+    assert last.startswith("ImportError: render() needs matplotlib") and "alkyl_gym[plots]" in last

@@ -28,7 +28,7 @@ U_BOUNDS = (263.15, 288.15)  # [K] the env's default coolant bounds
 
 
 def _figure(width: float, height: float) -> Figure:
-    require("matplotlib", "plots", "the leaderboard's figures (or pass --no-plots)")
+    require("matplotlib", "plots", "the leaderboard's figures", "; or skip them: --no-plots")
     from matplotlib.figure import Figure
 
     return Figure(figsize=(width, height), dpi=110)
