@@ -29,12 +29,15 @@ import abc
 import contextlib
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from types import TracebackType
 from typing import Any, ClassVar
+
+from alkyl_gym._util import pin_threads
 
 #: The backends :func:`make_backend` knows, the default first.
 BACKENDS = ("process", "ray", "serial")
@@ -138,18 +141,7 @@ def worker_init(parent: int | None = None) -> None:
             target=_exit_with_parent, args=(parent,), name="parent-watchdog", daemon=True
         ).start()
     # the pool parallelises over jobs: one thread each keeps two workers on two cores
-    with contextlib.suppress(Exception):
-        import numba
-
-        from alkyl_gym import _kernels
-
-        _kernels.prepare_parallel()  # before numba loads its OpenMP runtime
-
-        numba.set_num_threads(1)
-    with contextlib.suppress(Exception):
-        import torch
-
-        torch.set_num_threads(1)
+    pin_threads(1, 1)
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
@@ -227,6 +219,18 @@ def _ray_call(fn: Callable[..., Any], args: Sequence[Any]) -> Any:
     return fn(*args)
 
 
+def _code_paths() -> list[str]:
+    """The folders of this process's ``sys.path`` outside the Python installation (the
+    script's folder, a checkout on ``PYTHONPATH``), as absolute paths."""
+    system = tuple(os.path.realpath(p) for p in {sys.prefix, sys.base_prefix, sys.exec_prefix})
+    out = []
+    for entry in sys.path:
+        path = os.path.realpath(entry or os.getcwd())
+        if os.path.isdir(path) and not path.startswith(system) and path not in out:
+            out.append(path)
+    return out
+
+
 class RayBackend(Backend):
     """One Ray task per job.
 
@@ -291,6 +295,10 @@ class RayBackend(Backend):
             kwargs["address"] = self.address
         if self.runtime_env is not None:
             kwargs["runtime_env"] = self.runtime_env
+        # a spawned pool worker gets this process's sys.path; a Ray worker only its working
+        # directory: the applications (baselines/, agents/: run from the checkout, not
+        # installed) are found through Ray's code search path
+        kwargs["job_config"] = ray.job_config.JobConfig(code_search_path=_code_paths())
         # ray.init replaces the SIGTERM handler with sys.exit: keep the caller's (evaluate.py
         # and train.py turn SIGTERM into KeyboardInterrupt, and stop cleanly on it)
         main = threading.current_thread() is threading.main_thread()

@@ -21,6 +21,7 @@ import pytest
 
 from alkyl_gym import backends
 from alkyl_gym import leaderboard as lb
+from alkyl_gym.leaderboard import runner
 
 try:
     import ray
@@ -137,7 +138,7 @@ def test_a_killed_worker_is_retried_and_the_leaderboard_is_unchanged(
     cluster, plan, pooled, tmp_path
 ):
     marker = tmp_path / "died"
-    jobs = [(str(marker), lb.run_job, spec, plan.source(s), plan.seeds, s) for spec, s in lb._jobs(plan)]  # fmt: skip
+    jobs = [(str(marker), lb.run_job, *job) for job in runner.jobs_of(plan)]
     with backends.make_backend("ray") as backend:
         results = [res for _, res in backend.imap_unordered(_dies_once, jobs)]
     assert marker.exists()  # one job did kill its worker
