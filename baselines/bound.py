@@ -642,6 +642,7 @@ def reference(settings: BoundSettings | None = None) -> Any:
     episode, keyed by these settings)."""
     from baselines.reference_cache import Reference
 
+    default = settings is None
     settings = settings or BoundSettings()
 
     def compute(scenario: Scenario, seed: int) -> dict[str, Any]:
@@ -655,6 +656,7 @@ def reference(settings: BoundSettings | None = None) -> Any:
         failures=(BoundError,),
         description="the least ISEC of the episode, knowing the true plant and every "
         "disturbance in advance (direct collocation + IPOPT; baselines/bound.py)",
+        factory="baselines.bound:reference" if default else None,
     )
 
 

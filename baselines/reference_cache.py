@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib
 import json
 import math
 import os
@@ -106,6 +107,9 @@ class Reference:
         description: one line for the leaderboard's table of controllers.
         failures: exceptions of ``compute`` that are recorded as ``{"failed": reason}`` (and
             reported) rather than raised: an episode the method cannot solve.
+        factory: ``"module:attr"`` of a function without arguments that builds this same
+            reference: how it pickles (to a pool's worker process), since ``compute`` is
+            usually a closure; the worker checks that the settings hash the same.
     """
 
     name: str
@@ -114,6 +118,7 @@ class Reference:
     privileged: bool = False
     description: str = ""
     failures: tuple[type[Exception], ...] = ()
+    factory: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -122,6 +127,24 @@ class Reference:
     @property
     def sha256(self) -> str:
         return settings_hash(self.settings)
+
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        if self.factory is None:  # pickled field by field (Ray's cloudpickle takes closures)
+            return object.__reduce_ex__(self, protocol)
+        return (_rebuild, (self.factory, self.sha256))
+
+
+def _rebuild(factory: str, sha256: str) -> Reference:
+    """The reference that ``factory`` builds, checked against the settings hash it was sent with."""
+    module, _, attr = factory.partition(":")
+    ref = getattr(importlib.import_module(module), attr)()
+    if not isinstance(ref, Reference) or ref.sha256 != sha256:
+        got = ref.sha256 if isinstance(ref, Reference) else type(ref).__name__
+        raise RuntimeError(
+            f"{factory} built {got} here, not the sender's reference (settings {sha256}): "
+            "the same code must be installed on every node"
+        )
+    return ref
 
 
 def entry_key(ref: Reference, scenario_sha: str, seed: int) -> str:
@@ -262,21 +285,9 @@ def _episode(ref: Reference, label: str, scenario: Scenario, seed: int) -> dict[
 
 
 def compute_chunk(
-    ref: Reference | str, sha256: str, label: str, scenario: Scenario, seeds: Sequence[int]
+    ref: Reference, label: str, scenario: Scenario, seeds: Sequence[int]
 ) -> list[tuple[int, dict[str, Any]]]:
-    """A backend's job: the entries of ``seeds``. ``ref`` is a reference's name when the worker
-    can build it (:func:`baselines.references.get_reference`; its settings must hash to ``sha256``, else the worker
-    runs other code than the caller), or the :class:`Reference` itself (Ray pickles closures).
-    """
-    if isinstance(ref, str):
-        from baselines.references import get_reference
-
-        ref = get_reference(ref)
-        if ref.sha256 != sha256:
-            raise RuntimeError(
-                f"{ref.name}: the worker's settings hash to {ref.sha256}, the caller's to "
-                f"{sha256}: install the same code on every node"
-            )
+    """A backend's job: the entries of ``seeds`` (``ref`` travels by its ``factory``)."""
     return [(int(s), _episode(ref, label, scenario, int(s))) for s in seeds]
 
 
@@ -302,16 +313,8 @@ def _compute(
                 bar.update()
                 yield s, res
             return
-        from baselines.references import known_references
-
-        known = known_references()
-        # by name where the worker can rebuild it (the process pool pickles no closures)
-        shipped: Reference | str = ref
-        if ref.name in known and known[ref.name]().sha256 == ref.sha256:
-            shipped = ref.name
         jobs = [
-            (shipped, ref.sha256, label, scenario, list(seeds[i : i + chunk]))
-            for i in range(0, len(seeds), chunk)
+            (ref, label, scenario, list(seeds[i : i + chunk])) for i in range(0, len(seeds), chunk)
         ]
         for _, done in backend.imap_unordered(compute_chunk, jobs):
             bar.update(len(done))

@@ -89,7 +89,11 @@ def _reference(
     def compute(scenario: Any, seed: int) -> dict[str, Any]:
         return episode_result(name, scenario, seed)
 
-    return Reference(name, settings, compute, privileged=privileged, description=description)
+    # how a pool's worker rebuilds it (the compute below is a closure)
+    factory = f"baselines.references:{NMPC_REFERENCES[name].__name__}"
+    return Reference(
+        name, settings, compute, privileged=privileged, description=description, factory=factory
+    )
 
 
 def nmpc_reference() -> Reference:

@@ -201,11 +201,13 @@ def test_reference_cache_on_ray_equals_the_serial_computation(cluster, tmp_path,
 
 @pytest.mark.slow
 def test_the_bound_on_the_process_pool_equals_the_serial_computation(tmp_path, monkeypatch):
-    """A known reference travels to the pool's workers by name (its compute is a closure)."""
+    """A known reference travels to the pool's workers by its factory (its compute is a
+    closure, which pickle cannot take)."""
     pytest.importorskip("casadi")
     from baselines import reference_cache as rc
+    from baselines.references import get_reference
 
-    ref = rc.get_reference("clairvoyant")
+    ref = get_reference("clairvoyant")
     seeds = [10_000_900, 10_000_901]  # beyond the shipped cache's seeds: computed
     monkeypatch.setenv("ALKYL_GYM_CACHE", str(tmp_path / "serial"))
     serial = rc.lookup(ref, "nominal", seeds, progress=False)
