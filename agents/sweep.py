@@ -4,9 +4,9 @@ Each trial is one ``python train.py ...`` run, with the same run folder, validat
 the search space (:data:`SPACE_FILE`, documented in the file) samples the algorithm, its
 hyperparameters, the observation history, the scenario mixture and the seed. ASHA
 (``ray.tune.schedulers.ASHAScheduler``) stops the trials whose validation ISEC, reported at
-every validation point, lies behind the others' at the same point. Every trial declares one CPU,
-and its torch and numba run one thread each (train.py's defaults), so trials never fight for
-cores; Ray runs as many at once as it has CPUs (``--cpus`` locally, a cluster's with
+every validation point, lies behind the others' at the same point. Every trial declares as
+many CPUs as it runs threads (:func:`trial_cpus`: one, as torch and numba run one thread each
+by train.py's defaults), so trials never fight for cores; Ray runs as many at once as it has CPUs (``--cpus`` locally, a cluster's with
 ``--address``).
 
 After every validation a trial checkpoints its model, its observation statistics and (SAC,
@@ -246,6 +246,13 @@ def trial_argv(config: dict[str, Any], out: str | Path, name: str) -> list[str]:
     return [*argv, "--no-progress", "--verbose", "0"]
 
 
+def trial_cpus(config: dict[str, Any]) -> int:
+    """The CPUs a trial declares: its torch or numba threads, whichever is more (train.py's
+    default: one each), so that Ray never puts more threads on a node than it has cores."""
+    hp = trial_hyperparams(config)
+    return max(1, int(hp.get("torch_threads", 1)), int(hp.get("numba_threads", 1)))
+
+
 def command_line(argv: Sequence[str]) -> str:
     """``python train.py ...``, as train.py records it in ``command.txt``."""
     return "python train.py " + " ".join(shlex.quote(a) for a in argv)
@@ -402,7 +409,8 @@ def run_sweep(
     max_t = max(1, math.ceil(int(space["timesteps"]) / eval_freq))
     param_space = _to_tune({k: v for k, v in space.items() if k not in ("samples", "scheduler")})
     trainable = tune.with_resources(
-        tune.with_parameters(run_trial, runs=str(runs), callbacks=tuple(callbacks)), {"cpu": 1}
+        tune.with_parameters(run_trial, runs=str(runs), callbacks=tuple(callbacks)),
+        lambda config: tune.PlacementGroupFactory([{"CPU": trial_cpus(config)}]),
     )
     ray_backend = RayBackend(cpus, address)
     with ray_backend:
