@@ -34,6 +34,12 @@ def index_entry(name: str, config: dict[str, Any]) -> dict[str, Any]:
         "model_timesteps": config.get("shipped_model_timesteps", config.get("num_timesteps")),
         "wall_time_s": config.get("wall_time_s"),
         "best_validation_isec": round(float(config.get("best_validation_isec", float("nan"))), 2),
+        **(
+            {"best_validation_ratio": round(float(config["best_validation_ratio"]), 4)}
+            if "best_validation_ratio" in config
+            else {}
+        ),
+        "design": (config.get("design") or {}).get("name", "window"),
         "command": config["command"],
         # the command repeats the run only at this code: the env's version and the git commit
         # (with the files that differed from it when the run started)

@@ -14,9 +14,13 @@ from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.vec_env import FRAME_SIZE, ObservationWindow
+from agents.algos import ALGOS
+from agents.designs import Design, make_design
 from alkyl_gym import yaml_io
+from alkyl_gym.env import EnvConfig
 
 CONFIG_FILE = "config.yml"
 MODEL_FILE = "model.zip"
@@ -29,15 +33,17 @@ class AgentPolicy:
 
     Args:
         model: The SB3 model (PPO, SAC, TD3).
-        history: Older frames in the observation window the model was trained on.
-        obs_mean, obs_var: VecNormalize observation statistics (None: no normalisation).
-        clip_obs, epsilon: VecNormalize's clipping bound and variance floor.
+        design: The run's design (:mod:`agents.designs`): what the model sees and what its
+            output does; None: the plain window of ``history`` past frames.
+        normalizer: The run's ``VecNormalize`` (its observation statistics; no env needed), or
+            None for a run without observation normalisation.
         name: A label for reports.
+        history: The window's past frames when no ``design`` is given.
 
     ``predict(obs, state, episode_start, deterministic)`` takes the env's observations (N, >=3)
-    and returns actions (N, 1) and the window (N, history + 1, 3) as the new state; pass the state
-    back on the next call, as :func:`~alkyl_gym.evaluation.rollout` does. A ``None`` state or an
-    ``episode_start`` of True starts the window afresh.
+    and returns actions (N, 1) and the design's state (N, ``design.state_width``); pass the
+    state back on the next call, as :func:`~alkyl_gym.evaluation.rollout` does. A ``None`` state
+    or an ``episode_start`` of True starts the design afresh for that env.
     """
 
     uses_info = False
@@ -45,36 +51,30 @@ class AgentPolicy:
     def __init__(
         self,
         model: Any,
-        history: int = 0,
-        obs_mean: np.ndarray | None = None,
-        obs_var: np.ndarray | None = None,
-        clip_obs: float = 10.0,
-        epsilon: float = 1e-8,
+        design: Design | None = None,
+        normalizer: VecNormalize | None = None,
         name: str = "agent",
+        history: int = 0,
     ) -> None:
         self.model = model
-        self.history = int(history)
-        size = (self.history + 1) * FRAME_SIZE
-        if obs_mean is not None:
-            obs_mean = np.asarray(obs_mean, dtype=np.float64)
-            obs_var = np.asarray(obs_var, dtype=np.float64)
-            if obs_mean.shape != (size,) or obs_var.shape != (size,):
+        self.design = design if design is not None else Design(history=history)
+        self.history = self.design.history
+        if normalizer is not None and normalizer.norm_obs:
+            rms = cast(RunningMeanStd, normalizer.obs_rms)
+            if rms.mean.shape != (self.design.obs_size,):
                 raise ValueError(
-                    f"normalisation statistics of shape {obs_mean.shape} do not fit a window of "
-                    f"{self.history} past frames ({size} features)"
+                    f"normalisation statistics of shape {rms.mean.shape} do not fit the design "
+                    f"{self.design!r} ({self.design.obs_size} features)"
                 )
-        self.obs_mean = obs_mean
-        self.obs_var = obs_var
-        self.clip_obs = float(clip_obs)
-        self.epsilon = float(epsilon)
+        self.normalizer = normalizer
         self.name = name
 
-    def normalize(self, window: np.ndarray) -> np.ndarray:
-        if self.obs_mean is None:
-            return window.astype(np.float32)
-        obs_var = cast(np.ndarray, self.obs_var)  # given together with obs_mean
-        z = (window - self.obs_mean) / np.sqrt(obs_var + self.epsilon)
-        return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
+    @property
+    def obs_mean(self) -> np.ndarray | None:
+        """The observation mean of the normalisation (None without it)."""
+        if self.normalizer is None or not self.normalizer.norm_obs:
+            return None
+        return cast(RunningMeanStd, self.normalizer.obs_rms).mean
 
     def predict(
         self,
@@ -85,18 +85,23 @@ class AgentPolicy:
     ) -> tuple[np.ndarray, np.ndarray]:
         obs = np.atleast_2d(np.asarray(observation, dtype=np.float32))
         n = obs.shape[0]
-        win = ObservationWindow(n, self.history)
-        if state is None or np.shape(state) != win.frames.shape:
-            window = win.reset(obs)
+        design = self.design
+        if state is None or np.shape(state) != (n, design.state_width):
+            state = design.init_state(n)
+            fresh = np.ones(n, dtype=bool)
         else:
-            win.frames[:] = state
-            window = win.push(obs)
-            if episode_start is not None:
-                start = np.asarray(episode_start, dtype=bool).reshape(n)
-                if start.any():
-                    window = win.reset(obs, mask=start)
-        action, _ = self.model.predict(self.normalize(window), deterministic=deterministic)
-        return np.asarray(action, dtype=np.float32).reshape(n, -1), win.frames.copy()
+            state = np.array(state, dtype=np.float64)
+            fresh = (
+                np.zeros(n, dtype=bool)
+                if episode_start is None
+                else np.asarray(episode_start, dtype=bool).reshape(n)
+            )
+        features = design.observe(state, obs, fresh)
+        if self.normalizer is not None:
+            features = cast(np.ndarray, self.normalizer.normalize_obs(features))
+        action, _ = self.model.predict(features.astype(np.float32), deterministic=deterministic)
+        action = design.act(state, np.asarray(action, dtype=np.float32).reshape(n, -1))
+        return action, state
 
 
 def read_run_config(run: str | Path) -> dict[str, Any]:
@@ -147,8 +152,6 @@ def load_policy(path: str | Path, best: bool = False) -> AgentPolicy:
         ValueError: ``path`` is not a run folder, or its model or statistics file is missing
             or corrupt.
     """
-    from agents.training import ALGOS  # the SB3 classes, imported lazily
-
     run, model_path = model_files(path, best)
     config = read_run_config(run)
     algo = str(config["algo"])
@@ -167,8 +170,7 @@ def load_policy(path: str | Path, best: bool = False) -> AgentPolicy:
     except Exception as exc:
         raise ValueError(f"corrupt model file {str(model_path)!r}: {exc}") from exc
     stats_path = model_path.parent / VECNORMALIZE_FILE
-    mean = var = None
-    clip_obs, epsilon = 10.0, 1e-8
+    normalizer = None
     if config.get("normalize", {}).get("norm_obs", False):
         if not stats_path.is_file():
             raise ValueError(
@@ -176,20 +178,25 @@ def load_policy(path: str | Path, best: bool = False) -> AgentPolicy:
             )
         try:
             with stats_path.open("rb") as f:
-                vn = pickle.load(f)
-            mean, var = vn.obs_rms.mean, vn.obs_rms.var
-            clip_obs, epsilon = vn.clip_obs, vn.epsilon
+                normalizer = pickle.load(f)
+            if not isinstance(normalizer, VecNormalize):
+                raise ValueError(f"a {type(normalizer).__name__}, not a VecNormalize")
         except Exception as exc:
             raise ValueError(f"corrupt normalisation file {str(stats_path)!r}: {exc}") from exc
-    history = int(config.get("history", 0))
-    expected = (history + 1) * FRAME_SIZE
+    design = design_of(config)
     got = model.observation_space.shape
-    if got != (expected,):
+    if got != (design.obs_size,):
         raise ValueError(
-            f"{str(model_path)!r} expects observations of shape {got}, but the run's window of "
-            f"{history} past frames gives ({expected},)"
+            f"{str(model_path)!r} expects observations of shape {got}, but the run's design "
+            f"{design!r} gives ({design.obs_size},)"
         )
-    return AgentPolicy(
-        model, history=history, obs_mean=mean, obs_var=var, clip_obs=clip_obs,
-        epsilon=epsilon, name=str(config.get("name", run.name)),
-    )  # fmt: skip
+    return AgentPolicy(model, design, normalizer, name=str(config.get("name", run.name)))
+
+
+def design_of(config: dict[str, Any]) -> Design:
+    """The design a run was trained with, rebuilt from its ``config.yml`` (the plain window of
+    ``history`` frames for runs from before designs were recorded)."""
+    env_kwargs = dict((config.get("hyperparams") or {}).get("env_kwargs") or {})
+    env_config = EnvConfig(**{k: v for k, v in env_kwargs.items() if k != "history"})
+    spec = config.get("design") or {"name": "window"}
+    return make_design(spec, env_config, int(config.get("history", 0)))

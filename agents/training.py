@@ -24,6 +24,7 @@ import csv
 import difflib
 import importlib.metadata
 import json
+import pickle
 import platform
 import shlex
 import shutil
@@ -35,15 +36,16 @@ from typing import Any, cast
 
 import numpy as np
 import yaml
-from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+from agents.algos import ALGOS
+from agents.algos import check_algo as _check_algo
+from agents.designs import DESIGNS, Design, make_design
 from agents.policy import (
     BEST_DIR,
     CONFIG_FILE,
@@ -57,7 +59,6 @@ from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds, resolve_scenario
 
-ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: Validation episodes use train-split seeds from here on; training seeds stay below it.
 VALIDATION_SEED_START = 900_000
@@ -80,7 +81,14 @@ SCRIPT_KEYS = {
     "noise_std": 0.1,
     "torch_threads": 1,
     "numba_threads": 1,
+    "design": "window",
+    "design_kwargs": {},
+    "validation_score": "isec",
 }
+#: What validation selects the best model by: the mean ISEC (averaged over a mixture's
+#: families), or the mean over the families of the ratio of mean ISECs to the tuned observer-PI's
+#: on the same seeds (so that no family's scale dominates a mixture).
+VALIDATION_SCORES = ("isec", "ratio")
 
 
 class TrainingError(ValueError):
@@ -176,16 +184,26 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
         raise TrainingError(f"`policy` must be a policy name (MlpPolicy), got {hp['policy']!r}")
     if not isinstance(hp["env_kwargs"] or {}, dict):
         raise TrainingError(f"`env_kwargs` must be a mapping, got {hp['env_kwargs']!r}")
+    if hp["validation_score"] not in VALIDATION_SCORES:
+        raise TrainingError(
+            f"`validation_score` must be one of {VALIDATION_SCORES}, got {hp['validation_score']!r}"
+        )
+    if hp["design"] not in DESIGNS:
+        close = difflib.get_close_matches(str(hp["design"]), DESIGNS, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise TrainingError(f"unknown design {hp['design']!r}{hint}; known: {', '.join(DESIGNS)}")
+    if not isinstance(hp["design_kwargs"] or {}, dict):
+        raise TrainingError(f"`design_kwargs` must be a mapping, got {hp['design_kwargs']!r}")
     for key, v in hp["normalize"].items():
         if key in ("norm_obs", "norm_reward") and not isinstance(v, bool):
             raise TrainingError(f"`normalize.{key}` must be true or false, got {v!r}")
 
 
 def check_algo(algo: str) -> None:
-    if algo not in ALGOS:
-        close = difflib.get_close_matches(algo, list(ALGOS), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise TrainingError(f"unknown algorithm {algo!r}{hint}; known: {', '.join(ALGOS)}")
+    try:
+        _check_algo(algo)
+    except ValueError as exc:
+        raise TrainingError(str(exc)) from exc
 
 
 def check_scenario(scenario: str) -> None:
@@ -222,10 +240,15 @@ def algo_kwargs(algo: str, hp: dict[str, Any], n_actions: int = 1) -> dict[str, 
 
 
 # --- environment -------------------------------------------------------------------------------
+def design_spec(hp: dict[str, Any]) -> dict[str, Any]:
+    """The design that ``hp`` asks for, as :func:`agents.designs.make_design` reads it."""
+    return {"name": hp["design"], "history": int(hp["history"]), **dict(hp["design_kwargs"] or {})}
+
+
 def make_vec_env(scenario: str, hp: dict[str, Any]) -> VecNormalize | VecMonitor:
     env: Any = VecMonitor(
         AlkylationSB3VecEnv(
-            int(hp["n_envs"]), scenario, split="train", history=int(hp["history"]),
+            int(hp["n_envs"]), scenario, split="train", design=design_spec(hp),
             **dict(hp["env_kwargs"] or {}),
         )
     )  # fmt: skip
@@ -243,16 +266,12 @@ def validation_seeds(n: int) -> list[int]:
     return episode_seeds("train", n, start=VALIDATION_SEED_START)
 
 
-def policy_of(model: BaseAlgorithm, history: int, name: str = "agent") -> AgentPolicy:
-    """The model with its env's current VecNormalize statistics, as the leaderboard will see it."""
+def policy_of(model: BaseAlgorithm, design: Design, name: str = "agent") -> AgentPolicy:
+    """The model with a frozen copy of its env's VecNormalize statistics, as the leaderboard
+    will see it."""
     vn = model.get_vec_normalize_env()
-    if vn is not None and vn.norm_obs:
-        rms = cast(RunningMeanStd, vn.obs_rms)  # a Box observation: one RunningMeanStd
-        return AgentPolicy(
-            model, history, rms.mean.copy(), rms.var.copy(), vn.clip_obs,
-            vn.epsilon, name=name,
-        )  # fmt: skip
-    return AgentPolicy(model, history, name=name)
+    frozen = pickle.loads(pickle.dumps(vn)) if vn is not None and vn.norm_obs else None
+    return AgentPolicy(model, design, frozen, name=name)
 
 
 def episode_costs(policy: Any, scenario: str, seeds: Sequence[int], split: str = "train") -> dict:
@@ -268,22 +287,53 @@ def episode_costs(policy: Any, scenario: str, seeds: Sequence[int], split: str =
     }
 
 
-class ValidationCallback(BaseCallback):
-    """Scores the policy on held-out seeds every ``eval_freq`` steps and keeps the best model."""
+def reference_costs(scenarios: Sequence[Any], seeds: Sequence[int]) -> list[np.ndarray]:
+    """The tuned observer-PI's episode ISECs on each scenario's train split, for the ratios."""
+    from baselines.registry import make_policy
 
-    def __init__(self, run: Path, scenario: str, hp: dict[str, Any], best: float = np.inf) -> None:
+    return [episode_costs(make_policy("observer_pi"), sc, seeds)["isec"] for sc in scenarios]
+
+
+class ValidationCallback(BaseCallback):
+    """Scores the policy on held-out seeds every ``eval_freq`` steps and keeps the best model.
+
+    Each validation writes a row of ``logs/validation.csv``: the mean ISEC (averaged over a
+    mixture's families), its median and max, the terminations, and ``mean_ratio``, the mean over
+    the families of the policy's mean ISEC over the tuned observer-PI's on the same seeds. The
+    best model is the lowest ``hp["validation_score"]`` (``isec`` or ``ratio``).
+
+    Attributes:
+        last_score: The score of the latest validation (``inf`` before the first).
+        n_validations: How many validations have run in this ``learn`` call.
+        best: The best score so far (carried over a ``--resume``).
+    """
+
+    def __init__(
+        self,
+        run: Path,
+        scenario: str,
+        hp: dict[str, Any],
+        best: float = np.inf,
+        design: Design | None = None,
+    ) -> None:
         super().__init__()
         self.run = run
         self.scenario = scenario
-        self.history = int(hp["history"])
+        self.design = design if design is not None else make_design(design_spec(hp))
         self.eval_freq = int(hp["eval_freq"])
         self.seeds = validation_seeds(int(hp["eval_episodes"]))
+        self.score_by = str(hp.get("validation_score", "isec"))
         self.best = best
+        self.last_score = np.inf
+        self.n_validations = 0
         self.path = run / "logs" / "validation.csv"
         self._last = 0
+        self._reference: list[np.ndarray] | None = None
+        self._t0 = time.perf_counter()
 
     def _on_training_start(self) -> None:
         self._last = self.num_timesteps
+        self._t0 = time.perf_counter()
 
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.num_timesteps - self._last >= self.eval_freq:
@@ -297,9 +347,18 @@ class ValidationCallback(BaseCallback):
 
     def evaluate(self) -> float:
         t0 = time.perf_counter()
-        policy = policy_of(self.model, self.history)
+        wall = t0 - self._t0  # training wall time so far, validations included
+        policy = policy_of(self.model, self.design)
+        scenarios = split_scenarios(self.scenario)
+        if self._reference is None:
+            self._reference = reference_costs(scenarios, self.seeds)
         # a mixture is scored by the mean over its scenarios, each on the same held-out seeds
-        results = [episode_costs(policy, sc, self.seeds) for sc in split_scenarios(self.scenario)]
+        results = [episode_costs(policy, sc, self.seeds) for sc in scenarios]
+        ratio = float(
+            np.mean(
+                [r["mean_isec"] / float(np.mean(ref)) for r, ref in zip(results, self._reference)]
+            )
+        )
         res = {
             "mean_isec": float(np.mean([r["mean_isec"] for r in results])),
             "median_isec": float(np.mean([r["median_isec"] for r in results])),
@@ -307,29 +366,36 @@ class ValidationCallback(BaseCallback):
             "terminated": int(sum(r["terminated"] for r in results)),
         }
         mean = res["mean_isec"]
-        improved = mean < self.best
+        score = ratio if self.score_by == "ratio" else mean
+        self.last_score = score
+        self.n_validations += 1
+        improved = score < self.best
         if improved:
-            self.best = mean
+            self.best = score
             save_model(self.model, self.run / BEST_DIR)
         self.logger.record("eval/mean_isec", mean)
-        self.logger.record("eval/best_isec", self.best)
+        self.logger.record("eval/mean_ratio", ratio)
+        self.logger.record("eval/best", self.best)
         self.logger.record("eval/terminated", res["terminated"])
         new = not self.path.exists()
         with self.path.open("a", newline="") as f:
             w = csv.writer(f)
             if new:
                 w.writerow(
-                    ["timesteps", "mean_isec", "median_isec", "max_isec", "terminated", "best"]
-                )
+                    ["timesteps", "mean_isec", "median_isec", "max_isec", "terminated", "best",
+                     "mean_ratio", "wall_s"]
+                )  # fmt: skip
             w.writerow(
                 [self.num_timesteps, f"{mean:.6g}", f"{res['median_isec']:.6g}",
-                 f"{res['max_isec']:.6g}", res["terminated"], int(improved)]
+                 f"{res['max_isec']:.6g}", res["terminated"], int(improved), f"{ratio:.6g}",
+                 f"{wall:.1f}"]
             )  # fmt: skip
         if self.verbose:
             print(
-                f"validation @ {self.num_timesteps}: mean ISEC {mean:.1f} ({time.perf_counter() - t0:.1f} s)"
+                f"validation @ {self.num_timesteps}: mean ISEC {mean:.1f}, ratio to the "
+                f"observer-PI {ratio:.3f} ({time.perf_counter() - t0:.1f} s)"
             )
-        return mean
+        return score
 
 
 def save_model(model: BaseAlgorithm, folder: Path) -> None:
@@ -428,12 +494,22 @@ def train(
     progress_bar: bool = True,
     verbose: int = 1,
     command: str | None = None,
+    callbacks: Sequence[BaseCallback] | None = None,
+    design: str | None = None,
 ) -> Path:
-    """Train ``algo`` on ``scenario`` (train split) and write a run folder; returns its path."""
+    """Train ``algo`` on ``scenario`` (train split) and write a run folder; returns its path.
+
+    ``callbacks`` are further SB3 callbacks, run after the validation callback (which is
+    ``callbacks[0]`` of the list SB3 sees: its ``last_score`` and ``n_validations`` say how
+    validation stands). ``design`` names the agent's design (:mod:`agents.designs`; also the
+    ``design`` hyperparameter, with its settings in ``design_kwargs``).
+    """
     check_algo(algo)
     check_scenario(scenario)
     overrides = dict(hyperparams or {})
-    for key, value in (("n_timesteps", timesteps), ("n_envs", n_envs), ("history", history)):
+    for key, value in (
+        ("n_timesteps", timesteps), ("n_envs", n_envs), ("history", history), ("design", design),
+    ):  # fmt: skip
         if value is not None:
             overrides[key] = value
     hp = load_hyperparams(algo, overrides)
@@ -463,6 +539,8 @@ def train(
         "training_seeds": f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + int(hp['n_envs']) - 1} (one per sub-env)",
         "validation_seeds": f"train split {VALIDATION_SEED_START}..{VALIDATION_SEED_START + int(hp['eval_episodes']) - 1}",
         "history": int(hp["history"]),
+        "design": _design_record(env),
+        "validation_score": hp["validation_score"],
         "normalize": hp["normalize"],
         "hyperparams": _jsonable(hp),
         "command": command or "",
@@ -470,7 +548,7 @@ def train(
     }
     _write_config(run, config)
     _append_command(run, command)
-    return _learn(run, config, hp, env, model, True, progress_bar, verbose)
+    return _learn(run, config, hp, env, model, True, progress_bar, verbose, callbacks)
 
 
 def resume(
@@ -479,8 +557,10 @@ def resume(
     progress_bar: bool = True,
     verbose: int = 1,
     command: str | None = None,
+    callbacks: Sequence[BaseCallback] | None = None,
 ) -> Path:
-    """Continue a run for ``timesteps`` more steps (the step count carries on)."""
+    """Continue a run for ``timesteps`` more steps (the step count carries on); ``callbacks`` as
+    in :func:`train`."""
     run = Path(run)
     try:
         config = read_run_config(run)
@@ -496,7 +576,7 @@ def resume(
     env, model = _setup(algo, seed, config["scenario"], hp, run)
     _append_command(run, command)
     config.setdefault("resumes", []).append({"command": command or "", "timesteps": int(timesteps)})
-    return _learn(run, config, hp, env, model, False, progress_bar, verbose)
+    return _learn(run, config, hp, env, model, False, progress_bar, verbose, callbacks)
 
 
 def _setup(
@@ -554,6 +634,7 @@ def _learn(
     reset: bool,
     progress_bar: bool,
     verbose: int,
+    extra_callbacks: Sequence[BaseCallback] | None = None,
 ) -> Path:
     scenario = config["scenario"]
     formats = ["csv", "tensorboard"] if _has_tensorboard() else ["csv"]
@@ -561,8 +642,9 @@ def _learn(
         formats.append("stdout")
     logger = configure(str(run / "logs"), formats)
     model.set_logger(logger)
-    best = float(config.get("best_validation_isec", np.inf))
-    validation = ValidationCallback(run, scenario, hp, best=best)
+    score_key = _best_key(hp)
+    best = float(config.get(score_key, np.inf))
+    validation = ValidationCallback(run, scenario, hp, best=best, design=_design_of_env(env))
     validation.verbose = verbose
     callbacks: list[BaseCallback] = [validation]
     if int(hp["checkpoint_freq"]) > 0:
@@ -572,6 +654,7 @@ def _learn(
                 str(run / "checkpoints"), name_prefix="model", save_vecnormalize=True,
             )
         )  # fmt: skip
+    callbacks += list(extra_callbacks or ())
     t0 = time.perf_counter()
     interrupted = False
     try:
@@ -592,7 +675,7 @@ def _learn(
         cast(OffPolicyAlgorithm, model).save_replay_buffer(run / REPLAY_BUFFER_FILE)
     config["num_timesteps"] = int(model.num_timesteps)
     config["wall_time_s"] = round(float(config.get("wall_time_s", 0.0)) + wall, 1)
-    config["best_validation_isec"] = float(validation.best)
+    config[score_key] = float(validation.best)
     _write_config(run, config)
     env.close()
     if interrupted:
@@ -604,10 +687,26 @@ def _learn(
         raise KeyboardInterrupt
     if verbose:
         print(
-            f"{run}: {model.num_timesteps} steps in {wall:.0f} s; best validation ISEC "
-            f"{validation.best:.1f}"
+            f"{run}: {model.num_timesteps} steps in {wall:.0f} s; best validation "
+            f"{validation.score_by} {validation.best:.4g}"
         )
     return run
+
+
+def _best_key(hp: dict[str, Any]) -> str:
+    """``best_validation_isec`` or ``best_validation_ratio``: the config field of the best score."""
+    return f"best_validation_{hp.get('validation_score', 'isec')}"
+
+
+def _design_of_env(env: Any) -> Design:
+    """The design of the training env under its VecNormalize/VecMonitor wrappers."""
+    while not isinstance(env, AlkylationSB3VecEnv):
+        env = env.venv
+    return env.design
+
+
+def _design_record(env: Any) -> dict[str, Any]:
+    return _jsonable(_design_of_env(env).describe())
 
 
 def _has_tensorboard() -> bool:
@@ -698,6 +797,10 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"past frames in the observation window (default: the YAML's history: {_yaml_defaults('history')})",
     )  # fmt: skip
     p.add_argument(
+        "--design", default=None,
+        help=f"the agent's design: {', '.join(DESIGNS)} (agents/designs.py; settings via --hyperparams 'design_kwargs={{scale: 2}}'; default: the YAML's, else window)",
+    )  # fmt: skip
+    p.add_argument(
         "--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
         help="override hyperparameters (values in YAML: gamma=0.98 'policy_kwargs={net_arch: [64, 64]}'); the defaults are in agents/hyperparams/<algo>.yml",
     )  # fmt: skip
@@ -738,7 +841,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
             train(
                 args.algo, args.scenario, args.seed, args.timesteps, args.out, args.n_envs,
                 args.history, parse_overrides(args.hyperparams), args.name,
-                not args.no_progress, args.verbose, command,
+                not args.no_progress, args.verbose, command, design=args.design,
             )  # fmt: skip
     except TrainingError as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)

@@ -6,12 +6,12 @@ SB3's same-step autoreset: an env that ends is reset in the same call, its last 
 ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]`` says whether it was cut short
 (time limit or integrator failure) rather than terminated (left the safe band).
 
-The agents see a window of the env's default observation (measurement, setpoint, last coolant),
-the newest frame first and ``history`` older frames after it (:class:`ObservationWindow`): the
-past measurements and past coolants are what a controller needs to infer the unknown heat of
-reaction and act integrally. The window is built from the plain ``history=0`` observation, so a
-trained policy runs on the env as the leaderboard makes it, keeping its window in the ``state`` of
-``predict``.
+What the agent sees and what its action does is its design (:mod:`agents.designs`): by default
+a window of the env's plain observation (measurement, setpoint, last coolant), the newest frame
+first and ``history`` older frames after it, and the action is the coolant. The design's state
+(the window, an integrator, an observer-PI) is kept here for all sub-envs; the same design,
+applied to the plain ``history=0`` observation, runs the trained policy on the env as the
+leaderboard makes it (:class:`~agents.policy.AgentPolicy`, the state in ``predict``'s ``state``).
 """
 
 from __future__ import annotations
@@ -21,68 +21,11 @@ from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from alkyl_gym.env import MAX_HISTORY, OBS_HISTORY, AlkylationVectorEnv, EnvConfig
-
-#: Features per frame of the window: measurement, setpoint and last coolant (the env's first three).
-FRAME_SIZE = OBS_HISTORY
-
-
-class ObservationWindow:
-    """The last ``history + 1`` frames of a batch of observations, newest first, flattened.
-
-    At an episode start every slot is filled with the first frame, as the env fills its own
-    measurement history, so the window never holds another episode's data.
-    """
-
-    def __init__(self, n: int, history: int) -> None:
-        if (
-            isinstance(history, bool)
-            or not isinstance(history, (int, np.integer))
-            or not 0 <= history <= MAX_HISTORY
-        ):
-            raise ValueError(f"`history` must be an integer in 0..{MAX_HISTORY}, got {history!r}")
-        self.n = int(n)
-        self.history = int(history)
-        self.frames = np.zeros((self.n, self.history + 1, FRAME_SIZE), dtype=np.float32)
-
-    @property
-    def size(self) -> int:
-        return (self.history + 1) * FRAME_SIZE
-
-    def reset(self, obs: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
-        """Start the window afresh for the envs in ``mask`` (all if None) from ``obs`` (N, >=3)."""
-        frame = _frame(obs, self.n)
-        if mask is None:
-            self.frames[:] = frame[:, None, :]
-        else:
-            mask = np.asarray(mask, dtype=bool)
-            self.frames[mask] = frame[mask][:, None, :]
-        return self.value()
-
-    def push(self, obs: np.ndarray) -> np.ndarray:
-        """Append the newest observation (N, >=3) and return the window (N, size)."""
-        frame = _frame(obs, self.n)
-        if self.history:
-            self.frames[:, 1:] = self.frames[:, :-1]
-        self.frames[:, 0] = frame
-        return self.value()
-
-    def value(self) -> np.ndarray:
-        return self.frames.reshape(self.n, self.size).copy()
-
-
-def _frame(obs: np.ndarray, n: int) -> np.ndarray:
-    o = np.asarray(obs, dtype=np.float32).reshape(n, -1)
-    if o.shape[1] < FRAME_SIZE:
-        raise ValueError(
-            f"an observation needs at least {FRAME_SIZE} entries (measurement, setpoint, "
-            f"last coolant), got shape {np.shape(obs)}"
-        )
-    return o[:, :FRAME_SIZE]
+from agents.designs import Design, make_design
+from alkyl_gym.env import AlkylationVectorEnv
 
 
 def split_scenarios(scenario: Any) -> list[Any]:
@@ -92,14 +35,6 @@ def split_scenarios(scenario: Any) -> list[Any]:
     if isinstance(scenario, (list, tuple)):
         return list(scenario)
     return [scenario]
-
-
-def window_space(config: EnvConfig, history: int) -> spaces.Box:
-    """The observation space of a window of ``history + 1`` frames of ``config``'s observation."""
-    single = config.observation_space()
-    low = np.tile(single.low[:FRAME_SIZE], history + 1)
-    high = np.tile(single.high[:FRAME_SIZE], history + 1)
-    return spaces.Box(low, high, dtype=np.float32)
 
 
 class AlkylationSB3VecEnv(VecEnv):
@@ -112,6 +47,8 @@ class AlkylationSB3VecEnv(VecEnv):
             are then shared out in blocks, one block per scenario, in order.
         split: ``"train"`` or ``"test"``.
         history: Older frames in the observation window (0: the env's own observation).
+        design: The agent's design (:func:`agents.designs.make_design`'s name or record, or a
+            :class:`~agents.designs.Design`); None: the plain window of ``history`` frames.
         env_kwargs: Further :class:`~alkyl_gym.env.EnvConfig` fields (``reward_scale``, ...);
             ``history`` of the env itself is always 0, the window replaces it.
 
@@ -125,6 +62,7 @@ class AlkylationSB3VecEnv(VecEnv):
         scenario: Any = None,
         split: str = "train",
         history: int = 0,
+        design: Design | str | dict[str, Any] | None = None,
         **env_kwargs: Any,
     ) -> None:
         env_kwargs = dict(env_kwargs)
@@ -149,12 +87,13 @@ class AlkylationSB3VecEnv(VecEnv):
         self.scenarios = scenarios
         self.venv = self.parts[0]
         self.config = self.venv.config
-        self.window = ObservationWindow(num_envs, history)
-        self.history = int(history)
+        if not isinstance(design, Design):
+            design = make_design(design, self.config, history, self.venv.nominal_params)
+        self.design = design
+        self.history = design.history
+        self.state = design.init_state(num_envs)
         self.render_mode = None
-        super().__init__(
-            num_envs, window_space(self.config, self.history), self.venv.single_action_space
-        )
+        super().__init__(num_envs, design.observation_space(), self.venv.single_action_space)
         self._actions: np.ndarray | None = None
 
     # --- VecEnv API --------------------------------------------------------------------------
@@ -171,10 +110,12 @@ class AlkylationSB3VecEnv(VecEnv):
             self.reset_infos += [{"scenario": str(s)} for s in info["scenario"]]
         self._reset_seeds()
         self._reset_options()
-        return self.window.reset(np.concatenate(obs))
+        self.state = self.design.init_state(self.num_envs)
+        return self.design.observe(self.state, np.concatenate(obs))
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
+        a = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
+        self._actions = self.design.act(self.state, a)
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
@@ -194,7 +135,7 @@ class AlkylationSB3VecEnv(VecEnv):
                 failure[a:b] = info["failure"]
         self._actions = None
         dones = terminated | truncated
-        window = self.window.push(obs)
+        window = self.design.observe(self.state, obs, np.zeros(n, dtype=bool))
         infos: list[dict[str, Any]] = [
             {
                 "isec": float(isec[i]),
@@ -213,7 +154,10 @@ class AlkylationSB3VecEnv(VecEnv):
                     # Same-step autoreset: reset the ended reactors now rather than on the next
                     # call (AlkylationVectorEnv's next-step mode), so SB3 sees fresh observations.
                     obs[a:b] = part.reset_done(mask)
-            window = self.window.reset(obs, mask=dones)
+            # the ended rows start afresh from their first observation
+            sub = self.state[dones]
+            window[dones] = self.design.observe(sub, obs[dones])
+            self.state[dones] = sub
         return window, rewards, dones, infos
 
     def close(self) -> None:

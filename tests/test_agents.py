@@ -11,9 +11,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import agents
 import alkyl_gym
 from agents import load_policy, shipped_agents
+from agents.designs import Design
 from agents.policy import AgentPolicy
 from agents.training import ALGOS, main
-from agents.vec_env import AlkylationSB3VecEnv, ObservationWindow
+from agents.vec_env import AlkylationSB3VecEnv
 from alkyl_gym.evaluation import rollout
 
 # tiny budgets: one validation at the end, on two episodes
@@ -90,12 +91,13 @@ def test_adapter_window_and_mixture():
 
 
 def test_observation_window_resets_masked_rows():
-    w = ObservationWindow(2, 1)
-    w.reset(np.array([[1, 1, 1], [2, 2, 2]], dtype=np.float32))
-    v = w.push(np.array([[3, 3, 3], [4, 4, 4]], dtype=np.float32))
+    w = Design(history=1)
+    state = w.init_state(2)
+    w.observe(state, np.array([[1, 1, 1], [2, 2, 2]], dtype=np.float32))
+    v = w.observe(state, np.array([[3, 3, 3], [4, 4, 4]], dtype=np.float32), np.zeros(2, bool))
     np.testing.assert_array_equal(v, [[3, 3, 3, 1, 1, 1], [4, 4, 4, 2, 2, 2]])
-    v = w.reset(np.array([[5, 5, 5], [6, 6, 6]], dtype=np.float32), mask=np.array([False, True]))
-    np.testing.assert_array_equal(v, [[3, 3, 3, 1, 1, 1], [6, 6, 6, 6, 6, 6]])
+    v = w.observe(state, np.array([[5, 5, 5], [6, 6, 6]], dtype=np.float32), np.array([0, 1], bool))
+    np.testing.assert_array_equal(v, [[5, 5, 5, 3, 3, 3], [6, 6, 6, 6, 6, 6]])
 
 
 # --- train.py end to end -------------------------------------------------------------------------
@@ -118,7 +120,7 @@ def test_train_save_load_predict(tmp_path, algo):
     assert np.isfinite(r.traces["coolant"][:, : r.length.min()]).all()
     actions, state = policy.predict(np.zeros((3, 3), dtype=np.float32))
     assert actions.shape == (3, 1) and np.all(np.abs(actions) <= 1.0)
-    assert state.shape == (3, policy.history + 1, 3)
+    assert state.shape == (3, policy.design.state_width) == (3, (policy.history + 1) * 3)
     # the run's best/ folder loads as the best model, the same as best=True
     obs = np.random.default_rng(0).uniform(-0.5, 0.5, (8, 3)).astype(np.float32)
     by_folder, _ = load_policy(run / "best").predict(obs)
