@@ -17,7 +17,7 @@ import yaml
 
 from agents import INDEX_FILE, TRAINED_DIR
 from agents.policy import load_policy, read_run_config
-from agents.training import export
+from agents.runs import export
 from alkyl_gym import yaml_io
 
 

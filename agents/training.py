@@ -19,15 +19,7 @@ default env.
 
 from __future__ import annotations
 
-import argparse
-import csv
-import difflib
-import importlib.metadata
-import json
-import pickle
-import platform
 import shlex
-import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -35,214 +27,53 @@ from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
-import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.logger import configure
-from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from agents.algos import ALGOS
-from agents.algos import check_algo as _check_algo
-from agents.designs import DESIGNS, Design, make_design
-from agents.policy import (
-    BEST_DIR,
-    CONFIG_FILE,
-    MODEL_FILE,
-    VECNORMALIZE_FILE,
-    AgentPolicy,
-    read_run_config,
+from agents.callbacks import ValidationCallback, save_model
+from agents.cli import build_parser
+from agents.designs import Design
+from agents.hyperparams import (
+    SEED_STRIDE,
+    VALIDATION_SEED_START,
+    TrainingError,
+    algo_kwargs,
+    best_key,
+    check_algo,
+    check_hyperparams,
+    check_scenario,
+    design_spec,
+    load_hyperparams,
+    parse_overrides,
+)
+from agents.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
+from agents.runs import (
+    REPLAY_BUFFER_FILE,
+    _append_command,
+    _jsonable,
+    _new_run_folder,
+    _write_config,
+    export,
+    versions,
 )
 from agents.vec_env import AlkylationSB3VecEnv, split_scenarios
-from alkyl_gym import ENV_ID, yaml_io
-from alkyl_gym.evaluation import rollout
-from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds, resolve_scenario
+from alkyl_gym import ENV_ID
 
-HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
-#: Validation episodes use train-split seeds from here on; training seeds stay below it.
-VALIDATION_SEED_START = 900_000
-#: Training sub-env ``i`` of a run with seed ``s`` starts from episode seed ``s * SEED_STRIDE + i``.
-SEED_STRIDE = 1000
-REPLAY_BUFFER_FILE = "replay_buffer.pkl"
-
-#: Hyperparameters that the training script consumes; the rest go to the algorithm.
-SCRIPT_KEYS = {
-    "n_timesteps": 200_000,
-    "policy": "MlpPolicy",
-    "n_envs": 8,
-    "history": 0,
-    "normalize": {"norm_obs": True, "norm_reward": False},
-    "env_kwargs": {},
-    "eval_freq": 10_000,
-    "eval_episodes": 16,
-    "checkpoint_freq": 50_000,
-    "noise_type": None,
-    "noise_std": 0.1,
-    "torch_threads": 1,
-    "numba_threads": 1,
-    "design": "window",
-    "design_kwargs": {},
-    "validation_score": "isec",
-}
-#: What validation selects the best model by: the mean ISEC (averaged over a mixture's
-#: families), or the mean over the families of the ratio of mean ISECs to the tuned observer-PI's
-#: on the same seeds (so that no family's scale dominates a mixture).
-VALIDATION_SCORES = ("isec", "ratio")
-
-
-class TrainingError(ValueError):
-    """A bad request to the training script (unknown algorithm or scenario, not a run, ...)."""
-
-
-# --- hyperparameters ---------------------------------------------------------------------------
-def parse_overrides(items: Sequence[str] | None) -> dict[str, Any]:
-    """``["gamma=0.98", "policy_kwargs={net_arch: [64, 64]}"]`` -> a dict (values read as YAML)."""
-    out: dict[str, Any] = {}
-    for item in items or ():
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise TrainingError(f"--hyperparams takes key=value pairs, got {item!r}")
-        try:
-            out[key.strip()] = yaml_io.load(value, f"--hyperparams {key}")
-        except ValueError as exc:
-            raise TrainingError(str(exc).replace("\n", " ")) from exc
-    return out
-
-
-def load_hyperparams(
-    algo: str, overrides: dict[str, Any] | None = None, env_id: str = ENV_ID
-) -> dict[str, Any]:
-    """The resolved hyperparameters of ``algo`` for ``env_id``: the YAML entry plus ``overrides``."""
-    check_algo(algo)
-    path = HYPERPARAMS_DIR / f"{algo}.yml"
-    table = yaml_io.load(path.read_text(), str(path)) or {}
-    if env_id not in table:
-        raise TrainingError(f"{path} has no entry for {env_id!r}; it has {sorted(table)}")
-    defaults = {**SCRIPT_KEYS, **table[env_id]}
-    for key, value in (overrides or {}).items():
-        _check_override_type(key, value, defaults.get(key))
-    hp = {**defaults, **(overrides or {})}
-    if isinstance(hp["normalize"], bool):
-        hp["normalize"] = {"norm_obs": hp["normalize"], "norm_reward": False}
-    hp["normalize"] = {"norm_obs": False, "norm_reward": False, **(hp["normalize"] or {})}
-    return hp
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _check_override_type(key: str, value: Any, default: Any) -> None:
-    """An override of a number must be a number (``lin_<number>`` for a schedule)."""
-    if not _is_number(default) or _is_number(value):
-        return
-    if key in ("learning_rate", "clip_range") and isinstance(value, str):
-        try:
-            float(value.removeprefix("lin_"))
-            if value.startswith("lin_"):
-                return
-        except ValueError:
-            pass
-        raise TrainingError(f"`{key}` must be a number or lin_<number>, got {value!r}")
-    raise TrainingError(f"`{key}` must be a number (default {default!r}), got {value!r}")
-
-
-#: The most steps one train.py call may ask for (a typo guard: 10 billion env steps).
-MAX_TIMESTEPS = 10**10
-
-
-def check_hyperparams(hp: dict[str, Any]) -> None:
-    """The script's own keys in range, before anything is built or written.
-
-    Raises:
-        TrainingError: naming the key, the range and the value.
-    """
-    from alkyl_gym.env import MAX_HISTORY
-
-    ints = {
-        "n_timesteps": (1, MAX_TIMESTEPS),
-        "n_envs": (1, SEED_STRIDE),
-        "history": (0, MAX_HISTORY),
-        "eval_freq": (0, MAX_TIMESTEPS),
-        "eval_episodes": (1, 10_000),
-        "checkpoint_freq": (0, MAX_TIMESTEPS),
-        "torch_threads": (1, 1024),
-        "numba_threads": (1, 1024),
-    }
-    for key, (lo, hi) in ints.items():
-        v = hp[key]
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
-            flag = {"n_timesteps": "--timesteps", "n_envs": "--n-envs", "history": "--history"}
-            via = f" ({flag[key]})" if key in flag else ""
-            raise TrainingError(f"`{key}`{via} must be an integer in {lo}..{hi}, got {v!r}")
-    if hp["noise_type"] not in (None, "normal"):
-        raise TrainingError(f"`noise_type` must be 'normal' or null, got {hp['noise_type']!r}")
-    if not _is_number(hp["noise_std"]) or not hp["noise_std"] >= 0:
-        raise TrainingError(f"`noise_std` must be a number >= 0, got {hp['noise_std']!r}")
-    if not isinstance(hp["policy"], str):
-        raise TrainingError(f"`policy` must be a policy name (MlpPolicy), got {hp['policy']!r}")
-    if not isinstance(hp["env_kwargs"] or {}, dict):
-        raise TrainingError(f"`env_kwargs` must be a mapping, got {hp['env_kwargs']!r}")
-    if hp["validation_score"] not in VALIDATION_SCORES:
-        raise TrainingError(
-            f"`validation_score` must be one of {VALIDATION_SCORES}, got {hp['validation_score']!r}"
-        )
-    if hp["design"] not in DESIGNS:
-        close = difflib.get_close_matches(str(hp["design"]), DESIGNS, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise TrainingError(f"unknown design {hp['design']!r}{hint}; known: {', '.join(DESIGNS)}")
-    if not isinstance(hp["design_kwargs"] or {}, dict):
-        raise TrainingError(f"`design_kwargs` must be a mapping, got {hp['design_kwargs']!r}")
-    for key, v in hp["normalize"].items():
-        if key in ("norm_obs", "norm_reward") and not isinstance(v, bool):
-            raise TrainingError(f"`normalize.{key}` must be true or false, got {v!r}")
-
-
-def check_algo(algo: str) -> None:
-    try:
-        _check_algo(algo)
-    except ValueError as exc:
-        raise TrainingError(str(exc)) from exc
-
-
-def check_scenario(scenario: str) -> None:
-    parts = split_scenarios(scenario)
-    if not parts:
-        raise TrainingError(f"no scenario in {scenario!r}")
-    for part in parts:
-        try:
-            resolve_scenario(part, "train")
-        except (ValueError, FileNotFoundError, TypeError) as exc:
-            raise TrainingError(str(exc)) from exc
-
-
-def _schedule(value: Any) -> Any:
-    """Zoo-style ``lin_3e-4``: a learning rate falling linearly to 0."""
-    if isinstance(value, str) and value.startswith("lin_"):
-        start = float(value[4:])
-        return lambda progress: progress * start
-    return value
-
-
-def algo_kwargs(algo: str, hp: dict[str, Any], n_actions: int = 1) -> dict[str, Any]:
-    kwargs = {k: v for k, v in hp.items() if k not in SCRIPT_KEYS}
-    for key in ("learning_rate", "clip_range"):
-        if key in kwargs:
-            kwargs[key] = _schedule(kwargs[key])
-    if hp.get("noise_type"):
-        if hp["noise_type"] != "normal":
-            raise TrainingError(f"noise_type must be 'normal' or null, got {hp['noise_type']!r}")
-        kwargs["action_noise"] = NormalActionNoise(
-            np.zeros(n_actions), float(hp["noise_std"]) * np.ones(n_actions)
-        )
-    return kwargs
-
-
-# --- environment -------------------------------------------------------------------------------
-def design_spec(hp: dict[str, Any]) -> dict[str, Any]:
-    """The design that ``hp`` asks for, as :func:`agents.designs.make_design` reads it."""
-    return {"name": hp["design"], "history": int(hp["history"]), **dict(hp["design_kwargs"] or {})}
+__all__ = [
+    "ALGOS",
+    "TrainingError",
+    "ValidationCallback",
+    "export",
+    "load_hyperparams",
+    "main",
+    "resume",
+    "train",
+    "versions",
+]
 
 
 def make_vec_env(scenario: str, hp: dict[str, Any]) -> VecNormalize | VecMonitor:
@@ -262,205 +93,6 @@ def make_vec_env(scenario: str, hp: dict[str, Any]) -> VecNormalize | VecMonitor
     return env
 
 
-def validation_seeds(n: int) -> list[int]:
-    return episode_seeds("train", n, start=VALIDATION_SEED_START)
-
-
-def policy_of(model: BaseAlgorithm, design: Design, name: str = "agent") -> AgentPolicy:
-    """The model with a frozen copy of its env's VecNormalize statistics, as the leaderboard
-    will see it."""
-    vn = model.get_vec_normalize_env()
-    frozen = pickle.loads(pickle.dumps(vn)) if vn is not None and vn.norm_obs else None
-    return AgentPolicy(model, design, frozen, name=name)
-
-
-def episode_costs(policy: Any, scenario: str, seeds: Sequence[int], split: str = "train") -> dict:
-    """Mean ISEC (with the termination penalty) and related numbers over one episode per seed."""
-    r = rollout(policy, scenario, split, seeds)
-    isec = np.nansum(r.traces["isec"], axis=1) + np.nansum(r.traces["penalty"], axis=1)
-    return {
-        "mean_isec": float(np.mean(isec)),
-        "median_isec": float(np.median(isec)),
-        "max_isec": float(np.max(isec)),
-        "terminated": int(r.terminated.sum()),
-        "isec": isec,
-    }
-
-
-def reference_costs(scenarios: Sequence[Any], seeds: Sequence[int]) -> list[np.ndarray]:
-    """The tuned observer-PI's episode ISECs on each scenario's train split, for the ratios."""
-    from baselines.registry import make_policy
-
-    return [episode_costs(make_policy("observer_pi"), sc, seeds)["isec"] for sc in scenarios]
-
-
-class ValidationCallback(BaseCallback):
-    """Scores the policy on held-out seeds every ``eval_freq`` steps and keeps the best model.
-
-    Each validation writes a row of ``logs/validation.csv``: the mean ISEC (averaged over a
-    mixture's families), its median and max, the terminations, and ``mean_ratio``, the mean over
-    the families of the policy's mean ISEC over the tuned observer-PI's on the same seeds. The
-    best model is the lowest ``hp["validation_score"]`` (``isec`` or ``ratio``).
-
-    Attributes:
-        last_score: The score of the latest validation (``inf`` before the first).
-        n_validations: How many validations have run in this ``learn`` call.
-        best: The best score so far (carried over a ``--resume``).
-    """
-
-    def __init__(
-        self,
-        run: Path,
-        scenario: str,
-        hp: dict[str, Any],
-        best: float = np.inf,
-        design: Design | None = None,
-    ) -> None:
-        super().__init__()
-        self.run = run
-        self.scenario = scenario
-        self.design = design if design is not None else make_design(design_spec(hp))
-        self.eval_freq = int(hp["eval_freq"])
-        self.seeds = validation_seeds(int(hp["eval_episodes"]))
-        self.score_by = str(hp.get("validation_score", "isec"))
-        self.best = best
-        self.last_score = np.inf
-        self.n_validations = 0
-        self.path = run / "logs" / "validation.csv"
-        self._last = 0
-        self._reference: list[np.ndarray] | None = None
-        self._t0 = time.perf_counter()
-
-    def _on_training_start(self) -> None:
-        self._last = self.num_timesteps
-        self._t0 = time.perf_counter()
-
-    def _on_step(self) -> bool:
-        if self.eval_freq > 0 and self.num_timesteps - self._last >= self.eval_freq:
-            self._last = self.num_timesteps
-            self.evaluate()
-        return True
-
-    def _on_training_end(self) -> None:
-        if self.num_timesteps != self._last or self.best == np.inf:
-            self.evaluate()
-
-    def evaluate(self) -> float:
-        t0 = time.perf_counter()
-        wall = t0 - self._t0  # training wall time so far, validations included
-        policy = policy_of(self.model, self.design)
-        scenarios = split_scenarios(self.scenario)
-        if self._reference is None:
-            self._reference = reference_costs(scenarios, self.seeds)
-        # a mixture is scored by the mean over its scenarios, each on the same held-out seeds
-        results = [episode_costs(policy, sc, self.seeds) for sc in scenarios]
-        ratio = float(
-            np.mean(
-                [r["mean_isec"] / float(np.mean(ref)) for r, ref in zip(results, self._reference)]
-            )
-        )
-        res = {
-            "mean_isec": float(np.mean([r["mean_isec"] for r in results])),
-            "median_isec": float(np.mean([r["median_isec"] for r in results])),
-            "max_isec": float(np.max([r["max_isec"] for r in results])),
-            "terminated": int(sum(r["terminated"] for r in results)),
-        }
-        mean = res["mean_isec"]
-        score = ratio if self.score_by == "ratio" else mean
-        self.last_score = score
-        self.n_validations += 1
-        improved = score < self.best
-        if improved:
-            self.best = score
-            save_model(self.model, self.run / BEST_DIR)
-        self.logger.record("eval/mean_isec", mean)
-        self.logger.record("eval/mean_ratio", ratio)
-        self.logger.record("eval/best", self.best)
-        self.logger.record("eval/terminated", res["terminated"])
-        new = not self.path.exists()
-        with self.path.open("a", newline="") as f:
-            w = csv.writer(f)
-            if new:
-                w.writerow(
-                    ["timesteps", "mean_isec", "median_isec", "max_isec", "terminated", "best",
-                     "mean_ratio", "wall_s"]
-                )  # fmt: skip
-            w.writerow(
-                [self.num_timesteps, f"{mean:.6g}", f"{res['median_isec']:.6g}",
-                 f"{res['max_isec']:.6g}", res["terminated"], int(improved), f"{ratio:.6g}",
-                 f"{wall:.1f}"]
-            )  # fmt: skip
-        if self.verbose:
-            print(
-                f"validation @ {self.num_timesteps}: mean ISEC {mean:.1f}, ratio to the "
-                f"observer-PI {ratio:.3f} ({time.perf_counter() - t0:.1f} s)"
-            )
-        return score
-
-
-def save_model(model: BaseAlgorithm, folder: Path) -> None:
-    folder.mkdir(parents=True, exist_ok=True)
-    model.save(folder / MODEL_FILE)
-    vn = model.get_vec_normalize_env()
-    if vn is not None:
-        vn.save(str(folder / VECNORMALIZE_FILE))
-
-
-# --- runs --------------------------------------------------------------------------------------
-def versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for pkg in (
-        "alkyl_gym",
-        "stable_baselines3",
-        "sb3_contrib",
-        "torch",
-        "gymnasium",
-        "numpy",
-        "numba",
-    ):
-        try:
-            out[pkg] = importlib.metadata.version(pkg.replace("_", "-"))
-        except importlib.metadata.PackageNotFoundError:
-            out[pkg] = "not installed"
-    # the same code and versions need not repeat a run on another machine: torch picks its CPU
-    # kernels by the instruction set (sac_mixed's command, rerun here at its own commit, gives
-    # 923.194 at the first validation point against its recorded 927.898; agents/README.md)
-    out["machine"] = platform.machine()
-    try:
-        import torch
-
-        out["torch_cpu_capability"] = str(torch.backends.cpu.get_cpu_capability())
-    except Exception:
-        out["torch_cpu_capability"] = "unknown"
-    try:
-        import subprocess
-
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
-            cwd=Path(__file__).resolve().parent,
-        ).stdout.strip()  # fmt: skip
-        out["commit"] = commit
-        # the files that differed from that commit when the run started (others edit this tree)
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-            text=True, check=True, cwd=Path(__file__).resolve().parent,
-        ).stdout.split("\n")  # fmt: skip
-        out["modified"] = ", ".join(line[3:] for line in dirty if line.strip()) or "none"
-    except Exception:
-        out["commit"] = "unknown"
-    return out
-
-
-def _new_run_folder(out: Path, name: str) -> Path:
-    run = out / name
-    k = 2
-    while run.exists():
-        run = out / f"{name}_{k}"
-        k += 1
-    run.mkdir(parents=True)
-    return run
-
-
 def _set_threads(hp: dict[str, Any]) -> None:
     import numba
     import torch
@@ -475,10 +107,6 @@ def _set_threads(hp: dict[str, Any]) -> None:
     # numba.config sets NUMBA_NUM_THREADS at import (from the environment); its stubs lack it
     max_threads: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
     numba.set_num_threads(min(int(hp["numba_threads"]), max_threads))
-
-
-def _jsonable(hp: dict[str, Any]) -> dict[str, Any]:
-    return json.loads(json.dumps(hp, default=str))
 
 
 def train(
@@ -642,7 +270,7 @@ def _learn(
         formats.append("stdout")
     logger = configure(str(run / "logs"), formats)
     model.set_logger(logger)
-    score_key = _best_key(hp)
+    score_key = best_key(hp)
     best = float(config.get(score_key, np.inf))
     validation = ValidationCallback(run, scenario, hp, best=best, design=_design_of_env(env))
     validation.verbose = verbose
@@ -693,11 +321,6 @@ def _learn(
     return run
 
 
-def _best_key(hp: dict[str, Any]) -> str:
-    """``best_validation_isec`` or ``best_validation_ratio``: the config field of the best score."""
-    return f"best_validation_{hp.get('validation_score', 'isec')}"
-
-
 def _design_of_env(env: Any) -> Design:
     """The design of the training env under its VecNormalize/VecMonitor wrappers."""
     while not isinstance(env, AlkylationSB3VecEnv):
@@ -715,109 +338,6 @@ def _has_tensorboard() -> bool:
     except ImportError:
         return False
     return True
-
-
-def _write_config(run: Path, config: dict[str, Any]) -> None:
-    tmp = run / (CONFIG_FILE + ".tmp")
-    tmp.write_text(yaml.safe_dump(config, sort_keys=False))
-    tmp.replace(run / CONFIG_FILE)
-
-
-def _append_command(run: Path, command: str | None) -> None:
-    if command:
-        with (run / "command.txt").open("a") as f:
-            f.write(command + "\n")
-
-
-def export(run: str | Path, dest: str | Path, best: bool = True) -> Path:
-    """Copy a run's model (the best one by default), its statistics and config into ``dest``."""
-    run, dest = Path(run), Path(dest)
-    config = read_run_config(run)
-    src = run / BEST_DIR if best and (run / BEST_DIR / MODEL_FILE).is_file() else run
-    dest.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(src / MODEL_FILE, dest / MODEL_FILE)
-    if (src / VECNORMALIZE_FILE).is_file():
-        shutil.copy2(src / VECNORMALIZE_FILE, dest / VECNORMALIZE_FILE)
-    config["shipped_model"] = "best (lowest validation ISEC)" if src != run else "final"
-    log = run / "logs" / "validation.csv"
-    if src != run and log.is_file():
-        rows = [r for r in csv.DictReader(log.open()) if r["best"] == "1"]
-        if rows:
-            config["shipped_model_timesteps"] = int(rows[-1]["timesteps"])
-    (dest / CONFIG_FILE).write_text(yaml.safe_dump(config, sort_keys=False))
-    if (run / "logs" / "validation.csv").is_file():
-        shutil.copy2(run / "logs" / "validation.csv", dest / "validation.csv")
-    return dest
-
-
-# --- command line ------------------------------------------------------------------------------
-def _yaml_defaults(key: str) -> str:
-    """``"ppo 1000000, sac 200000, td3 200000"``: each algorithm's YAML value of ``key``."""
-    parts = []
-    for algo in ALGOS:
-        try:
-            table = yaml_io.load((HYPERPARAMS_DIR / f"{algo}.yml").read_text()) or {}
-            parts.append(f"{algo} {table[ENV_ID].get(key, SCRIPT_KEYS.get(key))}")
-        except (OSError, KeyError, ValueError):
-            continue
-    return ", ".join(parts)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="train.py",
-        description=f"Train a Stable-Baselines3 agent on {ENV_ID}.",
-        epilog="example: python train.py --algo sac --scenario load --seed 0 --timesteps 200000 --out runs/",
-    )
-    p.add_argument(
-        "--algo", default="sac", help=f"one of {', '.join(ALGOS)} (default: %(default)s)"
-    )
-    p.add_argument(
-        "--scenario", default="nominal",
-        help=f"a scenario family ({', '.join(SCENARIO_FAMILIES)}), a scenario file, or a comma-separated mixture (nominal,load); the train split is used (default: %(default)s)",
-    )  # fmt: skip
-    p.add_argument(
-        "--seed", type=int, default=0,
-        help=f"0..{VALIDATION_SEED_START // SEED_STRIDE - 1}; picks the training episodes and the network's initialisation (default: %(default)s)",
-    )  # fmt: skip
-    p.add_argument(
-        "--timesteps", type=int, default=None,
-        help=f"env steps (default: the YAML's n_timesteps: {_yaml_defaults('n_timesteps')})",
-    )  # fmt: skip
-    p.add_argument("--out", default="runs", help="folder for the run folder (default: %(default)s)")
-    p.add_argument(
-        "--name", default=None, help="run folder name (default: <algo>_<scenario>_s<seed>)"
-    )
-    p.add_argument(
-        "--n-envs", type=int, default=None,
-        help=f"reactors stepped together, 1..{SEED_STRIDE} (default: the YAML's n_envs: {_yaml_defaults('n_envs')})",
-    )  # fmt: skip
-    p.add_argument(
-        "--history", type=int, default=None,
-        help=f"past frames in the observation window (default: the YAML's history: {_yaml_defaults('history')})",
-    )  # fmt: skip
-    p.add_argument(
-        "--design", default=None,
-        help=f"the agent's design: {', '.join(DESIGNS)} (agents/designs.py; settings via --hyperparams 'design_kwargs={{scale: 2}}'; default: the YAML's, else window)",
-    )  # fmt: skip
-    p.add_argument(
-        "--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
-        help="override hyperparameters (values in YAML: gamma=0.98 'policy_kwargs={net_arch: [64, 64]}'); the defaults are in agents/hyperparams/<algo>.yml",
-    )  # fmt: skip
-    p.add_argument(
-        "--resume",
-        default=None,
-        metavar="RUN",
-        help="continue this run folder for --timesteps more steps",
-    )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument(
-        "--verbose",
-        type=int,
-        default=1,
-        help="0 quiet, 1 summary, 2 SB3's log (default: %(default)s)",
-    )
-    return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:

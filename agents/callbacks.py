@@ -1,0 +1,170 @@
+"""Validation during training: the current policy on held-out train-split seeds.
+
+:class:`ValidationCallback` runs the policy through :func:`alkyl_gym.evaluation.rollout`, the
+leaderboard's own path, on the default env, every ``eval_freq`` steps; it logs
+``logs/validation.csv`` and keeps the best model in ``best/``.
+"""
+
+from __future__ import annotations
+
+import csv
+import pickle
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+
+from agents.designs import Design, make_design
+from agents.hyperparams import VALIDATION_SEED_START, design_spec
+from agents.policy import BEST_DIR, MODEL_FILE, VECNORMALIZE_FILE, AgentPolicy
+from agents.vec_env import split_scenarios
+from alkyl_gym.evaluation import rollout
+from alkyl_gym.scenarios import episode_seeds
+
+
+def validation_seeds(n: int) -> list[int]:
+    return episode_seeds("train", n, start=VALIDATION_SEED_START)
+
+
+def policy_of(model: BaseAlgorithm, design: Design, name: str = "agent") -> AgentPolicy:
+    """The model with a frozen copy of its env's VecNormalize statistics, as the leaderboard
+    will see it."""
+    vn = model.get_vec_normalize_env()
+    frozen = pickle.loads(pickle.dumps(vn)) if vn is not None and vn.norm_obs else None
+    return AgentPolicy(model, design, frozen, name=name)
+
+
+def episode_costs(policy: Any, scenario: str, seeds: Sequence[int], split: str = "train") -> dict:
+    """Mean ISEC (with the termination penalty) and related numbers over one episode per seed."""
+    r = rollout(policy, scenario, split, seeds)
+    isec = np.nansum(r.traces["isec"], axis=1) + np.nansum(r.traces["penalty"], axis=1)
+    return {
+        "mean_isec": float(np.mean(isec)),
+        "median_isec": float(np.median(isec)),
+        "max_isec": float(np.max(isec)),
+        "terminated": int(r.terminated.sum()),
+        "isec": isec,
+    }
+
+
+def reference_costs(scenarios: Sequence[Any], seeds: Sequence[int]) -> list[np.ndarray]:
+    """The tuned observer-PI's episode ISECs on each scenario's train split, for the ratios."""
+    from baselines.registry import make_policy
+
+    return [episode_costs(make_policy("observer_pi"), sc, seeds)["isec"] for sc in scenarios]
+
+
+class ValidationCallback(BaseCallback):
+    """Scores the policy on held-out seeds every ``eval_freq`` steps and keeps the best model.
+
+    Each validation writes a row of ``logs/validation.csv``: the mean ISEC (averaged over a
+    mixture's families), its median and max, the terminations, and ``mean_ratio``, the mean over
+    the families of the policy's mean ISEC over the tuned observer-PI's on the same seeds. The
+    best model is the lowest ``hp["validation_score"]`` (``isec`` or ``ratio``).
+
+    Attributes:
+        last_score: The score of the latest validation (``inf`` before the first).
+        n_validations: How many validations have run in this ``learn`` call.
+        best: The best score so far (carried over a ``--resume``).
+    """
+
+    def __init__(
+        self,
+        run: Path,
+        scenario: str,
+        hp: dict[str, Any],
+        best: float = np.inf,
+        design: Design | None = None,
+    ) -> None:
+        super().__init__()
+        self.run = run
+        self.scenario = scenario
+        self.design = design if design is not None else make_design(design_spec(hp))
+        self.eval_freq = int(hp["eval_freq"])
+        self.seeds = validation_seeds(int(hp["eval_episodes"]))
+        self.score_by = str(hp.get("validation_score", "isec"))
+        self.best = best
+        self.last_score = np.inf
+        self.n_validations = 0
+        self.path = run / "logs" / "validation.csv"
+        self._last = 0
+        self._reference: list[np.ndarray] | None = None
+        self._t0 = time.perf_counter()
+
+    def _on_training_start(self) -> None:
+        self._last = self.num_timesteps
+        self._t0 = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.num_timesteps - self._last >= self.eval_freq:
+            self._last = self.num_timesteps
+            self.evaluate()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.num_timesteps != self._last or self.best == np.inf:
+            self.evaluate()
+
+    def evaluate(self) -> float:
+        t0 = time.perf_counter()
+        wall = t0 - self._t0  # training wall time so far, validations included
+        policy = policy_of(self.model, self.design)
+        scenarios = split_scenarios(self.scenario)
+        if self._reference is None:
+            self._reference = reference_costs(scenarios, self.seeds)
+        # a mixture is scored by the mean over its scenarios, each on the same held-out seeds
+        results = [episode_costs(policy, sc, self.seeds) for sc in scenarios]
+        ratio = float(
+            np.mean(
+                [r["mean_isec"] / float(np.mean(ref)) for r, ref in zip(results, self._reference)]
+            )
+        )
+        res = {
+            "mean_isec": float(np.mean([r["mean_isec"] for r in results])),
+            "median_isec": float(np.mean([r["median_isec"] for r in results])),
+            "max_isec": float(np.max([r["max_isec"] for r in results])),
+            "terminated": int(sum(r["terminated"] for r in results)),
+        }
+        mean = res["mean_isec"]
+        score = ratio if self.score_by == "ratio" else mean
+        self.last_score = score
+        self.n_validations += 1
+        improved = score < self.best
+        if improved:
+            self.best = score
+            save_model(self.model, self.run / BEST_DIR)
+        self.logger.record("eval/mean_isec", mean)
+        self.logger.record("eval/mean_ratio", ratio)
+        self.logger.record("eval/best", self.best)
+        self.logger.record("eval/terminated", res["terminated"])
+        new = not self.path.exists()
+        with self.path.open("a", newline="") as f:
+            w = csv.writer(f)
+            if new:
+                w.writerow(
+                    ["timesteps", "mean_isec", "median_isec", "max_isec", "terminated", "best",
+                     "mean_ratio", "wall_s"]
+                )  # fmt: skip
+            w.writerow(
+                [self.num_timesteps, f"{mean:.6g}", f"{res['median_isec']:.6g}",
+                 f"{res['max_isec']:.6g}", res["terminated"], int(improved), f"{ratio:.6g}",
+                 f"{wall:.1f}"]
+            )  # fmt: skip
+        if self.verbose:
+            print(
+                f"validation @ {self.num_timesteps}: mean ISEC {mean:.1f}, ratio to the "
+                f"observer-PI {ratio:.3f} ({time.perf_counter() - t0:.1f} s)"
+            )
+        return score
+
+
+def save_model(model: BaseAlgorithm, folder: Path) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    model.save(folder / MODEL_FILE)
+    vn = model.get_vec_normalize_env()
+    if vn is not None:
+        vn.save(str(folder / VECNORMALIZE_FILE))

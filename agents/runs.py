@@ -1,0 +1,113 @@
+"""Run folders: their provenance (versions, commit), config and command files, and export.
+
+A run folder (``runs/sac_load_s0/``) holds ``config.yml`` (the exact resolved settings, command,
+seed, versions, wall time), ``command.txt``, the models and their statistics, ``best/``,
+``checkpoints/`` and ``logs/``; :func:`export` copies its model into ``agents/trained/<name>``.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.metadata
+import json
+import platform
+import shutil
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from agents.policy import BEST_DIR, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE, read_run_config
+
+REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for pkg in (
+        "alkyl_gym",
+        "stable_baselines3",
+        "sb3_contrib",
+        "torch",
+        "gymnasium",
+        "numpy",
+        "numba",
+    ):
+        try:
+            out[pkg] = importlib.metadata.version(pkg.replace("_", "-"))
+        except importlib.metadata.PackageNotFoundError:
+            out[pkg] = "not installed"
+    # the same code and versions need not repeat a run on another machine: torch picks its CPU
+    # kernels by the instruction set (sac_mixed's command, rerun here at its own commit, gives
+    # 923.194 at the first validation point against its recorded 927.898; agents/README.md)
+    out["machine"] = platform.machine()
+    try:
+        import torch
+
+        out["torch_cpu_capability"] = str(torch.backends.cpu.get_cpu_capability())
+    except Exception:
+        out["torch_cpu_capability"] = "unknown"
+    try:
+        import subprocess
+
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
+            cwd=Path(__file__).resolve().parent,
+        ).stdout.strip()  # fmt: skip
+        out["commit"] = commit
+        # the files that differed from that commit when the run started (others edit this tree)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+            text=True, check=True, cwd=Path(__file__).resolve().parent,
+        ).stdout.split("\n")  # fmt: skip
+        out["modified"] = ", ".join(line[3:] for line in dirty if line.strip()) or "none"
+    except Exception:
+        out["commit"] = "unknown"
+    return out
+
+
+def _new_run_folder(out: Path, name: str) -> Path:
+    run = out / name
+    k = 2
+    while run.exists():
+        run = out / f"{name}_{k}"
+        k += 1
+    run.mkdir(parents=True)
+    return run
+
+
+def _jsonable(hp: dict[str, Any]) -> dict[str, Any]:
+    return json.loads(json.dumps(hp, default=str))
+
+
+def _write_config(run: Path, config: dict[str, Any]) -> None:
+    tmp = run / (CONFIG_FILE + ".tmp")
+    tmp.write_text(yaml.safe_dump(config, sort_keys=False))
+    tmp.replace(run / CONFIG_FILE)
+
+
+def _append_command(run: Path, command: str | None) -> None:
+    if command:
+        with (run / "command.txt").open("a") as f:
+            f.write(command + "\n")
+
+
+def export(run: str | Path, dest: str | Path, best: bool = True) -> Path:
+    """Copy a run's model (the best one by default), its statistics and config into ``dest``."""
+    run, dest = Path(run), Path(dest)
+    config = read_run_config(run)
+    src = run / BEST_DIR if best and (run / BEST_DIR / MODEL_FILE).is_file() else run
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(src / MODEL_FILE, dest / MODEL_FILE)
+    if (src / VECNORMALIZE_FILE).is_file():
+        shutil.copy2(src / VECNORMALIZE_FILE, dest / VECNORMALIZE_FILE)
+    config["shipped_model"] = "best (lowest validation ISEC)" if src != run else "final"
+    log = run / "logs" / "validation.csv"
+    if src != run and log.is_file():
+        rows = [r for r in csv.DictReader(log.open()) if r["best"] == "1"]
+        if rows:
+            config["shipped_model_timesteps"] = int(rows[-1]["timesteps"])
+    (dest / CONFIG_FILE).write_text(yaml.safe_dump(config, sort_keys=False))
+    if (run / "logs" / "validation.csv").is_file():
+        shutil.copy2(run / "logs" / "validation.csv", dest / "validation.csv")
+    return dest
