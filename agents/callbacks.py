@@ -62,8 +62,9 @@ class ValidationCallback(BaseCallback):
     """Scores the policy on held-out seeds every ``eval_freq`` steps and keeps the best model.
 
     Each validation writes a row of ``logs/validation.csv``: the mean ISEC (averaged over a
-    mixture's families), its median and max, the terminations, and ``mean_ratio``, the mean over
-    the families of the policy's mean ISEC over the tuned observer-PI's on the same seeds. The
+    mixture's families), its median and max, the terminations, ``mean_ratio``, the mean over
+    the families of the policy's mean ISEC over the tuned observer-PI's on the same seeds,
+    ``wall_s`` (the run's wall time so far) and ``family_ratios`` (each family's ratio). The
     best model is the lowest ``hp["validation_score"]`` (``isec`` or ``ratio``).
 
     Attributes:
@@ -118,11 +119,9 @@ class ValidationCallback(BaseCallback):
             self._reference = reference_costs(scenarios, self.seeds)
         # a mixture is scored by the mean over its scenarios, each on the same held-out seeds
         results = [episode_costs(policy, sc, self.seeds) for sc in scenarios]
-        ratio = float(
-            np.mean(
-                [r["mean_isec"] / float(np.mean(ref)) for r, ref in zip(results, self._reference)]
-            )
-        )
+        ratios = [r["mean_isec"] / float(np.mean(ref)) for r, ref in zip(results, self._reference)]
+        ratio = float(np.mean(ratios))
+        by_family = " ".join(f"{sc}:{q:.4g}" for sc, q in zip(scenarios, ratios))
         res = {
             "mean_isec": float(np.mean([r["mean_isec"] for r in results])),
             "median_isec": float(np.mean([r["median_isec"] for r in results])),
@@ -147,12 +146,12 @@ class ValidationCallback(BaseCallback):
             if new:
                 w.writerow(
                     ["timesteps", "mean_isec", "median_isec", "max_isec", "terminated", "best",
-                     "mean_ratio", "wall_s"]
+                     "mean_ratio", "wall_s", "family_ratios"]
                 )  # fmt: skip
             w.writerow(
                 [self.num_timesteps, f"{mean:.6g}", f"{res['median_isec']:.6g}",
                  f"{res['max_isec']:.6g}", res["terminated"], int(improved), f"{ratio:.6g}",
-                 f"{wall:.1f}"]
+                 f"{wall:.1f}", by_family]
             )  # fmt: skip
         if self.verbose:
             print(

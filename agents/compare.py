@@ -1,0 +1,161 @@
+"""The comparison of agent designs: learning curves, a table and the offset test of each run.
+
+``python -m agents.compare RUNS_DIR --figure docs/figures/designs_curves.png`` reads the run
+folders ``RUNS_DIR/<design>_s<seed>`` (their ``logs/validation.csv``), draws the validation score
+(the mean over the families of the ratio of mean ISECs to the tuned observer-PI's, on the
+train split's validation seeds) against env steps and against wall time, mean and range over
+the seeds, and prints a markdown table with each design's best score, its wall time and the
+offset test of its best model (:func:`offset_test`). Nothing here reads a test seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import re
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from alkyl_gym.evaluation import rollout
+from alkyl_gym.scenarios import Scenario
+
+#: The sustained upsets of issue 13, built here and nowhere in training: a +35 % propylene step
+#: at 900 s on a plant whose heat transfer is 25 % below the model's, and a -4 K feed step.
+OFFSET_SCENARIOS: dict[str, dict[str, Any]] = {
+    "propylene+35%_gamma-25%": {
+        "name": "propylene_step_fouled",
+        "initial_temperature": 283.0,
+        "setpoint": 283.0,
+        "profiles": [{"type": "step", "target": "x12_in", "t0": 900.0, "amplitude": 0.35}],
+        "uncertainty": {"gamma_factor": 0.75},
+    },
+    "T_in-4K": {
+        "name": "feed_temperature_step",
+        "initial_temperature": 283.0,
+        "setpoint": 283.0,
+        "profiles": [{"type": "step", "target": "T_in", "t0": 900.0, "amplitude": -4.0}],
+    },
+}
+#: The offset is the mean |T - T_ref| over the last 10 minutes of the hour.
+OFFSET_WINDOW_S = 600.0
+
+
+def offset_test(policy: Any) -> dict[str, float]:
+    """Mean |T - T_ref| [K] over the last 10 minutes of each :data:`OFFSET_SCENARIOS` episode."""
+    out = {}
+    for label, spec in OFFSET_SCENARIOS.items():
+        r = rollout(policy, Scenario.from_dict(spec), "custom", [1])
+        k = round(OFFSET_WINDOW_S / r.dt)
+        e = r.traces["temperature"][0, -k:] - r.traces["setpoint"][0, -k:]
+        out[label] = float(np.mean(np.abs(e)))
+    return out
+
+
+def read_curves(runs_dir: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
+    """``{design: {seed: {"steps", "score", "wall"}}}`` from ``runs_dir/<design>_s<seed>``."""
+    out: dict[str, dict[int, dict[str, np.ndarray]]] = {}
+    for log in sorted(runs_dir.glob("*_s*/logs/validation.csv")):
+        m = re.fullmatch(r"(.+)_s(\d+)", log.parents[1].name)
+        if m is None:
+            continue
+        rows = list(csv.DictReader(log.open()))
+        if not rows or "mean_ratio" not in rows[0]:
+            continue
+        out.setdefault(m.group(1), {})[int(m.group(2))] = {
+            "steps": np.array([int(r["timesteps"]) for r in rows]),
+            "score": np.array([float(r["mean_ratio"]) for r in rows]),
+            "wall": np.array([float(r["wall_s"]) for r in rows]),
+        }
+    return out
+
+
+def plot(curves: dict[str, dict[int, dict[str, np.ndarray]]], path: Path) -> None:
+    """Validation score against env steps and wall time, mean and range over the seeds."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 4.2))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2, sharey=True)
+    for design, seeds in sorted(curves.items()):
+        n = min(len(c["steps"]) for c in seeds.values())
+        steps = np.mean([c["steps"][:n] for c in seeds.values()], axis=0)
+        wall = np.mean([c["wall"][:n] for c in seeds.values()], axis=0)
+        score = np.array([c["score"][:n] for c in seeds.values()])
+        label = f"{design} ({len(seeds)} seeds)"
+        for ax, x in zip(axes, (steps, wall)):
+            (line,) = ax.plot(x, score.mean(axis=0), label=label)
+            ax.fill_between(x, score.min(axis=0), score.max(axis=0), alpha=0.2,
+                            color=line.get_color())  # fmt: skip
+    for ax, xlabel in zip(axes, ("env steps", "wall time [s] (two runs at a time, 2 cores)")):
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        ax.set_xlabel(xlabel)
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("validation: mean over families of ISEC / observer-PI's")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Agent designs, PPO on all nine families' train splits (validation seeds 900000+)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
+def table(
+    runs_dir: Path, curves: dict[str, dict[int, dict[str, np.ndarray]]], offsets: bool = True
+) -> str:
+    """A markdown table: best and final validation score (mean [min, max] over the seeds), wall
+    time, and the offset test of the best models (the worst over the seeds)."""
+    from agents.policy import load_policy
+
+    lines = [
+        "| design | seeds | best validation score | final score | wall [s] | offset, propylene "
+        "+35 % γ −25 % [K] | offset, T_in −4 K [K] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for design, seeds in sorted(
+        curves.items(), key=lambda kv: np.mean([c["score"].min() for c in kv[1].values()])
+    ):
+        best = np.array([c["score"].min() for c in seeds.values()])
+        final = np.array([c["score"][-1] for c in seeds.values()])
+        wall = np.mean([c["wall"][-1] for c in seeds.values()])
+        tests = (
+            [offset_test(load_policy(runs_dir / f"{design}_s{s}", best=True)) for s in seeds]
+            if offsets
+            else [dict.fromkeys(OFFSET_SCENARIOS, float("nan"))]
+        )
+        worst = {k: max(o[k] for o in tests) for k in OFFSET_SCENARIOS}
+        fmt = lambda v: f"{v.mean():.3f} [{v.min():.3f}, {v.max():.3f}]"  # noqa: E731
+        lines.append(
+            f"| {design} | {len(seeds)} | {fmt(best)} | {fmt(final)} | {wall:.0f} | "
+            + " | ".join(f"{worst[k]:.3f}" for k in OFFSET_SCENARIOS)
+            + " |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m agents.compare", description=__doc__.splitlines()[0]
+    )
+    p.add_argument("runs", type=Path, help="folder of run folders named <design>_s<seed>")
+    p.add_argument("--figure", type=Path, default=None, help="write the learning curves here")
+    p.add_argument("--no-offsets", action="store_true", help="skip the table's offset tests")
+    args = p.parse_args(argv)
+    curves = read_curves(args.runs)
+    if not curves:
+        print(f"compare: error: no <design>_s<seed> runs with a validation log in {args.runs}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    if args.figure is not None:
+        plot(curves, args.figure)
+        print(f"wrote {args.figure}")
+    print(table(args.runs, curves, offsets=not args.no_offsets))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
