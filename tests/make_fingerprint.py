@@ -66,6 +66,13 @@ RUNS: dict[str, dict[str, Any]] = {
         },
     },
 }
+#: The generalist's design (a residual on the tuned observer-PI, agents/designs.py), on PPO's
+#: tiny run: a change of the design's transform or of the observer-PI under it moves this one.
+RUNS["ppo_residual"] = {
+    "algo": "ppo",
+    "n_timesteps": RUNS["ppo"]["n_timesteps"],
+    "hyperparams": {**RUNS["ppo"]["hyperparams"], "design": "residual", "history": 4},
+}
 
 
 def fingerprint(algo: str, out: Path, seed: int = SEED) -> dict[str, Any]:
@@ -77,7 +84,7 @@ def fingerprint(algo: str, out: Path, seed: int = SEED) -> dict[str, Any]:
     spec = RUNS[algo]
     hp = {**spec["hyperparams"], "torch_threads": 1, "numba_threads": 1}
     run = train(
-        algo, SCENARIO, seed=seed, timesteps=spec["n_timesteps"], out=out,
+        spec.get("algo", algo), SCENARIO, seed=seed, timesteps=spec["n_timesteps"], out=out,
         hyperparams=hp, progress_bar=False, verbose=0,
     )  # fmt: skip
     rows = list(csv.DictReader((run / "logs" / "validation.csv").open()))

@@ -1,4 +1,4 @@
-"""Training fingerprint: a short seeded SAC and PPO run repeats its stored numbers.
+"""Training fingerprint: short seeded SAC, PPO and PPO-residual runs repeat their stored numbers.
 
 The shipped agents are reproducible from their recorded commands only while nothing under them
 changes behaviour. These tiny runs (``tests/make_fingerprint.py``: one thread, 16-unit nets,
