@@ -64,8 +64,9 @@ class ValidationCallback(BaseCallback):
     Each validation writes a row of ``logs/validation.csv``: the mean ISEC (averaged over a
     mixture's families), its median and max, the terminations, ``mean_ratio``, the mean over
     the families of the policy's mean ISEC over the tuned observer-PI's on the same seeds,
-    ``wall_s`` (the run's wall time so far) and ``family_ratios`` (each family's ratio). The
-    best model is the lowest ``hp["validation_score"]`` (``isec`` or ``ratio``).
+    ``wall_s`` (the run's wall time so far), ``worst_ratio`` (the largest family ratio) and
+    ``family_ratios`` (each family's). The best model is the lowest ``hp["validation_score"]``
+    (``isec``, ``ratio`` or ``worst``).
 
     Attributes:
         last_score: The score of the latest validation (``inf`` before the first).
@@ -121,6 +122,7 @@ class ValidationCallback(BaseCallback):
         results = [episode_costs(policy, sc, self.seeds) for sc in scenarios]
         ratios = [r["mean_isec"] / float(np.mean(ref)) for r, ref in zip(results, self._reference)]
         ratio = float(np.mean(ratios))
+        worst = float(np.max(ratios))
         by_family = " ".join(f"{sc}:{q:.4g}" for sc, q in zip(scenarios, ratios))
         res = {
             "mean_isec": float(np.mean([r["mean_isec"] for r in results])),
@@ -129,7 +131,7 @@ class ValidationCallback(BaseCallback):
             "terminated": int(sum(r["terminated"] for r in results)),
         }
         mean = res["mean_isec"]
-        score = ratio if self.score_by == "ratio" else mean
+        score = {"isec": mean, "ratio": ratio, "worst": worst}[self.score_by]
         self.last_score = score
         self.n_validations += 1
         improved = score < self.best
@@ -146,12 +148,12 @@ class ValidationCallback(BaseCallback):
             if new:
                 w.writerow(
                     ["timesteps", "mean_isec", "median_isec", "max_isec", "terminated", "best",
-                     "mean_ratio", "wall_s", "family_ratios"]
+                     "mean_ratio", "wall_s", "worst_ratio", "family_ratios"]
                 )  # fmt: skip
             w.writerow(
                 [self.num_timesteps, f"{mean:.6g}", f"{res['median_isec']:.6g}",
                  f"{res['max_isec']:.6g}", res["terminated"], int(improved), f"{ratio:.6g}",
-                 f"{wall:.1f}", by_family]
+                 f"{wall:.1f}", f"{worst:.6g}", by_family]
             )  # fmt: skip
         if self.verbose:
             print(

@@ -51,13 +51,15 @@ SCRIPT_KEYS = {
     "design": "window",
     "design_kwargs": {},
     "validation_score": "isec",
+    "reward_balance": False,
 }
 
 
 #: What validation selects the best model by: the mean ISEC (averaged over a mixture's
 #: families), or the mean over the families of the ratio of mean ISECs to the tuned observer-PI's
 #: on the same seeds (so that no family's scale dominates a mixture).
-VALIDATION_SCORES = ("isec", "ratio")
+#: ``worst``: the largest of the families' ratios (a checkpoint is as good as its worst family).
+VALIDATION_SCORES = ("isec", "ratio", "worst")
 
 
 class TrainingError(ValueError):
@@ -156,6 +158,8 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
         raise TrainingError(
             f"`validation_score` must be one of {VALIDATION_SCORES}, got {hp['validation_score']!r}"
         )
+    if not isinstance(hp["reward_balance"], bool):
+        raise TrainingError(f"`reward_balance` must be true or false, got {hp['reward_balance']!r}")
     if hp["design"] not in DESIGNS:
         close = difflib.get_close_matches(str(hp["design"]), DESIGNS, n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""

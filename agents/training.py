@@ -76,11 +76,37 @@ __all__ = [
 ]
 
 
+#: Train-split seeds on which ``reward_balance`` measures each family's observer-PI cost: a block
+#: no training run (seeds ``seed * 1000 + i``, ``seed < 800`` by convention) or validation uses.
+BALANCE_SEED_START, BALANCE_EPISODES = 800_000, 16
+
+
+def reward_scales(scenario: str, hp: dict[str, Any]) -> list[float] | None:
+    """One ``reward_scale`` per family of the mixture when ``hp["reward_balance"]`` is set.
+
+    Each family's reward is divided by the tuned observer-PI's mean episode ISEC on that family
+    (train-split seeds :data:`BALANCE_SEED_START` on), relative to the mean over the families,
+    so the return an agent maximises is, up to one constant, the mean over the families of its
+    cost ratio to the observer-PI, the validation's ``ratio`` score: a loud family (``startup``,
+    ``stress``) then no longer outweighs a quiet one (``delayed``) in the gradient.
+    """
+    if not hp.get("reward_balance"):
+        return None
+    from agents.callbacks import reference_costs
+    from alkyl_gym.env import EnvConfig
+    from alkyl_gym.scenarios import episode_seeds
+
+    seeds = episode_seeds("train", BALANCE_EPISODES, start=BALANCE_SEED_START)
+    costs = np.array([float(np.mean(c)) for c in reference_costs(split_scenarios(scenario), seeds)])
+    base = float(dict(hp["env_kwargs"] or {}).get("reward_scale", EnvConfig().reward_scale))
+    return [base * c / float(np.mean(costs)) for c in costs]
+
+
 def make_vec_env(scenario: str, hp: dict[str, Any]) -> VecNormalize | VecMonitor:
     env: Any = VecMonitor(
         AlkylationSB3VecEnv(
             int(hp["n_envs"]), scenario, split="train", design=design_spec(hp),
-            **dict(hp["env_kwargs"] or {}),
+            reward_scales=reward_scales(scenario, hp), **dict(hp["env_kwargs"] or {}),
         )
     )  # fmt: skip
     norm = hp["normalize"]
@@ -169,6 +195,7 @@ def train(
         "history": int(hp["history"]),
         "design": _design_record(env),
         "validation_score": hp["validation_score"],
+        "reward_scales": _reward_scales_record(env),
         "normalize": hp["normalize"],
         "hyperparams": _jsonable(hp),
         "command": command or "",
@@ -326,6 +353,15 @@ def _design_of_env(env: Any) -> Design:
     while not isinstance(env, AlkylationSB3VecEnv):
         env = env.venv
     return env.design
+
+
+def _reward_scales_record(env: Any) -> dict[str, float] | None:
+    """Each family's ``reward_scale`` (None: all the config's)."""
+    venv = env
+    while not isinstance(venv, AlkylationSB3VecEnv):
+        venv = venv.venv
+    scales = {str(sc): float(p.config.reward_scale) for sc, p in zip(venv.scenarios, venv.parts)}
+    return scales if len(set(scales.values())) > 1 else None
 
 
 def _design_record(env: Any) -> dict[str, Any]:

@@ -49,6 +49,8 @@ class AlkylationSB3VecEnv(VecEnv):
         history: Older frames in the observation window (0: the env's own observation).
         design: The agent's design (:func:`agents.designs.make_design`'s name or record, or a
             :class:`~agents.designs.Design`); None: the plain window of ``history`` frames.
+        reward_scales: One ``reward_scale`` per scenario of a mixture (None: ``env_kwargs``'s
+            for all), so that each family's rewards can be put on a common scale.
         env_kwargs: Further :class:`~alkyl_gym.env.EnvConfig` fields (``reward_scale``, ...);
             ``history`` of the env itself is always 0, the window replaces it.
 
@@ -63,6 +65,7 @@ class AlkylationSB3VecEnv(VecEnv):
         split: str = "train",
         history: int = 0,
         design: Design | str | dict[str, Any] | None = None,
+        reward_scales: Sequence[float] | None = None,
         **env_kwargs: Any,
     ) -> None:
         env_kwargs = dict(env_kwargs)
@@ -79,10 +82,19 @@ class AlkylationSB3VecEnv(VecEnv):
             num_envs // len(scenarios) + (j < num_envs % len(scenarios))
             for j in range(len(scenarios))
         ]
+        if reward_scales is not None and len(reward_scales) != len(scenarios):
+            raise ValueError(
+                f"`reward_scales` needs one scale per scenario ({len(scenarios)}), "
+                f"got {list(reward_scales)!r}"
+            )
+        scales = [None] * len(scenarios) if reward_scales is None else list(reward_scales)
         self.parts = [
-            AlkylationVectorEnv(num_envs=m, scenario=sc, split=split, history=0, **env_kwargs)
-            for sc, m in zip(scenarios, sizes)
-        ]
+            AlkylationVectorEnv(
+                num_envs=m, scenario=sc, split=split, history=0,
+                **({**env_kwargs, "reward_scale": float(k)} if k is not None else env_kwargs),
+            )
+            for sc, m, k in zip(scenarios, sizes, scales)
+        ]  # fmt: skip
         self.offsets = np.cumsum([0, *sizes])
         self.scenarios = scenarios
         self.venv = self.parts[0]
