@@ -289,3 +289,31 @@ def test_hyperparameters_read_yaml_1_2_floats():
 
     hp = parse_overrides(["learning_rate=8e-4", "gamma=9.8e-1", "batch_size=64", "lr2=lin_1e-3"])
     assert hp == {"learning_rate": 8e-4, "gamma": 0.98, "batch_size": 64, "lr2": "lin_1e-3"}
+
+
+def test_reward_balance_puts_each_family_on_the_observer_pi_scale():
+    from agents.training import load_hyperparams, reward_scales
+
+    assert reward_scales("nominal,startup", load_hyperparams("ppo")) is None
+    scales = reward_scales("nominal,startup", load_hyperparams("ppo", {"reward_balance": True}))
+    assert len(scales) == 2 and np.mean(scales) == pytest.approx(10.0)  # the config's scale
+    assert scales[1] > 3 * scales[0]  # a startup costs the observer-PI several nominal episodes
+    env = AlkylationSB3VecEnv(2, "nominal,startup", reward_scales=scales)
+    assert [p.config.reward_scale for p in env.parts] == pytest.approx(scales)
+    with pytest.raises(ValueError, match="one scale per scenario"):
+        AlkylationSB3VecEnv(2, "nominal,startup", reward_scales=[1.0])
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("validation_score=best", "`validation_score` must be one of"),
+        ("reward_balance=maybe", "`reward_balance` must be true or false"),
+        ("design=residul", "did you mean 'residual'"),
+    ],
+)
+def test_bad_design_and_validation_settings_exit_non_zero(tmp_path, capsys, override, message):
+    argv = ["--algo", "ppo", "--out", str(tmp_path), "--no-progress", "--hyperparams", override]
+    assert main(argv) != 0
+    assert message in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())  # nothing written
