@@ -48,6 +48,8 @@ from alkyl_gym.env import (
     decode_observation,
 )
 from alkyl_gym.params import DEFAULT_PARAMS, ReactorParams
+from baselines.controllers import ObserverPI, nominal_heat_generation
+from baselines.registry import tuned_defaults
 
 #: Features per frame of the window: measurement, setpoint, last coolant (the env's first three).
 FRAME_SIZE = 3
@@ -322,9 +324,6 @@ class ResidualDesign(Design):
         base: dict[str, Any] | None = None,
         observer_input: str = "pi_share",
     ) -> None:
-        from baselines.controllers import ObserverPI, nominal_heat_generation
-        from baselines.registry import tuned_defaults
-
         super().__init__(config, history, params)
         self.scale = _positive("scale", scale)
         if observer_input not in OBSERVER_INPUTS:

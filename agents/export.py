@@ -33,12 +33,12 @@ def index_entry(name: str, config: dict[str, Any]) -> dict[str, Any]:
         "timesteps": config.get("num_timesteps"),
         "model_timesteps": config.get("shipped_model_timesteps", config.get("num_timesteps")),
         "wall_time_s": config.get("wall_time_s"),
-        "best_validation_isec": round(float(config.get("best_validation_isec", float("nan"))), 2),
-        **(
-            {"best_validation_ratio": round(float(config["best_validation_ratio"]), 4)}
-            if "best_validation_ratio" in config
-            else {}
-        ),
+        # what validation selected the shipped model by (isec, ratio or worst), and its score
+        **{
+            key: round(float(config[key]), 2 if key.endswith("isec") else 4)
+            for key in ("best_validation_isec", "best_validation_ratio", "best_validation_worst")
+            if key in config
+        },
         "design": (config.get("design") or {}).get("name", "window"),
         "command": config["command"],
         # the command repeats the run only at this code: the env's version and the git commit
