@@ -42,3 +42,20 @@ agents:
     env_id: Alkylation-v0
     commit: 232c3a0a5566dab51a3b10e8b447e762ec5cd4da
     modified: alkyl_gym/leaderboard.py
+  generalist:
+    path: generalist
+    algo: ppo
+    scenario: nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted
+    seed: 1
+    timesteps: 1502208
+    model_timesteps: 100008
+    wall_time_s: 698.2
+    best_validation_worst: 0.9787
+    design: residual
+    command: python train.py --algo ppo --scenario nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted
+      --design residual --history 8 --seed 1 --timesteps 1500000 --n-envs 36 --name
+      generalist_h8_s1 --out runs/ --no-progress --hyperparams eval_freq=100000 eval_episodes=32
+      validation_score=worst reward_balance=true checkpoint_freq=500000
+    env_id: Alkylation-v1
+    commit: f1dfbe80b2979697f8e5c174ab656ba780b6549f
+    modified: none
