@@ -20,6 +20,12 @@ import yaml
 from agents.policy import BEST_DIR, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE, read_run_config
 
 REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+#: What a run's ``validation_score`` selected its best model by, in words (``shipped_model``).
+SCORE_NAMES = {
+    "isec": "ISEC",
+    "ratio": "mean family ratio to the observer-PI",
+    "worst": "worst family ratio to the observer-PI",
+}
 
 
 def versions() -> dict[str, str]:
@@ -101,7 +107,8 @@ def export(run: str | Path, dest: str | Path, best: bool = True) -> Path:
     shutil.copy2(src / MODEL_FILE, dest / MODEL_FILE)
     if (src / VECNORMALIZE_FILE).is_file():
         shutil.copy2(src / VECNORMALIZE_FILE, dest / VECNORMALIZE_FILE)
-    config["shipped_model"] = "best (lowest validation ISEC)" if src != run else "final"
+    score = SCORE_NAMES.get(str(config.get("validation_score", "isec")), "score")
+    config["shipped_model"] = f"best (lowest validation {score})" if src != run else "final"
     log = run / "logs" / "validation.csv"
     if src != run and log.is_file():
         rows = [r for r in csv.DictReader(log.open()) if r["best"] == "1"]

@@ -85,5 +85,5 @@ versions:
 num_timesteps: 1502208
 wall_time_s: 698.2
 best_validation_worst: 0.9786568973712164
-shipped_model: best (lowest validation ISEC)
+shipped_model: best (lowest validation worst family ratio to the observer-PI)
 shipped_model_timesteps: 100008
