@@ -4,12 +4,14 @@ A scenario is drawn in two stages. :meth:`Scenario.draw` turns every distributio
 returns them as one JSON-ready dict (the episode's ``values``); :func:`episode_from_values` builds
 the :class:`~alkyl_gym.episode.Episode` from that dict alone, with no randomness. So
 ``Episode.values`` is complete by construction: an episode stored from ``info`` replays exactly.
+
+Over 400 lines because the spec, its validation with the path of every field, its file form and
+the draw are one concept: the fields' names and checks would otherwise be written twice.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -21,6 +23,7 @@ import numpy as np
 import yaml
 
 from alkyl_gym import yaml_io
+from alkyl_gym._util import close_match
 from alkyl_gym.episode import Episode
 from alkyl_gym.kinetics import N_REACTIONS
 from alkyl_gym.params import (
@@ -65,9 +68,8 @@ _SCALAR_PARAMS = tuple(
 
 
 def _suggest(word: str, options: Sequence[str]) -> str:
-    close = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
-    close = close or [o for o in options if word and o.startswith(word)][:1]
-    return f" (did you mean {close[0]!r}?)" if close else ""
+    close = close_match(word, options, prefix=True)
+    return f" (did you mean {close!r}?)" if close else ""
 
 
 def _check_keys(path: str, spec: Mapping[str, Any], allowed: Sequence[str]) -> None:
