@@ -40,6 +40,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
+from alkyl_gym._util import close_match
 from alkyl_gym.env import (
     MAX_HISTORY,
     OBS_LAST_COOLANT,
@@ -404,10 +405,8 @@ def make_design(
         history = int(spec.get("history", history))
         spec = str(spec.get("name", "window"))
     if spec not in DESIGNS:
-        from difflib import get_close_matches
-
-        close = get_close_matches(str(spec), DESIGNS, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        close = close_match(spec, DESIGNS)
+        hint = f" (did you mean {close!r}?)" if close else ""
         raise ValueError(f"unknown design {spec!r}{hint}; known: {', '.join(DESIGNS)}")
     if spec == "residual" and isinstance(settings.get("base"), dict):
         base = dict(settings["base"])

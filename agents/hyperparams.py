@@ -8,7 +8,6 @@ rest go to the algorithm (:func:`algo_kwargs`).
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ from agents.algos import check_algo as _check_algo
 from agents.designs import DESIGNS
 from agents.vec_env import split_scenarios
 from alkyl_gym import ENV_ID, yaml_io
+from alkyl_gym._util import close_match
 from alkyl_gym.scenarios import resolve_scenario
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
@@ -161,8 +161,8 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
     if not isinstance(hp["reward_balance"], bool):
         raise TrainingError(f"`reward_balance` must be true or false, got {hp['reward_balance']!r}")
     if hp["design"] not in DESIGNS:
-        close = difflib.get_close_matches(str(hp["design"]), DESIGNS, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        close = close_match(hp["design"], DESIGNS)
+        hint = f" (did you mean {close!r}?)" if close else ""
         raise TrainingError(f"unknown design {hp['design']!r}{hint}; known: {', '.join(DESIGNS)}")
     if not isinstance(hp["design_kwargs"] or {}, dict):
         raise TrainingError(f"`design_kwargs` must be a mapping, got {hp['design_kwargs']!r}")

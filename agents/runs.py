@@ -8,8 +8,6 @@ seed, versions, wall time), ``command.txt``, the models and their statistics, ``
 from __future__ import annotations
 
 import csv
-import importlib.metadata
-import json
 import platform
 import shutil
 from pathlib import Path
@@ -18,6 +16,7 @@ from typing import Any
 import yaml
 
 from agents.policy import BEST_DIR, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE, read_run_config
+from alkyl_gym import provenance
 
 REPLAY_BUFFER_FILE = "replay_buffer.pkl"
 #: What a run's ``validation_score`` selected its best model by, in words (``shipped_model``).
@@ -28,21 +27,14 @@ SCORE_NAMES = {
 }
 
 
+#: The packages a run records the versions of.
+PACKAGES = ("alkyl_gym", "stable_baselines3", "sb3_contrib", "torch", "gymnasium", "numpy", "numba")
+
+
 def versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for pkg in (
-        "alkyl_gym",
-        "stable_baselines3",
-        "sb3_contrib",
-        "torch",
-        "gymnasium",
-        "numpy",
-        "numba",
-    ):
-        try:
-            out[pkg] = importlib.metadata.version(pkg.replace("_", "-"))
-        except importlib.metadata.PackageNotFoundError:
-            out[pkg] = "not installed"
+    """The run's provenance: package versions, the machine, and the commit (with the files that
+    differed from it) of the checkout the agents run from."""
+    out = {k: str(v) for k, v in provenance.versions(PACKAGES, missing="not installed").items()}
     # the same code and versions need not repeat a run on another machine: torch picks its CPU
     # kernels by the instruction set (sac_mixed's command, rerun here at its own commit, gives
     # 923.194 at the first validation point against its recorded 927.898; agents/README.md)
@@ -53,22 +45,12 @@ def versions() -> dict[str, str]:
         out["torch_cpu_capability"] = str(torch.backends.cpu.get_cpu_capability())
     except Exception:
         out["torch_cpu_capability"] = "unknown"
-    try:
-        import subprocess
-
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
-            cwd=Path(__file__).resolve().parent,
-        ).stdout.strip()  # fmt: skip
-        out["commit"] = commit
-        # the files that differed from that commit when the run started (others edit this tree)
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-            text=True, check=True, cwd=Path(__file__).resolve().parent,
-        ).stdout.split("\n")  # fmt: skip
-        out["modified"] = ", ".join(line[3:] for line in dirty if line.strip()) or "none"
-    except Exception:
-        out["commit"] = "unknown"
+    here = Path(__file__).resolve().parent
+    out["commit"] = provenance.git_commit(here) or "unknown"
+    # the files that differed from that commit when the run started (others edit this tree)
+    modified = provenance.modified_files(here)
+    if modified is not None:
+        out["modified"] = ", ".join(modified) or "none"
     return out
 
 
@@ -80,10 +62,6 @@ def _new_run_folder(out: Path, name: str) -> Path:
         k += 1
     run.mkdir(parents=True)
     return run
-
-
-def _jsonable(hp: dict[str, Any]) -> dict[str, Any]:
-    return json.loads(json.dumps(hp, default=str))
 
 
 def _write_config(run: Path, config: dict[str, Any]) -> None:

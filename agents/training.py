@@ -54,7 +54,6 @@ from agents.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
 from agents.runs import (
     REPLAY_BUFFER_FILE,
     _append_command,
-    _jsonable,
     _new_run_folder,
     _write_config,
     export,
@@ -62,6 +61,7 @@ from agents.runs import (
 )
 from agents.vec_env import AlkylationSB3VecEnv, split_scenarios
 from alkyl_gym import ENV_ID
+from alkyl_gym._util import jsonable, pin_threads
 
 __all__ = [
     "ALGOS",
@@ -117,22 +117,6 @@ def make_vec_env(scenario: str, hp: dict[str, Any]) -> VecNormalize | VecMonitor
             env, norm_obs=norm["norm_obs"], norm_reward=norm["norm_reward"], gamma=gamma, **kw
         )
     return env
-
-
-def _set_threads(hp: dict[str, Any]) -> None:
-    import numba
-    import torch
-
-    from alkyl_gym import _kernels
-
-    _kernels.prepare_parallel()  # before numba loads its OpenMP runtime
-
-    torch.set_num_threads(int(hp["torch_threads"]))
-    # one numba thread: on a shared two-core machine the batched engine's OpenMP region waits
-    # on a busy core and runs several times slower than a single thread
-    # numba.config sets NUMBA_NUM_THREADS at import (from the environment); its stubs lack it
-    max_threads: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
-    numba.set_num_threads(min(int(hp["numba_threads"]), max_threads))
 
 
 def train(
@@ -197,7 +181,7 @@ def train(
         "validation_score": hp["validation_score"],
         "reward_scales": _reward_scales_record(env),
         "normalize": hp["normalize"],
-        "hyperparams": _jsonable(hp),
+        "hyperparams": jsonable(hp),
         "command": command or "",
         "versions": versions(),
     }
@@ -243,7 +227,7 @@ def _setup(
         TrainingError: whatever the env or the algorithm refuses, as one line.
     """
     cls = ALGOS[algo]
-    _set_threads(hp)
+    pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))
     try:
         env = make_vec_env(scenario, hp)
     except (TypeError, ValueError) as exc:
@@ -365,7 +349,7 @@ def _reward_scales_record(env: Any) -> dict[str, float] | None:
 
 
 def _design_record(env: Any) -> dict[str, Any]:
-    return _jsonable(_design_of_env(env).describe())
+    return jsonable(_design_of_env(env).describe())
 
 
 def _has_tensorboard() -> bool:

@@ -185,11 +185,6 @@ def test_the_top_level_packages_point_one_way() -> None:
     assert _cycles(top) == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="agents/policy.py <-> agents/training.py: the agents part of issue 14 (the generalist "
-    "helper's branch); remove this mark when it merges",
-)
 def test_no_import_cycle_anywhere() -> None:
     assert _cycles(_graph()) == []
 
