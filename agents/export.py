@@ -17,7 +17,7 @@ import yaml
 
 from agents import INDEX_FILE, TRAINED_DIR
 from agents.policy import load_policy, read_run_config
-from agents.training import export
+from agents.runs import export
 from alkyl_gym import yaml_io
 
 
@@ -33,7 +33,13 @@ def index_entry(name: str, config: dict[str, Any]) -> dict[str, Any]:
         "timesteps": config.get("num_timesteps"),
         "model_timesteps": config.get("shipped_model_timesteps", config.get("num_timesteps")),
         "wall_time_s": config.get("wall_time_s"),
-        "best_validation_isec": round(float(config.get("best_validation_isec", float("nan"))), 2),
+        # what validation selected the shipped model by (isec, ratio or worst), and its score
+        **{
+            key: round(float(config[key]), 2 if key.endswith("isec") else 4)
+            for key in ("best_validation_isec", "best_validation_ratio", "best_validation_worst")
+            if key in config
+        },
+        "design": (config.get("design") or {}).get("name", "window"),
         "command": config["command"],
         # the command repeats the run only at this code: the env's version and the git commit
         # (with the files that differed from it when the run started)

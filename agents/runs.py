@@ -1,0 +1,98 @@
+"""Run folders: their provenance (versions, commit), config and command files, and export.
+
+A run folder (``runs/sac_load_s0/``) holds ``config.yml`` (the exact resolved settings, command,
+seed, versions, wall time), ``command.txt``, the models and their statistics, ``best/``,
+``checkpoints/`` and ``logs/``; :func:`export` copies its model into ``agents/trained/<name>``.
+"""
+
+from __future__ import annotations
+
+import csv
+import platform
+import shutil
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from agents.policy import BEST_DIR, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE, read_run_config
+from alkyl_gym import provenance
+
+REPLAY_BUFFER_FILE = "replay_buffer.pkl"
+#: What a run's ``validation_score`` selected its best model by, in words (``shipped_model``).
+SCORE_NAMES = {
+    "isec": "ISEC",
+    "ratio": "mean family ratio to the observer-PI",
+    "worst": "worst family ratio to the observer-PI",
+}
+
+
+#: The packages a run records the versions of.
+PACKAGES = ("alkyl_gym", "stable_baselines3", "sb3_contrib", "torch", "gymnasium", "numpy", "numba")
+
+
+def versions() -> dict[str, str]:
+    """The run's provenance: package versions, the machine, and the commit (with the files that
+    differed from it) of the checkout the agents run from."""
+    out = {k: str(v) for k, v in provenance.versions(PACKAGES, missing="not installed").items()}
+    # the same code and versions need not repeat a run on another machine: torch picks its CPU
+    # kernels by the instruction set (sac_mixed's command, rerun here at its own commit, gives
+    # 923.194 at the first validation point against its recorded 927.898; agents/README.md)
+    out["machine"] = platform.machine()
+    try:
+        import torch
+
+        out["torch_cpu_capability"] = str(torch.backends.cpu.get_cpu_capability())
+    except Exception:
+        out["torch_cpu_capability"] = "unknown"
+    here = Path(__file__).resolve().parent
+    out["commit"] = provenance.git_commit(here) or "unknown"
+    # the files that differed from that commit when the run started (others edit this tree)
+    modified = provenance.modified_files(here)
+    if modified is not None:
+        out["modified"] = ", ".join(modified) or "none"
+    return out
+
+
+def _new_run_folder(out: Path, name: str) -> Path:
+    run = out / name
+    k = 2
+    while run.exists():
+        run = out / f"{name}_{k}"
+        k += 1
+    run.mkdir(parents=True)
+    return run
+
+
+def _write_config(run: Path, config: dict[str, Any]) -> None:
+    tmp = run / (CONFIG_FILE + ".tmp")
+    tmp.write_text(yaml.safe_dump(config, sort_keys=False))
+    tmp.replace(run / CONFIG_FILE)
+
+
+def _append_command(run: Path, command: str | None) -> None:
+    if command:
+        with (run / "command.txt").open("a") as f:
+            f.write(command + "\n")
+
+
+def export(run: str | Path, dest: str | Path, best: bool = True) -> Path:
+    """Copy a run's model (the best one by default), its statistics and config into ``dest``."""
+    run, dest = Path(run), Path(dest)
+    config = read_run_config(run)
+    src = run / BEST_DIR if best and (run / BEST_DIR / MODEL_FILE).is_file() else run
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(src / MODEL_FILE, dest / MODEL_FILE)
+    if (src / VECNORMALIZE_FILE).is_file():
+        shutil.copy2(src / VECNORMALIZE_FILE, dest / VECNORMALIZE_FILE)
+    score = SCORE_NAMES.get(str(config.get("validation_score", "isec")), "score")
+    config["shipped_model"] = f"best (lowest validation {score})" if src != run else "final"
+    log = run / "logs" / "validation.csv"
+    if src != run and log.is_file():
+        rows = [r for r in csv.DictReader(log.open()) if r["best"] == "1"]
+        if rows:
+            config["shipped_model_timesteps"] = int(rows[-1]["timesteps"])
+    (dest / CONFIG_FILE).write_text(yaml.safe_dump(config, sort_keys=False))
+    if (run / "logs" / "validation.csv").is_file():
+        shutil.copy2(run / "logs" / "validation.csv", dest / "validation.csv")
+    return dest
