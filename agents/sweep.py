@@ -3,7 +3,8 @@
 Each trial is one ``python train.py ...`` run, with the same run folder, validation and seeds;
 the search space (:data:`SPACE_FILE`, documented in the file) samples the algorithm, its
 hyperparameters, the observation history, the scenario mixture and the seed. ASHA
-(``ray.tune.schedulers.ASHAScheduler``) stops the trials whose validation ISEC, reported at
+(``ray.tune.schedulers.ASHAScheduler``) stops the trials whose validation score (the mean ISEC,
+or what ``hyperparams.validation_score`` names), reported at
 every validation point, lies behind the others' at the same point. Every trial declares as
 many CPUs as it runs threads (:func:`trial_cpus`: one, as torch and numba run one thread each
 by train.py's defaults), so trials never fight for cores; Ray runs as many at once as it has CPUs (``--cpus`` locally, a cluster's with
@@ -47,27 +48,27 @@ import numpy as np
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
-from agents.training import (
+from agents.callbacks import save_model
+from agents.cli import build_parser
+from agents.hyperparams import (
     HYPERPARAMS_DIR,
-    REPLAY_BUFFER_FILE,
     TrainingError,
-    _write_config,
-    build_parser,
+    best_key,
     check_algo,
     check_scenario,
     parse_overrides,
-    resume,
-    save_model,
-    train,
 )
+from agents.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
+from agents.runs import REPLAY_BUFFER_FILE, _write_config
+from agents.training import resume, train
 from alkyl_gym import yaml_io
 from alkyl_gym.backends import RayBackend
 
 #: The default search space.
 SPACE_FILE = HYPERPARAMS_DIR / "sweep.yml"
-#: What a trial reports at each validation point, and what ASHA minimises.
-METRIC = "validation_isec"
+#: What a trial reports at each validation point, and what ASHA minimises: the score train.py
+#: selects its best model by (``validation_score``: the mean ISEC by default).
+METRIC = "validation_score"
 #: The keys of a space file.
 SPACE_KEYS = (
     "algo",
@@ -88,8 +89,8 @@ COLUMNS = (
     "rank",
     "trial",
     "status",
-    "best_validation_isec",
-    "last_validation_isec",
+    "best_validation_score",
+    "last_validation_score",
     "validations",
     "timesteps",
     "algo",
@@ -259,7 +260,7 @@ def command_line(argv: Sequence[str]) -> str:
 
 
 class TuneReport(BaseCallback):
-    """After each validation, reports its ISEC to Tune with a checkpoint of the run.
+    """After each validation, reports its score to Tune with a checkpoint of the run.
 
     The validation callback is the first of the list SB3 calls (:func:`agents.training.train`);
     this one runs after it and reads its ``n_validations`` and ``last_score``.
@@ -296,7 +297,7 @@ class TuneReport(BaseCallback):
             "validations": n,
         }
         metrics = {METRIC: float(validation.last_score), "timesteps": state["num_timesteps"]}
-        metrics["best_validation_isec"] = state["best"]
+        metrics["best_validation_score"] = state["best"]
         with tempfile.TemporaryDirectory(prefix="alkyl_gym_ckpt_") as tmp:
             save_model(self.model, Path(tmp))
             if getattr(self.model, "replay_buffer", None) is not None:
@@ -312,7 +313,7 @@ def _restore(run: Path, folder: Path) -> dict[str, Any]:
         if (folder / name).is_file():
             shutil.copy2(folder / name, run / name)
     config = read_run_config(run)
-    config["best_validation_isec"] = float(state["best"])
+    config[best_key(config["hyperparams"])] = float(state["best"])
     _write_config(run, config)
     # the validations the dead attempt made after this checkpoint are not part of the run
     log = run / "logs" / "validation.csv"
@@ -345,7 +346,7 @@ def run_trial(
             args.algo, args.scenario, args.seed, args.timesteps, args.out, args.n_envs,
             args.history, parse_overrides(args.hyperparams), args.name,
             not args.no_progress, args.verbose, command_line(argv),
-            callbacks=[TuneReport(run), *extra],
+            callbacks=[TuneReport(run), *extra], design=args.design,
         )  # fmt: skip
         return
     with checkpoint.as_directory() as folder:
@@ -470,8 +471,8 @@ def _rows(grid: Any, runs: Path, timesteps: int) -> list[dict[str, Any]]:
             {
                 "trial": name,
                 "status": status,
-                "best_validation_isec": min(scores) if scores else float("nan"),
-                "last_validation_isec": scores[-1] if scores else float("nan"),
+                "best_validation_score": min(scores) if scores else float("nan"),
+                "last_validation_score": scores[-1] if scores else float("nan"),
                 "validations": len(scores),
                 "timesteps": reached,
                 "algo": config["algo"],
@@ -483,7 +484,7 @@ def _rows(grid: Any, runs: Path, timesteps: int) -> list[dict[str, Any]]:
                 "command": command_line(trial_argv(config, runs, name)),
             }
         )
-    rows.sort(key=lambda r: (math.isnan(r["best_validation_isec"]), r["best_validation_isec"]))
+    rows.sort(key=lambda r: (math.isnan(r["best_validation_score"]), r["best_validation_score"]))
     for i, row in enumerate(rows, 1):
         row["rank"] = i
     return rows
@@ -515,18 +516,19 @@ def to_markdown(rows: Sequence[dict[str, Any]], space: Path | None = None) -> st
     lines = [
         "# Sweep results",
         "",
-        f"{len(rows)} trials{f' of `{space}`' if space else ''}, best validation ISEC first "
-        f"(train split, held-out seeds; lower is better); ASHA stopped {stopped}. Each trial's "
+        f"{len(rows)} trials{f' of `{space}`' if space else ''}, best validation score first "
+        f"(the mean ISEC unless the space sets `validation_score`; train split, held-out seeds; "
+        f"lower is better); ASHA stopped {stopped}. Each trial's "
         "command reruns it through train.py alone.",
         "",
-        "| # | trial | status | best ISEC | last ISEC | validations | algo | scenario | seed | "
+        "| # | trial | status | best score | last score | validations | algo | scenario | seed | "
         "history | hyperparams |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['rank']} | {r['trial']} | {r['status']} | {_fmt(r['best_validation_isec'])} | "
-            f"{_fmt(r['last_validation_isec'])} | {r['validations']} | {r['algo']} | "
+            f"| {r['rank']} | {r['trial']} | {r['status']} | {_fmt(r['best_validation_score'])} | "
+            f"{_fmt(r['last_validation_score'])} | {r['validations']} | {r['algo']} | "
             f"{r['scenario']} | {r['seed']} | {r['history']} | `{r['hyperparams']}` |"
         )
     lines += ["", "## Commands", ""]

@@ -268,7 +268,7 @@ def test_tiny_sweep_writes_its_table_resumes_a_killed_trial_and_reproduces(clust
     )
     assert marker.exists()
     assert len(rows) == 2 and [r["rank"] for r in rows] == [1, 2]
-    best = [r["best_validation_isec"] for r in rows]
+    best = [r["best_validation_score"] for r in rows]
     assert best == sorted(best) and all(math.isfinite(b) for b in best)
     with (tmp_path / "sweep" / "sweep_results.csv").open() as f:
         table = list(csv.DictReader(f))
@@ -289,7 +289,7 @@ def test_tiny_sweep_writes_its_table_resumes_a_killed_trial_and_reproduces(clust
     original = _validations(Path(clean["run"]))
     rerun = _validations(Path(clean["run"] + "_2"))[: len(original)]
     assert [r["mean_isec"] for r in rerun] == [r["mean_isec"] for r in original]
-    assert clean["best_validation_isec"] == pytest.approx(
+    assert clean["best_validation_score"] == pytest.approx(
         min(float(r["mean_isec"]) for r in original), rel=1e-5
     )  # the csv keeps 6 digits
 
