@@ -25,6 +25,7 @@ per_algo:                    # ... and only for the trials of that algorithm
     noise_type: normal
     noise_std: {uniform: [0.05, 0.2]}
 samples: 8
-# ASHA on the validation ISEC: a trial may be stopped after grace_period validations, and at
+# ASHA on the validation score (the mean ISEC; set hyperparams.validation_score: ratio to compare
+# families on one scale): a trial may be stopped after grace_period validations, and at
 # each rung only the best 1/reduction_factor go on
 scheduler: {grace_period: 2, reduction_factor: 2}
