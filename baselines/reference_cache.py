@@ -23,27 +23,31 @@ trace of its own run: the env is deterministic given the seed, so the playback r
 run exactly. A slow policy becomes a leaderboard row by offering ``NAME`` and ``reference()``
 in its module (see :func:`baselines.references.known_references`).
 
-Build the shipped data (one core, about 20 min for the bound)::
+Build the shipped data (one core, about 20 min for the bound), or spread it over a process
+pool, a local Ray or a Ray cluster (one job per chunk of episodes, the same results)::
 
     python -m baselines.reference_cache --reference clairvoyant --shipped
+    python -m baselines.references --reference nmpc --backend ray --address auto
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib
 import json
 import math
 import os
 import tempfile
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 from alkyl_gym import ENV_ID  # the env version the results were computed on: part of every key
+from alkyl_gym.backends import Backend
 from alkyl_gym.provenance import git_commit, versions
 from alkyl_gym.scenarios import Scenario
 
@@ -60,6 +64,8 @@ FAMILY_EPISODES: dict[str, int] = {"stress": 7}
 #: The data shipped with the package.
 SHIPPED_DIR = Path(__file__).with_name("data")
 FORMAT = 1
+#: Episodes per job when a backend computes them (a bound episode takes 3–8 s).
+DEFAULT_CHUNK = 2
 
 
 def env_version() -> str:
@@ -101,6 +107,9 @@ class Reference:
         description: one line for the leaderboard's table of controllers.
         failures: exceptions of ``compute`` that are recorded as ``{"failed": reason}`` (and
             reported) rather than raised: an episode the method cannot solve.
+        factory: ``"module:attr"`` of a function without arguments that builds this same
+            reference: how it pickles (to a pool's worker process), since ``compute`` is
+            usually a closure; the worker checks that the settings hash the same.
     """
 
     name: str
@@ -109,6 +118,7 @@ class Reference:
     privileged: bool = False
     description: str = ""
     failures: tuple[type[Exception], ...] = ()
+    factory: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -117,6 +127,24 @@ class Reference:
     @property
     def sha256(self) -> str:
         return settings_hash(self.settings)
+
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        if self.factory is None:  # pickled field by field (Ray's cloudpickle takes closures)
+            return object.__reduce_ex__(self, protocol)
+        return (_rebuild, (self.factory, self.sha256))
+
+
+def _rebuild(factory: str, sha256: str) -> Reference:
+    """The reference that ``factory`` builds, checked against the settings hash it was sent with."""
+    module, _, attr = factory.partition(":")
+    ref = getattr(importlib.import_module(module), attr)()
+    if not isinstance(ref, Reference) or ref.sha256 != sha256:
+        got = ref.sha256 if isinstance(ref, Reference) else type(ref).__name__
+        raise RuntimeError(
+            f"{factory} built {got} here, not the sender's reference (settings {sha256}): "
+            "the same code must be installed on every node"
+        )
+    return ref
 
 
 def entry_key(ref: Reference, scenario_sha: str, seed: int) -> str:
@@ -194,17 +222,22 @@ def lookup(
     compute_missing: bool = True,
     write_to: Path | None = None,
     progress: bool = True,
+    backend: Backend | None = None,
+    chunk: int = DEFAULT_CHUNK,
 ) -> dict[int, dict[str, Any]]:
     """The results of ``ref`` on ``seeds`` (default :func:`cache_seeds`) of ``scenario``'s test
     split: from the shipped data, the user cache, or computed now (and written to ``write_to``,
     by default the user cache). A seed whose episode the env cannot start maps to
     ``{"skipped": reason}``.
 
+    The missing episodes are computed in this process, or with a ``backend``
+    (:mod:`alkyl_gym.backends`: a process pool, Ray) as one job per ``chunk`` of seeds, each
+    chunk written to the cache as it finishes. The results do not depend on the backend.
+
     Raises:
         KeyError: with ``compute_missing=False``, the seeds that are not cached.
     """
     from alkyl_gym.leaderboard import SPLIT
-    from alkyl_gym.model import SteadyStateError
     from alkyl_gym.scenarios import resolve_scenario
 
     seeds = cache_seeds(scenario=scenario) if seeds is None else [int(s) for s in seeds]
@@ -224,26 +257,70 @@ def lookup(
             f"scenario {sha}, env {env_version()})"
         )
     if missing:
-        from tqdm.auto import tqdm
-
         sc = resolve_scenario(str(scenario), SPLIT)
         entries = _read(target)
-        for s in tqdm(missing, desc=f"{ref.name} {label}", unit="episode", disable=not progress):
-            t0 = time.perf_counter()
-            try:
-                res = dict(ref.compute(sc, s))
-            except SteadyStateError as err:
-                res = {"skipped": str(err)}
-            except ref.failures as err:
-                res = {"failed": f"{type(err).__name__}: {err}"}
-            else:
-                isec = res.get("isec")
-                if not isinstance(isec, (int, float)) or not math.isfinite(isec):
-                    raise ValueError(f"{ref.name} on {label}, seed {s}: no finite 'isec' in {res}")
-            res["wall_s"] = round(time.perf_counter() - t0, 3)
+        for s, res in _compute(ref, label, sc, missing, backend, chunk, progress):
             found[s] = entries[keys[s]] = res
-            _write(target, ref, label, entries)
+            _write(target, ref, label, entries)  # an interrupted run keeps what it finished
     return {s: found[s] for s in seeds}
+
+
+def _episode(ref: Reference, label: str, scenario: Scenario, seed: int) -> dict[str, Any]:
+    """One episode's entry: ``ref``'s result (checked), or why it has none, and its wall time."""
+    from alkyl_gym.model import SteadyStateError
+
+    t0 = time.perf_counter()
+    try:
+        res = dict(ref.compute(scenario, seed))
+    except SteadyStateError as err:
+        res = {"skipped": str(err)}
+    except ref.failures as err:
+        res = {"failed": f"{type(err).__name__}: {err}"}
+    else:
+        isec = res.get("isec")
+        if not isinstance(isec, (int, float)) or not math.isfinite(isec):
+            raise ValueError(f"{ref.name} on {label}, seed {seed}: no finite 'isec' in {res}")
+    res["wall_s"] = round(time.perf_counter() - t0, 3)
+    return res
+
+
+def compute_chunk(
+    ref: Reference, label: str, scenario: Scenario, seeds: Sequence[int]
+) -> list[tuple[int, dict[str, Any]]]:
+    """A backend's job: the entries of ``seeds`` (``ref`` travels by its ``factory``)."""
+    return [(int(s), _episode(ref, label, scenario, int(s))) for s in seeds]
+
+
+def _compute(
+    ref: Reference,
+    label: str,
+    scenario: Scenario,
+    seeds: Sequence[int],
+    backend: Backend | None,
+    chunk: int,
+    progress: bool,
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    """``(seed, entry)`` for ``seeds``, as they are computed (here, or as chunks on ``backend``)."""
+    from tqdm.auto import tqdm
+
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise ValueError(f"`chunk` must be a positive integer, got {chunk!r}")
+    bar = tqdm(total=len(seeds), desc=f"{ref.name} {label}", unit="episode", disable=not progress)
+    try:
+        if backend is None:
+            for s in seeds:
+                res = _episode(ref, label, scenario, s)
+                bar.update()
+                yield s, res
+            return
+        jobs = [
+            (ref, label, scenario, list(seeds[i : i + chunk])) for i in range(0, len(seeds), chunk)
+        ]
+        for _, done in backend.imap_unordered(compute_chunk, jobs):
+            bar.update(len(done))
+            yield from done
+    finally:
+        bar.close()
 
 
 def isec_by_seed(results: Mapping[int, Mapping[str, Any]]) -> dict[int, float]:

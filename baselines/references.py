@@ -9,6 +9,7 @@ Build (or complete) a cache::
 
     python -m baselines.references --reference clairvoyant --shipped
     python -m baselines.reference_cache --reference nmpc --shipped     # the same, older name
+    python -m baselines.references --reference nmpc --backend ray [--address auto]  # on Ray
 """
 
 from __future__ import annotations
@@ -21,10 +22,12 @@ from typing import Any
 
 import numpy as np
 
+from alkyl_gym.backends import BACKENDS, make_backend
 from alkyl_gym.leaderboard.policies import ReferenceEpisodes
 from baselines import bound
 from baselines.reference_cache import (
     CACHE_EPISODES,
+    DEFAULT_CHUNK,
     SHIPPED_DIR,
     Reference,
     cache_seeds,
@@ -86,7 +89,11 @@ def _reference(
     def compute(scenario: Any, seed: int) -> dict[str, Any]:
         return episode_result(name, scenario, seed)
 
-    return Reference(name, settings, compute, privileged=privileged, description=description)
+    # how a pool's worker rebuilds it (the compute below is a closure)
+    factory = f"baselines.references:{NMPC_REFERENCES[name].__name__}"
+    return Reference(
+        name, settings, compute, privileged=privileged, description=description, factory=factory
+    )
 
 
 def nmpc_reference() -> Reference:
@@ -195,21 +202,44 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--shipped", action="store_true", help=f"write into the shipped data ({SHIPPED_DIR})"
     )
+    ap.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="serial",
+        help="where the episodes are computed: this process (default), a process pool, or Ray "
+        "(the extra [distributed])",
+    )
+    ap.add_argument("--workers", type=int, default=2, help="pool processes or local Ray CPUs")
+    ap.add_argument("--address", default=None, help="with --backend ray: the cluster to join")
+    ap.add_argument(
+        "--chunk", type=int, default=DEFAULT_CHUNK, help="episodes per job (%(default)s)"
+    )
     args = ap.parse_args(argv)
+    if args.chunk < 1:
+        ap.error(f"--chunk must be >= 1, got {args.chunk}")
     try:
         ref = get_reference(args.reference)
         if args.episodes is not None:
             cache_seeds(args.episodes)  # checks it
-    except ValueError as err:
+        backend = make_backend(args.backend, args.workers, args.address)
+    except (ValueError, ImportError) as err:
         ap.error(str(err))
-    for scen in args.scenarios:
-        seeds = cache_seeds(args.episodes, scen)
-        res = lookup(ref, scen, seeds, write_to=SHIPPED_DIR if args.shipped else None)
-        done = isec_by_seed(res)
-        print(f"{ref.name} {scen}: {len(done)} episodes, {len(res) - len(done)} unsolved")
-        for s, r in res.items():
-            if unsolved(r):
-                print(f"  seed {s}: {unsolved(r)}")
+    with backend:
+        for scen in args.scenarios:
+            seeds = cache_seeds(args.episodes, scen)
+            res = lookup(
+                ref,
+                scen,
+                seeds,
+                write_to=SHIPPED_DIR if args.shipped else None,
+                backend=backend,
+                chunk=args.chunk,
+            )
+            done = isec_by_seed(res)
+            print(f"{ref.name} {scen}: {len(done)} episodes, {len(res) - len(done)} unsolved")
+            for s, r in res.items():
+                if unsolved(r):
+                    print(f"  seed {s}: {unsolved(r)}")
     return 0
 
 

@@ -60,10 +60,8 @@ from alkyl_gym.leaderboard.record import (
 from alkyl_gym.leaderboard.render import to_csv, to_json, to_markdown
 from alkyl_gym.leaderboard.runner import (
     DEFAULT_WORKERS,
-    WATCHDOG_PERIOD,
     run,
     run_job,
-    run_pool,
     unstartable_seeds,
 )
 
@@ -81,7 +79,6 @@ __all__ = [
     "REFERENCE",
     "REGRET_COLUMNS",
     "SPLIT",
-    "WATCHDOG_PERIOD",
     "JobResult",
     "Leaderboard",
     "Plan",
@@ -99,7 +96,6 @@ __all__ = [
     "resolve_scenarios",
     "run",
     "run_job",
-    "run_pool",
     "scenario_name",
     "scenario_record",
     "to_csv",

@@ -1,22 +1,21 @@
 """Running a :class:`~alkyl_gym.leaderboard.planning.Plan`: one job per (policy, scenario),
 each job one batched :func:`~alkyl_gym.evaluation.rollout` over all seeds, spread over a
-process pool (:func:`run_pool`), then :func:`~alkyl_gym.leaderboard.record.aggregate`.
+backend (:mod:`alkyl_gym.backends`: a process pool by default, or Ray), then
+:func:`~alkyl_gym.leaderboard.record.aggregate`.
 """
 
 from __future__ import annotations
 
 import contextlib
-import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from alkyl_gym._util import pin_threads
+from alkyl_gym.backends import Backend, make_backend
 from alkyl_gym.evaluation import Playback
 from alkyl_gym.leaderboard.planning import SPLIT, Plan
 from alkyl_gym.leaderboard.policies import PolicySpec, make_policy, reference_episodes
@@ -26,33 +25,6 @@ DEFAULT_WORKERS = 2
 #: A job: a policy, the scenario the env is given (a family or a path), the seeds and the
 #: scenario's shown name.
 Job = tuple[PolicySpec, str, tuple[int, ...], str]
-
-
-#: How often a worker checks that the process that started it is still alive [s].
-WATCHDOG_PERIOD = 0.5
-
-
-def _exit_with_parent(parent: int) -> None:
-    """Exit this process as soon as ``parent`` is gone (its children are re-parented then).
-
-    A killed ``evaluate.py`` (SIGKILL, or ``timeout``'s SIGTERM) runs no cleanup, and its
-    workers would go on running their jobs for minutes, blocked on a pipe nobody reads.
-    Polling ``getppid`` covers every way the parent dies, on every POSIX system.
-    """
-    while os.getppid() == parent:
-        time.sleep(WATCHDOG_PERIOD)
-    os._exit(1)
-
-
-def _worker_init(parent: int | None = None) -> None:
-    if parent is not None:
-        import threading
-
-        threading.Thread(
-            target=_exit_with_parent, args=(parent,), name="parent-watchdog", daemon=True
-        ).start()
-    # the pool parallelises over jobs: one thread each keeps two workers on two cores
-    pin_threads(1, 1)
 
 
 def _rollout(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> tuple[Any, Any]:
@@ -208,11 +180,17 @@ def run(
     progress: bool = True,
     on_result: Callable[[JobResult], None] | None = None,
     cwd: str | Path | None = None,
+    backend: str | Backend = "process",
+    address: str | None = None,
 ) -> Leaderboard:
-    """Run every job of ``p`` (``workers`` processes; 1: in this process) and aggregate.
+    """Run every job of ``p`` and aggregate.
 
-    ``cwd``: the application's folder, whose git commit the record names (default: the
-    current directory).
+    The jobs run on ``backend`` (:mod:`alkyl_gym.backends`): ``"process"``, a pool of
+    ``workers`` processes (1: in this process); ``"ray"``, one Ray task per job, on a local Ray
+    with ``workers`` CPUs or on the cluster at ``address``; ``"serial"``; or a
+    :class:`~alkyl_gym.backends.Backend` the caller made (and closes). The result does not
+    depend on the backend. ``cwd``: the application's folder, whose git commit the record
+    names (default: the current directory).
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"`workers` must be a positive integer, got {workers!r}")
@@ -237,54 +215,14 @@ def run(
             on_result(res)
 
     try:
-        if workers == 1 or len(jobs) == 1:
-            for job in jobs:
-                done(run_job(*job))
-        else:
-            run_pool(jobs, workers, done)
+        with contextlib.ExitStack() as stack:
+            if isinstance(backend, Backend):
+                pool = backend
+            else:
+                pool = stack.enter_context(make_backend(backend, workers, address))
+            for _, res in pool.imap_unordered(run_job, jobs):
+                done(res)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
     return aggregate(p, results, wall_s=wall, started=started, cwd=cwd)
-
-
-def run_pool(jobs: Sequence[Job], workers: int, done: Callable[[JobResult], None]) -> None:
-    """Run ``jobs`` (each :func:`run_job`'s arguments) on a pool of ``workers`` spawned
-    processes, calling ``done`` with each result as it comes (in the order they finish).
-
-    An error or an interrupt drops the queued jobs and stops the running ones at once.
-    """
-    import multiprocessing as mp
-
-    # spawn: numba's thread pool and torch are not fork-safe; kernels are cached on disk
-    pool = ProcessPoolExecutor(
-        max_workers=min(workers, len(jobs)),
-        mp_context=mp.get_context("spawn"),
-        initializer=_worker_init,
-        initargs=(os.getpid(),),
-    )
-    try:
-        futures = [pool.submit(run_job, *job) for job in jobs]
-        for fut in as_completed(futures):
-            done(fut.result())
-    except BaseException:
-        # an error or an interrupt: drop the queued jobs and stop the running ones now rather
-        # than wait minutes for them
-        _stop_workers(pool)
-        raise
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Cancel the queued jobs of ``pool`` and terminate its workers."""
-    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
-    if callable(terminate):
-        terminate()
-        return
-    # before Python 3.14 only the private table knows them (and shutdown() clears it)
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        with contextlib.suppress(Exception):
-            proc.terminate()
