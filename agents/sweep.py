@@ -24,6 +24,9 @@ Written to ``--out`` (default ``runs/sweep``)::
         runs/<trial>/                         each trial's train.py run folder
         tune/                                 Ray Tune's experiment state and checkpoints
 
+The space (reading, checking, a sample's ``train.py`` command) is :mod:`agents.sweep_space`; the
+results table :mod:`agents.sweep_report`; this module runs the trials on Ray Tune.
+
 The best trial reproduces through ``train.py`` alone: its recorded command, rerun, writes a
 run folder with the same validation scores (a trial that was restarted from a checkpoint
 continues from there and is not bit-identical to one uninterrupted run).
@@ -33,10 +36,8 @@ from __future__ import annotations
 
 import argparse
 import csv
-import io
 import json
 import math
-import shlex
 import shutil
 import sys
 import tempfile
@@ -44,219 +45,64 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.callbacks import save_model
 from agents.cli import build_parser
 from agents.hyperparams import (
-    HYPERPARAMS_DIR,
-    TrainingError,
     best_key,
-    check_algo,
-    check_scenario,
     parse_overrides,
 )
 from agents.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
 from agents.runs import REPLAY_BUFFER_FILE, _write_config
+from agents.sweep_report import (
+    COLUMNS,
+    METRIC,
+    _rows,
+    to_csv,
+    to_markdown,
+    trial_id_of,
+    write_tables,
+)
+from agents.sweep_space import (
+    SAMPLERS,
+    SPACE_FILE,
+    SPACE_KEYS,
+    SweepError,
+    _to_tune,
+    command_line,
+    load_space,
+    trial_argv,
+    trial_cpus,
+    trial_hyperparams,
+)
 from agents.training import resume, train
-from alkyl_gym import yaml_io
 from alkyl_gym.backends import RayBackend
 
-#: The default search space.
-SPACE_FILE = HYPERPARAMS_DIR / "sweep.yml"
-#: What a trial reports at each validation point, and what ASHA minimises: the score train.py
-#: selects its best model by (``validation_score``: the mean ISEC by default).
-METRIC = "validation_score"
-#: The keys of a space file.
-SPACE_KEYS = (
-    "algo",
-    "scenario",
-    "seed",
-    "history",
-    "n_envs",
-    "timesteps",
-    "hyperparams",
-    "per_algo",
-    "samples",
-    "scheduler",
-)
-#: Samplers of a space file: name -> how many bounds/values it takes (None: a list).
-SAMPLERS = {"choice": None, "grid": None, "uniform": 2, "loguniform": 2, "randint": 2}
-#: The columns of ``sweep_results.csv``.
-COLUMNS = (
-    "rank",
-    "trial",
-    "status",
-    "best_validation_score",
-    "last_validation_score",
-    "validations",
-    "timesteps",
-    "algo",
-    "scenario",
-    "seed",
-    "history",
-    "hyperparams",
-    "run",
-    "command",
-)
+__all__ = [
+    "COLUMNS",
+    "METRIC",
+    "SAMPLERS",
+    "SPACE_FILE",
+    "SPACE_KEYS",
+    "SweepError",
+    "TuneReport",
+    "command_line",
+    "load_space",
+    "main",
+    "run_sweep",
+    "run_trial",
+    "to_csv",
+    "to_markdown",
+    "trial_argv",
+    "trial_cpus",
+    "trial_hyperparams",
+    "trial_id_of",
+    "write_tables",
+]
+
 STATE_FILE = "trial_state.json"
-
-
-class SweepError(ValueError):
-    """A bad search space or sweep request (naming the key and what is expected)."""
-
-
-# --- the search space --------------------------------------------------------------------------
-def _is_sampler(value: Any) -> bool:
-    return isinstance(value, dict) and len(value) == 1 and next(iter(value)) in SAMPLERS
-
-
-def _check_sampler(where: str, value: Any) -> None:
-    ((kind, arg),) = value.items()
-    n = SAMPLERS[kind]
-    if not isinstance(arg, list) or not arg or (n is not None and len(arg) != n):
-        want = "a non-empty list" if n is None else "[low, high]"
-        raise SweepError(f"`{where}`: {kind} takes {want}, got {arg!r}")
-    if n is not None and not all(isinstance(a, (int, float)) for a in arg):
-        raise SweepError(f"`{where}`: {kind} bounds must be numbers, got {arg!r}")
-    if n is not None and not arg[0] < arg[1]:
-        raise SweepError(f"`{where}`: {kind} needs low < high, got {arg!r}")
-    if kind == "loguniform" and arg[0] <= 0:
-        raise SweepError(f"`{where}`: loguniform needs low > 0, got {arg!r}")
-
-
-def _walk(space: Any, where: str) -> None:
-    """Check every sampler of ``space`` (nested dicts)."""
-    if _is_sampler(space):
-        _check_sampler(where, space)
-    elif isinstance(space, dict):
-        for key, value in space.items():
-            _walk(value, f"{where}.{key}" if where else str(key))
-
-
-def load_space(path: str | Path = SPACE_FILE) -> dict[str, Any]:
-    """The search space in ``path``, checked (unknown keys, samplers, fixed budgets).
-
-    Raises:
-        SweepError: naming the key and what is expected.
-        FileNotFoundError: no such file.
-    """
-    path = Path(path)
-    space = yaml_io.load(path.read_text(), str(path)) or {}
-    if not isinstance(space, dict):
-        raise SweepError(f"{path}: a search space is a mapping, got {type(space).__name__}")
-    unknown = sorted(set(space) - set(SPACE_KEYS))
-    if unknown:
-        raise SweepError(f"{path}: unknown keys {unknown}; known: {', '.join(SPACE_KEYS)}")
-    for key in ("algo", "timesteps"):
-        if key not in space:
-            raise SweepError(f"{path}: `{key}` is required")
-    for key in ("hyperparams", "per_algo", "scheduler"):
-        if not isinstance(space.get(key) or {}, dict):
-            raise SweepError(f"{path}: `{key}` must be a mapping, got {space[key]!r}")
-    _walk({k: v for k, v in space.items() if k != "scheduler"}, "")
-    eval_freq = (space.get("hyperparams") or {}).get("eval_freq")
-    for key, value in (("timesteps", space["timesteps"]), ("hyperparams.eval_freq", eval_freq)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise SweepError(
-                f"{path}: `{key}` must be a fixed positive integer (ASHA compares trials at the "
-                f"same validation points), got {value!r}"
-            )
-    samples = space.get("samples", 1)
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise SweepError(f"{path}: `samples` must be a positive integer, got {samples!r}")
-    algos = _values(space["algo"])
-    for algo in algos:
-        try:
-            check_algo(str(algo))
-        except TrainingError as err:
-            raise SweepError(f"{path}: `algo`: {err}") from None
-    for algo in space.get("per_algo") or {}:
-        if algo not in algos:
-            raise SweepError(f"{path}: `per_algo.{algo}`: not among the algorithms {algos}")
-    for scenario in _values(space.get("scenario", "nominal")):
-        try:
-            check_scenario(str(scenario))
-        except TrainingError as err:
-            raise SweepError(f"{path}: `scenario`: {err}") from None
-    sched = dict(space.get("scheduler") or {})
-    unknown = sorted(set(sched) - {"grace_period", "reduction_factor"})
-    if unknown:
-        raise SweepError(f"{path}: unknown scheduler keys {unknown}")
-    return space
-
-
-def _values(value: Any) -> list[Any]:
-    """The values a fixed value or a choice/grid may take (for the checks)."""
-    if _is_sampler(value) and next(iter(value)) in ("choice", "grid"):
-        return list(next(iter(value.values())))
-    return [value]
-
-
-def _to_tune(space: Any) -> Any:
-    """The space as Tune's ``param_space`` (samplers -> ``tune.choice`` ...)."""
-    from ray import tune
-
-    if _is_sampler(space):
-        ((kind, arg),) = space.items()
-        if kind == "choice":
-            return tune.choice(arg)
-        if kind == "grid":
-            return tune.grid_search(arg)
-        return getattr(tune, kind)(*arg)
-    if isinstance(space, dict):
-        return {k: _to_tune(v) for k, v in space.items()}
-    return space
-
-
-def _plain(x: Any) -> Any:
-    """numpy scalars from the samplers as Python numbers (for YAML and the command line)."""
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.floating):
-        return float(x)
-    return x
-
-
-# --- one trial ---------------------------------------------------------------------------------
-def trial_hyperparams(config: dict[str, Any]) -> dict[str, Any]:
-    """The ``--hyperparams`` of a trial: the common ones, then its algorithm's."""
-    per_algo = (config.get("per_algo") or {}).get(config["algo"]) or {}
-    return _plain({**(config.get("hyperparams") or {}), **per_algo})
-
-
-def trial_argv(config: dict[str, Any], out: str | Path, name: str) -> list[str]:
-    """The ``train.py`` arguments of the trial ``config`` (a sample of the space)."""
-    c = _plain(config)
-    argv = ["--algo", str(c["algo"]), "--scenario", str(c.get("scenario", "nominal"))]
-    argv += ["--seed", str(int(c.get("seed", 0))), "--timesteps", str(int(c["timesteps"]))]
-    argv += ["--out", str(out), "--name", name]
-    for key, flag in (("n_envs", "--n-envs"), ("history", "--history")):
-        if c.get(key) is not None:
-            argv += [flag, str(int(c[key]))]
-    hp = trial_hyperparams(c)
-    if hp:
-        # JSON is YAML 1.2: every value reads back as what was sampled (floats by their repr)
-        argv += ["--hyperparams", *(f"{k}={json.dumps(v)}" for k, v in hp.items())]
-    return [*argv, "--no-progress", "--verbose", "0"]
-
-
-def trial_cpus(config: dict[str, Any]) -> int:
-    """The CPUs a trial declares: its torch or numba threads, whichever is more (train.py's
-    default: one each), so that Ray never puts more threads on a node than it has cores."""
-    hp = trial_hyperparams(config)
-    return max(1, int(hp.get("torch_threads", 1)), int(hp.get("numba_threads", 1)))
-
-
-def command_line(argv: Sequence[str]) -> str:
-    """``python train.py ...``, as train.py records it in ``command.txt``."""
-    return "python train.py " + " ".join(shlex.quote(a) for a in argv)
 
 
 class TuneReport(BaseCallback):
@@ -450,101 +296,6 @@ def run_sweep(
         rows = _rows(grid, runs, int(space["timesteps"]))
     write_tables(rows, out, path)
     return rows
-
-
-def _rows(grid: Any, runs: Path, timesteps: int) -> list[dict[str, Any]]:
-    rows = []
-    for result in grid:
-        config = _plain(result.config)
-        trial_id = trial_id_of(result)
-        name = f"trial_{trial_id}"
-        history = result.metrics_dataframe
-        scores = [] if history is None or METRIC not in history else list(history[METRIC])
-        reached = int((result.metrics or {}).get("timesteps", 0))
-        if result.error is not None:
-            status = f"error: {type(result.error).__name__}"
-        elif reached >= timesteps:
-            status = "completed"
-        else:
-            status = f"stopped by ASHA at {reached} steps"
-        rows.append(
-            {
-                "trial": name,
-                "status": status,
-                "best_validation_score": min(scores) if scores else float("nan"),
-                "last_validation_score": scores[-1] if scores else float("nan"),
-                "validations": len(scores),
-                "timesteps": reached,
-                "algo": config["algo"],
-                "scenario": config.get("scenario", "nominal"),
-                "seed": config.get("seed", 0),
-                "history": config.get("history"),
-                "hyperparams": json.dumps(trial_hyperparams(config), sort_keys=True),
-                "run": str(runs / name),
-                "command": command_line(trial_argv(config, runs, name)),
-            }
-        )
-    rows.sort(key=lambda r: (math.isnan(r["best_validation_score"]), r["best_validation_score"]))
-    for i, row in enumerate(rows, 1):
-        row["rank"] = i
-    return rows
-
-
-def trial_id_of(result: Any) -> str:
-    """The Tune trial id of a result (what the trial named its run folder after)."""
-    trial_id = (result.metrics or {}).get("trial_id")
-    if trial_id:
-        return str(trial_id)
-    return str(result.config.get("trial_id", Path(result.path).name))
-
-
-def to_csv(rows: Sequence[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(COLUMNS), lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({c: row[c] for c in COLUMNS})
-    return buf.getvalue()
-
-
-def _fmt(x: Any) -> str:
-    return f"{x:.1f}" if isinstance(x, float) and math.isfinite(x) else str(x)
-
-
-def to_markdown(rows: Sequence[dict[str, Any]], space: Path | None = None) -> str:
-    stopped = sum(r["status"].startswith("stopped") for r in rows)
-    lines = [
-        "# Sweep results",
-        "",
-        f"{len(rows)} trials{f' of `{space}`' if space else ''}, best validation score first "
-        f"(the mean ISEC unless the space sets `validation_score`; train split, held-out seeds; "
-        f"lower is better); ASHA stopped {stopped}. Each trial's "
-        "command reruns it through train.py alone.",
-        "",
-        "| # | trial | status | best score | last score | validations | algo | scenario | seed | "
-        "history | hyperparams |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r['rank']} | {r['trial']} | {r['status']} | {_fmt(r['best_validation_score'])} | "
-            f"{_fmt(r['last_validation_score'])} | {r['validations']} | {r['algo']} | "
-            f"{r['scenario']} | {r['seed']} | {r['history']} | `{r['hyperparams']}` |"
-        )
-    lines += ["", "## Commands", ""]
-    lines += [f"{r['rank']}. `{r['command']}`" for r in rows]
-    return "\n".join(lines) + "\n"
-
-
-def write_tables(rows: Sequence[dict[str, Any]], out: Path, space: Path | None = None) -> None:
-    """``sweep_results.csv`` and ``sweep_results.md`` in ``out`` (each written atomically)."""
-    for name, text in (
-        ("sweep_results.csv", to_csv(rows)),
-        ("sweep_results.md", to_markdown(rows, space)),
-    ):
-        tmp = out / f".{name}.tmp"
-        tmp.write_text(text)
-        tmp.replace(out / name)
 
 
 # --- command line ------------------------------------------------------------------------------
