@@ -165,6 +165,22 @@ def coolant_requests(action: Any, n: int, config: EnvConfig) -> np.ndarray:
     saturated at the coolant bounds; NaN, ±inf, strings, booleans, complex and object arrays
     raise ``ValueError``.
     """
+    if (
+        n == 1
+        and type(action) is np.ndarray
+        and action.size == 1
+        and action.ndim <= 2
+        and action.dtype.kind == "f"
+    ):
+        # the single env's usual action, one float in an array: the rule below in plain floats
+        # (the same value to the bit; the whole env step 1.3–1.5x faster, BENCHMARKS.md)
+        v = float(action.reshape(-1)[0])
+        if not math.isfinite(v):
+            raise ValueError(f"action must be finite, got {v!r}")
+        v = min(max(v, -MAX_ACTION), MAX_ACTION)
+        return np.array(
+            [v if config.action_units == "kelvin" else config.u_mid + config.u_half * v]
+        )
     a = np.asarray(action)
     if a.dtype.kind not in "fiu":
         raise ValueError(

@@ -307,6 +307,32 @@ def test_non_finite_action_raises(bad: float) -> None:
         env.step(np.array([bad], dtype=np.float32))
 
 
+@pytest.mark.parametrize("units", ["normalized", "kelvin"])
+def test_single_float_action_fast_path_is_the_rule(units: str) -> None:
+    """The single env's fast path (one float in an array) gives the general rule's request to
+    the bit: the same numbers as a list, which always takes the general path."""
+    from alkyl_gym.config import EnvConfig, coolant_requests
+
+    cfg = EnvConfig(action_units=units)
+    rng = np.random.default_rng(0)
+    values = [0.0, -0.0, 0.4, -1.5, 5.0, 1e-300, 3e38, -3e38, 1e31, -1e31, 270.0, 288.15]
+    values += list(rng.normal(0.0, 3.0, 200)) + list(rng.uniform(250.0, 300.0, 50))
+    for v in values:
+        for dtype in (np.float16, np.float32, np.float64):
+            with np.errstate(over="ignore"):
+                x = np.asarray(v, dtype=dtype)  # 3e38 is inf as float16: skipped
+            if not np.isfinite(x):
+                continue
+            want = coolant_requests([float(x)], 1, cfg)
+            for a in (x.reshape(1), x.reshape(1, 1), x.reshape(())):
+                got = coolant_requests(a, 1, cfg)
+                assert got.dtype == np.float64 and got.shape == (1,)
+                assert got.tobytes() == want.tobytes(), (v, dtype, a.shape)
+    for bad in (np.nan, np.inf, -np.inf):
+        with pytest.raises(ValueError, match="finite"):
+            coolant_requests(np.array([bad], dtype=np.float32), 1, cfg)
+
+
 def test_step_before_reset_raises() -> None:
     with pytest.raises(RuntimeError, match="reset"):
         AlkylationEnv().step(np.zeros(1, dtype=np.float32))
