@@ -11,7 +11,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.sweep_space import _plain, command_line, trial_argv, trial_hyperparams
+from agents.sweep_space import command_line, trial_argv, trial_hyperparams
+from alkyl_gym._util import jsonable
 
 #: What a trial reports at each validation point, and what ASHA minimises: the score train.py
 #: selects its best model by (``validation_score``: the mean ISEC by default).
@@ -38,7 +39,7 @@ COLUMNS = (
 def _rows(grid: Any, runs: Path, timesteps: int) -> list[dict[str, Any]]:
     rows = []
     for result in grid:
-        config = _plain(result.config)
+        config = jsonable(result.config)
         trial_id = trial_id_of(result)
         name = f"trial_{trial_id}"
         history = result.metrics_dataframe

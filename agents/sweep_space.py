@@ -9,8 +9,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from agents.hyperparams import (
     HYPERPARAMS_DIR,
     TrainingError,
@@ -18,6 +16,7 @@ from agents.hyperparams import (
     check_scenario,
 )
 from alkyl_gym import yaml_io
+from alkyl_gym._util import jsonable  # numpy scalars from the samplers as Python numbers
 
 #: The default search space.
 SPACE_FILE = HYPERPARAMS_DIR / "sweep.yml"
@@ -146,29 +145,16 @@ def _to_tune(space: Any) -> Any:
     return space
 
 
-def _plain(x: Any) -> Any:
-    """numpy scalars from the samplers as Python numbers (for YAML and the command line)."""
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.floating):
-        return float(x)
-    return x
-
-
 # --- one trial ---------------------------------------------------------------------------------
 def trial_hyperparams(config: dict[str, Any]) -> dict[str, Any]:
     """The ``--hyperparams`` of a trial: the common ones, then its algorithm's."""
     per_algo = (config.get("per_algo") or {}).get(config["algo"]) or {}
-    return _plain({**(config.get("hyperparams") or {}), **per_algo})
+    return jsonable({**(config.get("hyperparams") or {}), **per_algo})
 
 
 def trial_argv(config: dict[str, Any], out: str | Path, name: str) -> list[str]:
     """The ``train.py`` arguments of the trial ``config`` (a sample of the space)."""
-    c = _plain(config)
+    c = jsonable(config)
     argv = ["--algo", str(c["algo"]), "--scenario", str(c.get("scenario", "nominal"))]
     argv += ["--seed", str(int(c.get("seed", 0))), "--timesteps", str(int(c["timesteps"]))]
     argv += ["--out", str(out), "--name", name]
