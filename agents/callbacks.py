@@ -67,7 +67,8 @@ class ValidationCallback(BaseCallback):
     the families of the policy's mean ISEC over the tuned observer-PI's on the same seeds,
     ``wall_s`` (the run's wall time so far), ``worst_ratio`` (the largest family ratio) and
     ``family_ratios`` (each family's). The best model is the lowest ``hp["validation_score"]``
-    (``isec``, ``ratio`` or ``worst``).
+    (``isec``, ``ratio`` or ``worst``). ``at_start``: validate once before the first step too
+    (a run that starts from a trained policy, whose score is then the first row).
 
     Attributes:
         last_score: The score of the latest validation (``inf`` before the first).
@@ -82,8 +83,10 @@ class ValidationCallback(BaseCallback):
         hp: dict[str, Any],
         best: float = np.inf,
         design: Design | None = None,
+        at_start: bool = False,
     ) -> None:
         super().__init__()
+        self.at_start = at_start
         self.run = run
         self.scenario = scenario
         self.design = design if design is not None else make_design(design_spec(hp))
@@ -101,6 +104,9 @@ class ValidationCallback(BaseCallback):
     def _on_training_start(self) -> None:
         self._last = self.num_timesteps
         self._t0 = time.perf_counter()
+        if self.at_start:
+            # a fine-tuning run: the policy it starts from is the first row (and best candidate)
+            self.evaluate()
 
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.num_timesteps - self._last >= self.eval_freq:

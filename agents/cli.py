@@ -87,6 +87,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="override hyperparameters (values in YAML: gamma=0.98 'policy_kwargs={net_arch: [64, 64]}'); the defaults are in agents/hyperparams/<algo>.yml",
     )  # fmt: skip
     p.add_argument(
+        "--init", default=None, metavar="RUN",
+        help="ppo: start from this run's policy (a dagger student or a ppo run; its design and history are used) and fine-tune it; critic_warmup=N holds the actor still for the first N steps (agents/finetune.py)",
+    )  # fmt: skip
+    p.add_argument(
         "--resume",
         default=None,
         metavar="RUN",

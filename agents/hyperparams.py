@@ -52,6 +52,7 @@ SCRIPT_KEYS = {
     "design_kwargs": {},
     "validation_score": "isec",
     "reward_balance": False,
+    "critic_warmup": 0,
 }
 
 
@@ -137,6 +138,7 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
         "eval_freq": (0, MAX_TIMESTEPS),
         "eval_episodes": (1, 10_000),
         "checkpoint_freq": (0, MAX_TIMESTEPS),
+        "critic_warmup": (0, MAX_TIMESTEPS),
         "torch_threads": (1, 1024),
         "numba_threads": (1, 1024),
     }

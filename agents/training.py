@@ -134,8 +134,12 @@ def train(
     command: str | None = None,
     callbacks: Sequence[BaseCallback] | None = None,
     design: str | None = None,
+    init: str | Path | None = None,
 ) -> Path:
     """Train ``algo`` on ``scenario`` (train split) and write a run folder; returns its path.
+
+    ``init`` names a run whose policy the model starts from (PPO only: a DAgger student or a
+    PPO run, :mod:`agents.finetune`); its design and history are the run's.
 
     ``callbacks`` are further SB3 callbacks, run after the validation callback (which is
     ``callbacks[0]`` of the list SB3 sees: its ``last_score`` and ``n_validations`` say how
@@ -150,6 +154,7 @@ def train(
     ):  # fmt: skip
         if value is not None:
             overrides[key] = value
+    student = _init_overrides(algo, init, overrides)
     hp = load_hyperparams(algo, overrides)
     check_hyperparams(hp)
     if isinstance(seed, bool) or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
@@ -166,6 +171,15 @@ def train(
     # the env and the model are built before the run folder exists: a bad hyperparameter
     # leaves nothing behind
     env, model = _setup(algo, int(seed), scenario, hp)
+    loaded = None
+    if init is not None:
+        from agents.finetune import warm_start
+
+        try:
+            loaded = warm_start(model, env, init)
+        except TrainingError:
+            env.close()
+            raise
     run = _new_run_folder(Path(out), run_name)
     config = {
         "name": run.name,
@@ -185,9 +199,40 @@ def train(
         "command": command or "",
         "versions": versions(),
     }
+    if loaded is not None and student is not None:
+        config["init"] = {**loaded, **_student_record(student)}
     _write_config(run, config)
     _append_command(run, command)
     return _learn(run, config, hp, env, model, True, progress_bar, verbose, callbacks)
+
+
+def _init_overrides(algo: str, init: str | Path | None, overrides: dict[str, Any]) -> dict | None:
+    """The student's run config for ``--init`` (None without it), its design and history put
+    into ``overrides``; a conflicting ``--design``/``--history`` is refused."""
+    if init is None:
+        if overrides.get("critic_warmup"):
+            raise TrainingError("`critic_warmup` is for a run started from a policy (--init RUN)")
+        return None
+    if algo != "ppo":
+        raise TrainingError(f"--init fine-tunes with ppo, not {algo}")
+    from agents.finetune import init_settings
+
+    settings = init_settings(init)
+    for key in ("design", "history", "design_kwargs"):
+        given = overrides.get(key)
+        if given is not None and given != settings[key]:
+            raise TrainingError(
+                f"--init {str(init)!r} fixes `{key}` to {settings[key]!r}; got {given!r}"
+            )
+        overrides[key] = settings[key]
+    return cast("dict[str, Any]", settings["init_config"])
+
+
+def _student_record(config: dict[str, Any]) -> dict[str, Any]:
+    """What a fine-tuning run's config.yml says of the run it started from."""
+    keys = ("name", "algo", "student", "teacher", "label_budget", "labels_used", "seed",
+            "command", "wall_time_s", "teacher_wall_s", "commit")  # fmt: skip
+    return {f"from_{k}": config[k] for k in keys if k in config}
 
 
 def resume(
@@ -283,9 +328,16 @@ def _learn(
     model.set_logger(logger)
     score_key = best_key(hp)
     best = float(config.get(score_key, np.inf))
-    validation = ValidationCallback(run, scenario, hp, best=best, design=_design_of_env(env))
+    validation = ValidationCallback(
+        run, scenario, hp, best=best, design=_design_of_env(env),
+        at_start=reset and "init" in config,
+    )  # fmt: skip
     validation.verbose = verbose
     callbacks: list[BaseCallback] = [validation]
+    if int(hp.get("critic_warmup", 0)) > 0:
+        from agents.finetune import CriticWarmup
+
+        callbacks.append(CriticWarmup(int(hp["critic_warmup"])))
     if int(hp["checkpoint_freq"]) > 0:
         callbacks.append(
             CheckpointCallback(
@@ -379,6 +431,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
             return _main_dagger(args, command)
         if args.teacher is not None or args.labels is not None:
             raise TrainingError(f"--teacher and --labels are for {', '.join(DISTILL_ALGOS)}")
+        if args.resume is not None and args.init is not None:
+            raise TrainingError("--resume continues a run as it is; --init is for a new run")
         if args.resume is not None:
             if args.timesteps is None:
                 raise TrainingError("--resume needs --timesteps (how many more steps)")
@@ -388,6 +442,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
                 args.algo, args.scenario, args.seed, args.timesteps, args.out, args.n_envs,
                 args.history, parse_overrides(args.hyperparams), args.name,
                 not args.no_progress, args.verbose, command, design=args.design,
+                init=args.init,
             )  # fmt: skip
     except TrainingError as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
@@ -401,10 +456,11 @@ def _main_dagger(args: Any, command: str) -> int:
     """train.py for DAgger: a privileged teacher labels the student's states (agents/dagger.py)."""
     from agents.dagger import train_dagger
 
-    if args.resume is not None or args.timesteps is not None:
+    if args.resume is not None or args.timesteps is not None or args.init is not None:
         raise TrainingError(
             "--algo dagger runs until its label budget is spent: it takes --labels, not "
-            "--timesteps or --resume (fine-tune the student with PPO instead)"
+            "--timesteps, --resume or --init (fine-tune the student with "
+            "`--algo ppo --init RUN` instead)"
         )
     hp = parse_overrides(args.hyperparams)
     for key, value in (
@@ -421,10 +477,15 @@ def _main_offline(args: Any, command: str) -> int:
     """train.py for an offline algorithm: learn from ``--dataset`` alone (agents/offline.py)."""
     from agents.offline import OfflineError, train_offline
 
-    if args.resume is not None or args.timesteps is not None or args.n_envs is not None:
+    if (
+        args.resume is not None
+        or args.timesteps is not None
+        or args.n_envs is not None
+        or args.init is not None
+    ):
         raise TrainingError(
-            f"--algo {args.algo} learns from --dataset: it takes no --resume, --timesteps or "
-            "--n-envs (set n_updates with --hyperparams)"
+            f"--algo {args.algo} learns from --dataset: it takes no --resume, --init, --timesteps "
+            "or --n-envs (set n_updates with --hyperparams)"
         )
     if args.algo not in OFFLINE_ALGOS:
         raise TrainingError(
