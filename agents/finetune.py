@@ -76,7 +76,7 @@ def init_settings(init: str | Path) -> dict[str, Any]:
     return {
         "design": design["name"],
         "design_kwargs": {k: v for k, v in design.items() if k not in ("name", "history")},
-        "history": int(config.get("history", design.get("history", 0))),
+        "history": int(config.get("history") or design.get("history") or 0),
         "init_config": config,
     }
 
@@ -121,7 +121,7 @@ def warm_start(model: BaseAlgorithm, env: Any, init: str | Path) -> dict[str, An
         raise TrainingError(f"--init {folder}: its input has another size than this run's design")
     rms = FrozenRunningMeanStd(shape=normalizer.mean.shape)
     rms.mean, rms.var, rms.count = normalizer.mean.copy(), normalizer.var.copy(), 1e12
-    env.obs_rms = rms
+    cast(Any, env).obs_rms = rms  # VecNormalize types it as a dict for dict spaces too
     env.epsilon, env.clip_obs = normalizer.epsilon, normalizer.clip_obs
     return {"path": str(init), "model": str(folder)}
 
