@@ -58,7 +58,15 @@ def offset_test(policy: Any) -> dict[str, float]:
 
 
 def read_curves(runs_dir: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
-    """``{design: {seed: {"steps", "score", "wall"}}}`` from ``runs_dir/<design>_s<seed>``."""
+    """``{design: {seed: {"steps", "score", "wall", "worst", "labels"}}}`` from
+    ``runs_dir/<design>_s<seed>``.
+
+    A run that started from another run's policy (``train.py --init``: a fine-tuned DAgger
+    student) carries that run's cost: its steps and wall time are counted on top of the
+    student's, and ``labels`` is the student's teacher labels (0 for a run without teacher).
+    """
+    from agents.policy import read_run_config
+
     out: dict[str, dict[int, dict[str, np.ndarray]]] = {}
     for log in sorted(runs_dir.glob("*_s*/logs/validation.csv")):
         m = re.fullmatch(r"(.+)_s(\d+)", log.parents[1].name)
@@ -67,15 +75,45 @@ def read_curves(runs_dir: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
         rows = list(csv.DictReader(log.open()))
         if not rows or "mean_ratio" not in rows[0]:
             continue
+        try:
+            config = read_run_config(log.parents[1])
+        except ValueError:
+            config = {}
+        init = dict(config.get("init") or {})
+        steps0 = wall0 = 0.0
+        labels = float(config.get("labels_used", 0))
+        if init:
+            student = _student_config(init)
+            steps0 = float(student.get("num_timesteps", 0))
+            wall0 = float(init.get("from_wall_time_s", 0.0))
+            labels = float(init.get("from_labels_used", 0))
+        worst = [float(r.get("worst_ratio") or "nan") for r in rows]
         out.setdefault(m.group(1), {})[int(m.group(2))] = {
-            "steps": np.array([int(r["timesteps"]) for r in rows]),
+            "steps": steps0 + np.array([int(r["timesteps"]) for r in rows]),
             "score": np.array([float(r["mean_ratio"]) for r in rows]),
-            "wall": np.array([float(r["wall_s"]) for r in rows]),
+            "worst": np.array(worst),
+            "wall": wall0 + np.array([float(r["wall_s"]) for r in rows]),
+            "labels": np.array([labels]),
         }
     return out
 
 
-def plot(curves: dict[str, dict[int, dict[str, np.ndarray]]], path: Path) -> None:
+def _student_config(init: dict[str, Any]) -> dict[str, Any]:
+    """The config.yml of the run a fine-tuning run started from ({} if it is gone)."""
+    from agents.policy import read_run_config
+
+    try:
+        return read_run_config(Path(str(init.get("path", ""))))
+    except (ValueError, OSError):
+        return {}
+
+
+def plot(
+    curves: dict[str, dict[int, dict[str, np.ndarray]]],
+    path: Path,
+    title: str = "Agent designs, PPO on all nine families' train splits (validation seeds 900000+)",
+    logx: bool = False,
+) -> None:
     """Validation score against env steps and wall time, mean and range over the seeds."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -97,10 +135,12 @@ def plot(curves: dict[str, dict[int, dict[str, np.ndarray]]], path: Path) -> Non
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
         ax.set_xlabel(xlabel)
         ax.set_yscale("log")
+        if logx:
+            ax.set_xscale("log")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("validation: mean over families of ISEC / observer-PI's")
     axes[0].legend(fontsize=8)
-    fig.suptitle("Agent designs, PPO on all nine families' train splits (validation seeds 900000+)")
+    fig.suptitle(title)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -114,16 +154,19 @@ def table(
     from agents.policy import load_policy
 
     lines = [
-        "| design | seeds | best validation score | final score | wall [s] | offset, propylene "
-        "+35 % γ −25 % [K] | offset, T_in −4 K [K] |",
-        "|---|---|---|---|---|---|---|",
+        "| design | seeds | best validation score | its worst family | final score | teacher "
+        "labels | env steps | wall [s] | offset, propylene +35 % γ −25 % [K] | offset, T_in −4 K [K] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for design, seeds in sorted(
         curves.items(), key=lambda kv: np.mean([c["score"].min() for c in kv[1].values()])
     ):
         best = np.array([c["score"].min() for c in seeds.values()])
+        worst_at_best = np.array([c["worst"][np.argmin(c["score"])] for c in seeds.values()])
         final = np.array([c["score"][-1] for c in seeds.values()])
         wall = np.mean([c["wall"][-1] for c in seeds.values()])
+        steps = np.mean([c["steps"][-1] for c in seeds.values()])
+        labels = np.mean([c["labels"][0] for c in seeds.values()])
         tests = (
             [offset_test(load_policy(runs_dir / f"{design}_s{s}", best=True)) for s in seeds]
             if offsets
@@ -132,7 +175,8 @@ def table(
         worst = {k: max(o[k] for o in tests) for k in OFFSET_SCENARIOS}
         fmt = lambda v: f"{v.mean():.3f} [{v.min():.3f}, {v.max():.3f}]"  # noqa: E731
         lines.append(
-            f"| {design} | {len(seeds)} | {fmt(best)} | {fmt(final)} | {wall:.0f} | "
+            f"| {design} | {len(seeds)} | {fmt(best)} | {fmt(worst_at_best)} | {fmt(final)} | "
+            f"{labels:,.0f} | {steps:,.0f} | {wall:.0f} | "
             + " | ".join(f"{worst[k]:.3f}" for k in OFFSET_SCENARIOS)
             + " |"
         )
@@ -146,6 +190,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("runs", type=Path, help="folder of run folders named <design>_s<seed>")
     p.add_argument("--figure", type=Path, default=None, help="write the learning curves here")
     p.add_argument("--no-offsets", action="store_true", help="skip the table's offset tests")
+    p.add_argument("--title", default=None, help="the figure's title")
+    p.add_argument("--logx", action="store_true", help="log scale for steps and wall time")
     args = p.parse_args(argv)
     curves = read_curves(args.runs)
     if not curves:
@@ -153,7 +199,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)  # fmt: skip
         return 2
     if args.figure is not None:
-        plot(curves, args.figure)
+        plot(curves, args.figure, **({"title": args.title} if args.title else {}), logx=args.logx)
         print(f"wrote {args.figure}")
     print(table(args.runs, curves, offsets=not args.no_offsets))
     return 0
