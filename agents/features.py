@@ -144,15 +144,21 @@ class EstimatorDesign(ResidualDesign):
         """
         nz = self.ekf.n_z
         q = self.model.nominal.vector()
-        for i in range(rows.shape[0]):
-            if fresh[i]:
-                self.ekf.init(rows[i], float(y[i]), float(u[i]))
-            keep = rows[i].copy()
-            if not fresh[i]:
-                self.ekf.predict(rows[i], float(u[i]), q)
-            self.ekf.correct(rows[i], float(y[i]))
-            if not np.all(np.isfinite(rows[i])):
-                rows[i] = keep
+        fresh = np.asarray(fresh, dtype=bool)
+        keep = rows.copy()
+        for i in np.flatnonzero(fresh):
+            self.ekf.init(rows[i], float(y[i]), float(u[i]))
+            keep[i] = rows[i]
+        # every row at once (EKF.predict_batch / correct_batch: the same arithmetic as the
+        # NMPC's row-by-row filter, checked to 1e-12 by tests/test_features.py)
+        old = ~fresh
+        if old.any():
+            part = rows[old]
+            self.ekf.predict_batch(part, np.asarray(u, dtype=np.float64)[old], q)
+            rows[old] = part
+        self.ekf.correct_batch(rows, np.asarray(y, dtype=np.float64))
+        bad = ~np.all(np.isfinite(rows), axis=1)
+        rows[bad] = keep[bad]
         # P is row-major after z: P[1, 1] (the variance of d) sits at nz + nz + 1
         return np.stack([rows[:, 0], rows[:, 1], rows[:, nz + nz + 1]], axis=1)
 

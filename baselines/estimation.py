@@ -210,6 +210,63 @@ class EKF:
         row[:nz] = zn
         row[nz : self.width] = Pn.ravel()
 
+    def _transition_map(self, n: int) -> ca.Function:
+        """The model's transition evaluated on ``n`` columns at once (one CasADi call)."""
+        maps = self.__dict__.setdefault("_maps", {})
+        if n not in maps:
+            maps[n] = self.model.transition.map(n)
+        return maps[n]
+
+    def predict_batch(self, rows: np.ndarray, u: np.ndarray, q: np.ndarray) -> None:
+        """:meth:`predict` on every row of ``rows`` (N, width) at once, in place: the same
+        arithmetic, one CasADi call for the N transitions and batched matrix products.
+
+        Args:
+            rows: the filters' states, one row per env.
+            u: (N,) the commands applied over the interval.
+            q: (3,) or (N, 3) the model inputs (θ, T_in, γ).
+        """
+        n, nz = rows.shape[0], self.n_z
+        if n == 0:
+            return
+        z = rows[:, :nz]
+        P = rows[:, nz : self.width].reshape(n, nz, nz)
+        qm = np.broadcast_to(np.asarray(q, dtype=np.float64), (n, 3)).T
+        lag = np.broadcast_to(np.asarray(self.lag, dtype=np.float64), (n, 2)).T
+        xn, A = self._transition_map(n)(
+            z[:, :3].T, np.asarray(u, dtype=np.float64)[None, :], qm, lag
+        )
+        F = np.broadcast_to(np.eye(nz), (n, nz, nz)).copy()
+        # the map stacks the (3, 3) Jacobians side by side: (3, 3 n)
+        F[:, :3, :3] = np.asarray(A).reshape(3, n, 3).transpose(1, 0, 2)
+        zn = np.empty((n, nz))
+        zn[:, :3] = np.asarray(xn).T
+        if self.delay:
+            F[:, 3:, :] = 0.0
+            F[:, 3, 0] = 1.0
+            for j in range(1, self.delay):
+                F[:, 3 + j, 3 + j - 1] = 1.0
+            zn[:, 3] = z[:, 0]
+            zn[:, 4:] = z[:, 3 : nz - 1]
+        Pn = F @ P @ F.transpose(0, 2, 1) + self.Q
+        rows[:, :nz] = zn
+        rows[:, nz : self.width] = Pn.reshape(n, nz * nz)
+
+    def correct_batch(self, rows: np.ndarray, y: np.ndarray) -> None:
+        """:meth:`correct` on every row of ``rows`` (N, width) with ``y`` (N,), in place."""
+        n, nz = rows.shape[0], self.n_z
+        z = rows[:, :nz]
+        P = rows[:, nz : self.width].reshape(n, nz, nz)
+        PH = P @ self.H
+        S = PH @ self.H + self.R
+        K = PH / S[:, None]
+        innov = np.asarray(y, dtype=np.float64) - z @ self.H
+        z = z + K * innov[:, None]
+        P = P - K[:, :, None] * PH[:, None, :]
+        P = 0.5 * (P + P.transpose(0, 2, 1))
+        rows[:, :nz] = z
+        rows[:, nz : self.width] = P.reshape(n, nz * nz)
+
     def correct(self, row: np.ndarray, y: float) -> None:
         """Measurement update of ``row`` with ``y`` [K]."""
         nz = self.n_z

@@ -91,3 +91,28 @@ def test_the_design_round_trips_through_its_record() -> None:
 def test_bad_filter_settings_are_refused(setting: str, value: float) -> None:
     with pytest.raises(ValueError, match=setting):
         make_design("estimator", **{setting: value})
+
+
+@pytest.mark.parametrize(("delay", "lag_tau"), [(0, 0.0), (2, 30.0)])
+def test_the_batched_filter_is_the_row_by_row_one(delay: int, lag_tau: float) -> None:
+    """EKF.predict_batch / correct_batch (what the design runs) against predict / correct on
+    each row (what the NMPC runs): equal to rounding on 50 steps of 7 filters."""
+    design = make_design("estimator", delay=delay, lag_tau=lag_tau)
+    assert isinstance(design, EstimatorDesign)
+    ekf, q = design.ekf, design.model.nominal.vector()
+    rng = np.random.default_rng(1)
+    n = 7
+    batch = np.zeros((n, ekf.width))
+    for i in range(n):
+        ekf.init(batch[i], 283.0 + rng.normal(0, 0.5), 278.0 + rng.normal(0, 2))
+    rows = batch.copy()
+    for _ in range(50):
+        u = 275.0 + rng.uniform(-5, 5, n)
+        y = 283.0 + rng.normal(0, 0.3, n)
+        ekf.predict_batch(batch, u, q)
+        ekf.correct_batch(batch, y)
+        for i in range(n):
+            ekf.predict(rows[i], float(u[i]), q)
+            ekf.correct(rows[i], float(y[i]))
+        np.testing.assert_allclose(batch, rows, rtol=1e-12, atol=1e-14)
+    assert np.abs(batch[:, 1]).max() > 0  # the offset estimate moved: a real test
