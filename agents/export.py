@@ -31,6 +31,15 @@ def index_entry(name: str, config: dict[str, Any]) -> dict[str, Any]:
     """The index's entry for a shipped run from its ``config.yml``: what it is, how good, and how
     to repeat it (the command, the env version and the code's commit it ran at)."""
     versions = config.get("versions") or {}
+    init = dict(config.get("init") or {})
+    student = init if init else {f"from_{k}": v for k, v in config.items()}
+    wall = config.get("wall_time_s")
+    command = config["command"]
+    if init:
+        # the recipe is two runs: the student's, then the fine-tuning that starts from it
+        command = f"{init.get('from_command', '?')} && {command}"
+        if wall is not None and init.get("from_wall_time_s") is not None:
+            wall = round(float(wall) + float(init["from_wall_time_s"]), 1)
     return {
         "path": name,
         "algo": config["algo"],
@@ -38,7 +47,7 @@ def index_entry(name: str, config: dict[str, Any]) -> dict[str, Any]:
         "seed": config["seed"],
         "timesteps": config.get("num_timesteps"),
         "model_timesteps": config.get("shipped_model_timesteps", config.get("num_timesteps")),
-        "wall_time_s": config.get("wall_time_s"),
+        "wall_time_s": wall,
         # what validation selected the shipped model by (isec, ratio or worst), and its score
         **{
             key: round(float(config[key]), 2 if key.endswith("isec") else 4)
@@ -56,7 +65,20 @@ def index_entry(name: str, config: dict[str, Any]) -> dict[str, Any]:
             if config.get("offline")
             else {}
         ),
-        "command": config["command"],
+        # a distilled agent (DAgger, or PPO fine-tuning of a DAgger student): its teacher and
+        # the teacher labels it cost
+        **(
+            {
+                "teacher": student["from_teacher"],
+                "label_budget": student.get("from_label_budget"),
+                "labels_used": student.get("from_labels_used"),
+                "teacher_wall_s": student.get("from_teacher_wall_s"),
+                **({"fine_tuned_from": init.get("from_name")} if init else {}),
+            }
+            if student.get("from_teacher")
+            else {}
+        ),
+        "command": command,
         # the command repeats the run only at this code: the env's version and the git commit
         # (with the files that differed from it when the run started)
         "env_id": config.get("env_id", "unknown"),

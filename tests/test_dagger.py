@@ -3,7 +3,6 @@ files, the teacher's actions in the first iteration, and a student that reads no
 
 from __future__ import annotations
 
-import inspect
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +16,7 @@ from agents.dagger import DEFAULTS, _fit, _Part, _rollout, _student_model
 from agents.designs import make_design
 from agents.policy import read_run_config
 from agents.training import main
-from alkyl_gym.env import AlkylationVectorEnv
-from alkyl_gym.evaluation import rollout
-from tests.test_features import PRIVILEGED_KEYS, strip
+from tests.test_features import assert_acts_without_privileged_info
 
 
 @pytest.fixture(scope="module")
@@ -67,25 +64,7 @@ def test_the_student_loads_without_pickle_and_as_ppo(run: Path, tmp_path: Path) 
 def test_the_deployed_student_reads_nothing_privileged(run: Path) -> None:
     """The loaded student's interface takes no info, and on an env whose info has had every
     privileged key deleted it acts exactly as on the leaderboard's env."""
-    policy = load_policy(run, best=True)
-    assert not getattr(policy, "uses_info", False)
-    assert "info" not in inspect.signature(policy.predict).parameters
-    seeds = [900_003, 900_004]
-    ref = rollout(policy, "noisy", "train", seeds)
-    env = AlkylationVectorEnv(num_envs=2, scenario="noisy", split="train")
-    obs, info = env.reset(seed=seeds)
-    state = None
-    requested = np.full((2, env.config.n_steps), np.nan)
-    for t in range(env.config.n_steps):
-        info = strip(info)
-        assert not set(info) & set(PRIVILEGED_KEYS)
-        action, state = policy.predict(obs, state, np.full(2, t == 0))
-        requested[:, t] = env.config.action_to_coolant(action).ravel()
-        obs, _, term, trunc, info = env.step(action)
-        assert not (term | trunc).any() or t == env.config.n_steps - 1
-    # the same requests as on the leaderboard's path, which leaves info as the env makes it
-    np.testing.assert_allclose(requested, ref.traces["coolant_requested"], rtol=0, atol=1e-4)
-    env.close()
+    assert_acts_without_privileged_info(load_policy(run, best=True), "noisy", [900_003, 900_004])
 
 
 def test_the_teacher_drives_the_first_iteration() -> None:

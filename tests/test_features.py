@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ pytest.importorskip("casadi")
 from agents.designs import make_design
 from agents.features import EstimatorDesign, ekf_defaults
 from alkyl_gym.env import AlkylationVectorEnv
+from alkyl_gym.evaluation import rollout
 from baselines.registry import make_policy
 
 #: What a privileged controller reads from ``info``; a deployed agent must need none of it.
@@ -19,6 +22,29 @@ PRIVILEGED_KEYS = ("state", "params", "heat_generation", "temperature")
 def strip(info: dict) -> dict:
     """``info`` without the plant's hidden truth."""
     return {k: v for k, v in info.items() if k not in PRIVILEGED_KEYS}
+
+
+def assert_acts_without_privileged_info(policy, scenario: str, seeds: list[int]) -> None:
+    """``policy``'s interface takes no info, and on an env whose info has had every privileged
+    key deleted it requests exactly the coolant it requests on the leaderboard's path."""
+    assert not getattr(policy, "uses_info", False)
+    assert "info" not in inspect.signature(policy.predict).parameters
+    ref = rollout(policy, scenario, "train", seeds)
+    n = len(seeds)
+    env = AlkylationVectorEnv(num_envs=n, scenario=scenario, split="train")
+    obs, info = env.reset(seed=seeds)
+    state = None
+    requested = np.full((n, env.config.n_steps), np.nan)
+    for t in range(env.config.n_steps):
+        info = strip(info)
+        assert not set(info) & set(PRIVILEGED_KEYS)
+        action, state = policy.predict(obs, state, np.full(n, t == 0))
+        requested[:, t] = env.config.action_to_coolant(action).ravel()
+        obs, _, term, trunc, info = env.step(action)
+        assert not (term | trunc).any() or t == env.config.n_steps - 1
+    env.close()
+    # the same requests as on the leaderboard's path, which leaves info as the env makes it
+    np.testing.assert_allclose(requested, ref.traces["coolant_requested"], rtol=0, atol=1e-4)
 
 
 @pytest.mark.parametrize("family", ["noisy", "load"])
