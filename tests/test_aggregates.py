@@ -120,8 +120,9 @@ def _job(policy, scenario, isec, seeds, kind="baseline", privileged=False):
     )
 
 
-def _board():
-    """Two families, four seeds; the bound and the rival NMPC cached on the first three."""
+def _board(challenger: bool = False):
+    """Two families, four seeds; the bound and the rival NMPC cached on the first three (and,
+    if asked, a challenger worse than agent_x on nominal, better on load)."""
     seeds = (1, 2, 3, 4)
     base = {"nominal": [10.0, 20.0, 40.0, 80.0], "load": [100.0, 50.0, 30.0, 60.0]}
     bound = {"nominal": [6.0, 10.0, 20.0], "load": [50.0, 40.0, 10.0]}
@@ -142,6 +143,10 @@ def _board():
             _job(lb.RIVAL, scen, rival[scen], seeds[:3], kind="cached"),
             _job(lb.BOUND, scen, bound[scen], seeds[:3], kind="cached", privileged=True),
         ]
+    if challenger:
+        specs += (lb.PolicySpec(lb.CHALLENGER, "agent", "c.pt"),)
+        ch = {"nominal": [9.0, 18.0, 30.0, 90.0], "load": [80.0, 40.0, 20.0, 50.0]}
+        results += [_job(lb.CHALLENGER, s, ch[s], seeds, kind="agent") for s in ch]
     return lb.aggregate(lb.Plan(specs, ("nominal", "load"), seeds), results, wall_s=1.0)
 
 
@@ -182,6 +187,21 @@ def test_head_to_head_pairs_the_best_agent_with_the_rival_on_its_seeds():
     assert h["load"]["verdict"] == "tie"
     md = lb.to_markdown(board)
     assert "## Across the families" in md and f"## RL against the NMPC ({lb.RIVAL})" in md
+
+
+def test_the_challenger_meets_the_rival_on_every_family_even_where_it_is_not_best():
+    board = _board(challenger=True)
+    best = {x["scenario"]: x["agent"] for x in board.head_to_head}
+    assert best == {"nominal": "agent_x", "load": lb.CHALLENGER}
+    h = {x["scenario"]: x for x in board.challenger}
+    assert set(h) == {"nominal", "load"} and all(x["agent"] == lb.CHALLENGER for x in h.values())
+    assert h["nominal"]["ratio"]["value"] == pytest.approx((9 + 18 + 30) / (9 + 15 + 25))
+    assert h["load"]["ratio"]["value"] == pytest.approx(140 / 160)
+    md = lb.to_markdown(board)
+    assert "## The challenger against the NMPC" in md and "on 1 of 2 families" in md
+    assert json.loads(lb.to_json(board))["challenger"][0]["agent"] == lb.CHALLENGER
+    # without a challenger the section is absent
+    assert _board().challenger == [] and "The challenger against" not in lb.to_markdown(_board())
 
 
 def test_the_json_carries_scores_and_aggregates_and_reruns_identically():

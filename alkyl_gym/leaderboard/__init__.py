@@ -37,6 +37,7 @@ from alkyl_gym.leaderboard.planning import (
 )
 from alkyl_gym.leaderboard.policies import (
     BOUND,
+    CHALLENGER,
     PAPER,
     RATIO_BASE,
     RIVAL,
@@ -70,6 +71,7 @@ from alkyl_gym.leaderboard.runner import (
 
 __all__ = [
     "BOUND",
+    "CHALLENGER",
     "COLUMNS",
     "DEFAULT_EPISODES",
     "DEFAULT_WORKERS",

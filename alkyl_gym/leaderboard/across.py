@@ -89,13 +89,15 @@ def across_families(scores: PerEpisode, scenarios: Sequence[str]) -> dict[str, A
 
 
 def head_to_head(
-    rows: Sequence[Mapping[str, Any]], isec: PerEpisode, scenario: str
+    rows: Sequence[Mapping[str, Any]], isec: PerEpisode, scenario: str, agent: str | None = None
 ) -> dict[str, Any] | None:
-    """The agent with the least mean ISEC on ``scenario`` against :data:`RIVAL` on the seeds
-    both ran: the paired ratio of mean ISEC (agent / rival) with its bootstrap interval and the
-    verdict (``"RL wins"`` when the interval lies below 1, ``"RL loses"`` above, else
-    ``"tie"``); None without an agent or the rival."""
+    """The agent with the least mean ISEC on ``scenario`` (or the agent named ``agent``)
+    against :data:`RIVAL` on the seeds both ran: the paired ratio of mean ISEC (agent / rival)
+    with its bootstrap interval and the verdict (``"RL wins"`` when the interval lies below 1,
+    ``"RL loses"`` above, else ``"tie"``); None without the agent or the rival."""
     agents = [r for r in rows if r["scenario"] == scenario and r["kind"] == "agent"]
+    if agent is not None:
+        agents = [r for r in agents if r["policy"] == agent]
     if not agents or (RIVAL, scenario) not in isec:
         return None
     agent = min(agents, key=lambda r: (r["isec_mean"], r["policy"]))["policy"]

@@ -43,6 +43,9 @@ BOUND = "clairvoyant"
 #: The non-learning rival the agents meet head to head, on the rival's seeds: the NMPC with
 #: its setting tuned on each family's train split.
 RIVAL = "nmpc@family"
+#: The shipped agent trained to beat the rival (agents/README.md, "The challenger"): the
+#: leaderboard pairs it with the rival on every family, whether or not it is the best agent.
+CHALLENGER = "challenger"
 KINDS = ("baseline", "agent", "cached")
 
 

@@ -21,7 +21,7 @@ from alkyl_gym._util import ENV_ID
 from alkyl_gym.aggregates import iqm, normalized_score
 from alkyl_gym.leaderboard.across import across_families, head_to_head
 from alkyl_gym.leaderboard.planning import SPLIT, Plan, scenario_record
-from alkyl_gym.leaderboard.policies import BOUND, RATIO_BASE
+from alkyl_gym.leaderboard.policies import BOUND, CHALLENGER, RATIO_BASE
 from alkyl_gym.metrics import (
     BOOTSTRAP_SEED,
     CONFIDENCE,
@@ -151,6 +151,8 @@ class Leaderboard:
     aggregates: dict[str, Any] = field(default_factory=dict)
     #: per family, the best agent against the rival NMPC (:func:`~.across.head_to_head`)
     head_to_head: list[dict[str, Any]] = field(default_factory=list)
+    #: per family, the shipped :data:`~.policies.CHALLENGER` against the rival NMPC (if scored)
+    challenger: list[dict[str, Any]] = field(default_factory=list)
 
     def row(self, policy: str, scenario: str) -> dict[str, Any]:
         for r in self.rows:
@@ -216,6 +218,9 @@ def aggregate(
     lb.aggregates = across_families(scores, p.scenarios)
     isec = {k: (r.seeds, r.metrics["isec"]) for k, r in by_key.items()}
     lb.head_to_head = [h for s in p.scenarios if (h := head_to_head(rows, isec, s)) is not None]
+    lb.challenger = [
+        h for s in p.scenarios if (h := head_to_head(rows, isec, s, CHALLENGER)) is not None
+    ]
     return lb
 
 

@@ -12,7 +12,7 @@ from typing import Any
 
 from alkyl_gym._util import jsonable
 from alkyl_gym.leaderboard.across import IMPROVEMENT_OVER
-from alkyl_gym.leaderboard.policies import BOUND, PAPER, RATIO_BASE, RIVAL
+from alkyl_gym.leaderboard.policies import BOUND, CHALLENGER, PAPER, RATIO_BASE, RIVAL
 from alkyl_gym.leaderboard.record import COLUMNS, Leaderboard
 from alkyl_gym.metrics import paired_ratio
 
@@ -156,6 +156,32 @@ def _versus_rival(lb: Leaderboard) -> list[str]:
             f"{_fmt(h['agent_isec_mean'])} | {_fmt(h['rival_isec_mean'])} | "
             f"{_fmt(r['value'], True)} [{_fmt(r['ci_low'], True, r['value'])}, "
             f"{_fmt(r['ci_high'], True, r['value'])}] | **{h['verdict']}** |"
+        )
+    return [*lines, ""]
+
+
+def _challenger(lb: Leaderboard) -> list[str]:
+    """The section on the challenger against the NMPC per family (empty without it)."""
+    if not lb.challenger:
+        return []
+    wins = sum(h["ratio"]["value"] <= 1.0 for h in lb.challenger)
+    lines = [
+        f"## The challenger against the NMPC ({CHALLENGER} / {RIVAL})",
+        "",
+        f"`{CHALLENGER}` (agents/README.md) against `{RIVAL}` on every family, on the seeds both "
+        "ran, as above; it is named in advance, not picked on the test seeds. Its mean ISEC is "
+        f"at or below the NMPC's on {wins} of {len(lb.challenger)} families.",
+        "",
+        f"| family | episodes | {CHALLENGER}'s ISEC | {RIVAL}'s ISEC | ratio | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    for h in lb.challenger:
+        r = h["ratio"]
+        lines.append(
+            f"| {h['scenario']} | {h['episodes']} | {_fmt(h['agent_isec_mean'])} | "
+            f"{_fmt(h['rival_isec_mean'])} | {_fmt(r['value'], True)} "
+            f"[{_fmt(r['ci_low'], True, r['value'])}, {_fmt(r['ci_high'], True, r['value'])}] | "
+            f"**{h['verdict']}** |"
         )
     return [*lines, ""]
 
@@ -352,7 +378,7 @@ def to_markdown(lb: Leaderboard) -> str:
             label = _label(r)
             cells.append(_ci(r, "isec", True))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    lines += ["", *_across(lb), *_versus_rival(lb), "## Per family"]
+    lines += ["", *_across(lb), *_versus_rival(lb), *_challenger(lb), "## Per family"]
     for scen in scenarios:
         rec = m["scenarios"][scen]
         desc = rec["spec"].get("description", "")
@@ -419,6 +445,7 @@ def to_json(lb: Leaderboard) -> str:
         "rows": lb.rows,
         "aggregates": lb.aggregates,
         "head_to_head": lb.head_to_head,
+        "challenger": lb.challenger,
     }
     return json.dumps(jsonable(doc), indent=1, allow_nan=False) + "\n"
 
