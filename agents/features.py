@@ -58,10 +58,15 @@ class EstimatorDesign(ResidualDesign):
         q_T, q_d, r: the EKF's noise settings (None: the tuned NMPC's).
         delay: the measurement delay the filter assumes [samples].
         lag_tau: the refrigeration lag the filter assumes [s].
+        bank: further filters on the same stream, each a mapping of the noise settings it
+            changes (``{"q_d": 1e-3}``: one that tracks the heat generation 10x faster); each
+            adds its own four features. A bank lets the policy read what differently tuned
+            filters make of the same measurements (a fast one after a load step, a cautious
+            one under noise) instead of one compromise.
     """
 
     name = "estimator"
-    #: features after the residual design's: T̂ error, d̂, η̂, σ_d
+    #: features per filter after the residual design's: T̂ error, d̂, η̂, σ_d
     N_ESTIMATE = 4
 
     def __init__(
@@ -77,6 +82,7 @@ class EstimatorDesign(ResidualDesign):
         r: float | None = None,
         delay: int = 0,
         lag_tau: float = 0.0,
+        bank: list[dict[str, float]] | None = None,
     ) -> None:
         super().__init__(config, history, params, scale, base, observer_input)
         noise = ekf_defaults()
@@ -98,65 +104,92 @@ class EstimatorDesign(ResidualDesign):
         from baselines.estimation import EKF, ReducedModel, lag_coefficients
 
         self.model: ReducedModel = ReducedModel(self.params, self.config.dt)
-        self.ekf: EKF = EKF(
-            self.model, int(delay), lag_coefficients(float(lag_tau), self.config.dt), **noise
-        )
+        lag = lag_coefficients(float(lag_tau), self.config.dt)
+        self.ekf: EKF = EKF(self.model, int(delay), lag, **noise)
+        if bank is not None and not isinstance(bank, (list, tuple)):
+            raise ValueError(f"`bank` must be a list of filter settings, got {bank!r}")
+        self.bank: list[dict[str, float]] = []
+        self.ekfs: list[EKF] = [self.ekf]
+        for k, extra in enumerate(bank or []):
+            if not isinstance(extra, dict) or not extra or set(extra) - set(EKF_DEFAULTS):
+                raise ValueError(
+                    f"`bank[{k}]` must map some of {sorted(EKF_DEFAULTS)} to numbers, got {extra!r}"
+                )
+            settings = {key: float(v) for key, v in extra.items()}
+            self.bank.append(settings)
+            self.ekfs.append(EKF(self.model, int(delay), lag, **{**noise, **settings}))
+        if self.bank:
+            self.ekf_settings["bank"] = [dict(b) for b in self.bank]
 
     @property
     def n_extra(self) -> int:
-        return super().n_extra + self.N_ESTIMATE
+        return super().n_extra + self.N_ESTIMATE * len(self.ekfs)
 
     @property
     def n_memory(self) -> int:
-        return super().n_memory + self.ekf.width
+        return super().n_memory + sum(e.width for e in self.ekfs)
 
     def _observe(
         self, memory: np.ndarray, obs: np.ndarray, fresh: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray | None]:
         frame, extra = super()._observe(memory, obs, fresh)
-        rows = memory[:, super().n_memory :]
         view = decode_observation(obs, self.config)
-        estimate = self.estimate(rows, view.measurement, view.last_coolant, fresh)
-        T_hat, d_hat, var_d = estimate[:, 0], estimate[:, 1], estimate[:, 2]
-        eta_hat = self.model.eta_ss(T_hat) + d_hat
         s = self.eta_scale
-        features = np.stack(
-            [
-                (T_hat - view.setpoint) / TEMP_SCALE,
-                d_hat / s,
-                eta_hat / s,
-                np.sqrt(np.maximum(var_d, 0.0)) / s,
-            ],
-            axis=1,
-        )
         assert extra is not None  # the residual design always has its two extras
-        return frame, np.concatenate([extra, features], axis=1)
+        parts = [extra]
+        start = super().n_memory
+        for ekf in self.ekfs:
+            # each filter's rows are a column block of the memory (a view: updated in place)
+            rows = memory[:, start : start + ekf.width]
+            start += ekf.width
+            estimate = self.estimate(rows, view.measurement, view.last_coolant, fresh, ekf)
+            T_hat, d_hat, var_d = estimate[:, 0], estimate[:, 1], estimate[:, 2]
+            eta_hat = self.model.eta_ss(T_hat) + d_hat
+            parts.append(
+                np.stack(
+                    [
+                        (T_hat - view.setpoint) / TEMP_SCALE,
+                        d_hat / s,
+                        eta_hat / s,
+                        np.sqrt(np.maximum(var_d, 0.0)) / s,
+                    ],
+                    axis=1,
+                )
+            )
+        return frame, np.concatenate(parts, axis=1)
 
     def estimate(
-        self, rows: np.ndarray, y: np.ndarray, u: np.ndarray, fresh: np.ndarray
+        self,
+        rows: np.ndarray,
+        y: np.ndarray,
+        u: np.ndarray,
+        fresh: np.ndarray,
+        ekf: EKF | None = None,
     ) -> np.ndarray:
         """``(T̂, d̂, var d)`` per env after the measurement ``y`` with ``u`` applied before it.
 
         ``rows`` (N, ekf.width) is the filter's state, updated in place as the NMPC updates
         its own (:meth:`baselines.nmpc.NMPC._estimate`): a fresh row starts at ``T = y``,
         ``d = 0``; every other row is propagated with ``u`` and then corrected. A non-finite
-        result keeps the row's previous estimate, as the NMPC does.
+        result keeps the row's previous estimate, as the NMPC does. ``ekf``: which of the
+        bank's filters (default: the first, the NMPC's).
         """
-        nz = self.ekf.n_z
+        ekf = self.ekf if ekf is None else ekf
+        nz = ekf.n_z
         q = self.model.nominal.vector()
         fresh = np.asarray(fresh, dtype=bool)
         keep = rows.copy()
         for i in np.flatnonzero(fresh):
-            self.ekf.init(rows[i], float(y[i]), float(u[i]))
+            ekf.init(rows[i], float(y[i]), float(u[i]))
             keep[i] = rows[i]
         # every row at once (EKF.predict_batch / correct_batch: the same arithmetic as the
         # NMPC's row-by-row filter, checked to 1e-12 by tests/test_features.py)
         old = ~fresh
         if old.any():
             part = rows[old]
-            self.ekf.predict_batch(part, np.asarray(u, dtype=np.float64)[old], q)
+            ekf.predict_batch(part, np.asarray(u, dtype=np.float64)[old], q)
             rows[old] = part
-        self.ekf.correct_batch(rows, np.asarray(y, dtype=np.float64))
+        ekf.correct_batch(rows, np.asarray(y, dtype=np.float64))
         bad = ~np.all(np.isfinite(rows), axis=1)
         rows[bad] = keep[bad]
         # P is row-major after z: P[1, 1] (the variance of d) sits at nz + nz + 1

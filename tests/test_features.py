@@ -142,3 +142,36 @@ def test_the_batched_filter_is_the_row_by_row_one(delay: int, lag_tau: float) ->
             ekf.correct(rows[i], float(y[i]))
         np.testing.assert_allclose(batch, rows, rtol=1e-12, atol=1e-14)
     assert np.abs(batch[:, 1]).max() > 0  # the offset estimate moved: a real test
+
+
+def test_a_bank_of_filters_adds_their_features_and_keeps_the_first() -> None:
+    """A bank adds four features per filter, the first filter's are the single design's, and
+    the bank's filters are filters of their own (a 10x faster q_d estimates another offset)."""
+    one = make_design("estimator", history=2)
+    bank = make_design("estimator", history=2, bank=[{"q_d": 1e-3}, {"r": 0.3}])
+    assert isinstance(bank, EstimatorDesign) and isinstance(one, EstimatorDesign)
+    assert bank.obs_size == one.obs_size + 8
+    assert make_design(bank.describe()).describe() == bank.describe()
+    env = AlkylationVectorEnv(num_envs=2, scenario="load", split="train")
+    obs, _ = env.reset(seed=[900_001, 900_002])
+    s1, s3 = one.init_state(2), bank.init_state(2)
+    policy = make_policy("observer_pi", env)
+    state = None
+    d_slow, d_fast = [], []
+    for t in range(120):
+        f1 = one.observe(s1, obs, np.full(2, t == 0))
+        f3 = bank.observe(s3, obs, np.full(2, t == 0))
+        np.testing.assert_array_equal(f3[:, : one.obs_size], f1)
+        k = one.obs_size
+        d_slow.append(f3[:, k - 3])
+        d_fast.append(f3[:, k + 1])
+        action, state = policy.predict(obs, state, np.full(2, t == 0))
+        obs, *_ = env.step(action)
+    env.close()
+    d_slow_a, d_fast_a = np.array(d_slow), np.array(d_fast)
+    assert (
+        np.abs(d_fast_a).max() > 0
+        and np.abs(d_fast_a - d_slow_a).max() > 1e-3 * np.abs(d_slow_a).max()
+    )
+    with pytest.raises(ValueError, match="bank"):
+        make_design("estimator", bank=[{"q_x": 1.0}])
