@@ -114,31 +114,36 @@ def plot(
     title: str = "Agent designs, PPO on all nine families' train splits (validation seeds 900000+)",
     logx: bool = False,
 ) -> None:
-    """Validation score against env steps and wall time, mean and range over the seeds."""
+    """Validation score against env steps and wall time, and the worst family's ratio against
+    env steps (where a run drifts), mean and range over the seeds."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(11, 4.2))
+    fig = Figure(figsize=(15, 4.4))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 2, sharey=True)
+    axes = fig.subplots(1, 3, sharey=True)
     for design, seeds in sorted(curves.items()):
         n = min(len(c["steps"]) for c in seeds.values())
         steps = np.mean([c["steps"][:n] for c in seeds.values()], axis=0)
         wall = np.mean([c["wall"][:n] for c in seeds.values()], axis=0)
         score = np.array([c["score"][:n] for c in seeds.values()])
         label = f"{design} ({len(seeds)} seeds)"
-        for ax, x in zip(axes, (steps, wall)):
-            (line,) = ax.plot(x, score.mean(axis=0), label=label)
-            ax.fill_between(x, score.min(axis=0), score.max(axis=0), alpha=0.2,
-                            color=line.get_color())  # fmt: skip
-    for ax, xlabel in zip(axes, ("env steps", "wall time [s] (two runs at a time, 2 cores)")):
+        worst = np.array([c["worst"][:n] for c in seeds.values()])
+        for ax, x, y in zip(axes, (steps, wall, steps), (score, score, worst)):
+            (line,) = ax.plot(x, y.mean(axis=0), label=label)
+            ax.fill_between(x, y.min(axis=0), y.max(axis=0), alpha=0.2, color=line.get_color())
+    xlabels = ("env steps", "wall time [s] (runs sharing 2 cores)", "env steps")
+    for ax, xlabel in zip(axes, xlabels):
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
         ax.set_xlabel(xlabel)
         ax.set_yscale("log")
         if logx:
             ax.set_xscale("log")
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("validation: mean over families of ISEC / observer-PI's")
+    axes[0].set_ylabel("validation: ISEC / observer-PI's on the same seeds")
+    axes[0].set_title("mean over the families", fontsize=10)
+    axes[1].set_title("mean over the families", fontsize=10)
+    axes[2].set_title("the worst family", fontsize=10)
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
