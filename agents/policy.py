@@ -19,12 +19,12 @@ import pickle
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.algos import ALGOS
+from agents.algos import ALGOS, lstm_of
 from agents.designs import Design, make_design
 from agents.safe_io import (
     SPEC_FILE,
@@ -49,7 +49,7 @@ class AgentPolicy:
     """A Stable-Baselines3 model behind the project's policy interface.
 
     Args:
-        model: The SB3 model (PPO, SAC, TD3).
+        model: The SB3 model (PPO, RecurrentPPO, SAC, TD3), or a :class:`SavedModel`.
         design: The run's design (:mod:`agents.designs`): what the model sees and what its
             output does; None: the plain window of ``history`` past frames.
         normalizer: The run's observation normalisation: an :class:`ObsNormalizer` or SB3's
@@ -59,9 +59,14 @@ class AgentPolicy:
         history: The window's past frames when no ``design`` is given.
 
     ``predict(obs, state, episode_start, deterministic)`` takes the env's observations (N, >=3)
-    and returns actions (N, 1) and the design's state (N, ``design.state_width``); pass the
-    state back on the next call, as :func:`~alkyl_gym.evaluation.rollout` does. A ``None`` state
-    or an ``episode_start`` of True starts the design afresh for that env.
+    and returns actions (N, 1) and the state (N, :attr:`state_width`): the design's
+    (``design.state_width`` columns), then, for a recurrent model (``recurrent_ppo``), the
+    actor's LSTM hidden and cell states (:attr:`lstm_width` columns, float32 values held
+    exactly in float64). Pass the state back on the next call, as
+    :func:`~alkyl_gym.evaluation.rollout` does. A ``None`` state (or one of another shape)
+    starts every env afresh, an ``episode_start`` of True that env: its design and its LSTM
+    (SB3's own reset, applied by the model's ``predict``), so two episodes of a batch share
+    nothing.
     """
 
     uses_info = False
@@ -88,13 +93,31 @@ class AgentPolicy:
             )
         self.normalizer: ObsNormalizer | None = normalizer
         self.name = name
+        lstm = lstm_of(model.policy)
+        #: (layers, hidden units) of the actor's LSTM; None for a feed-forward model
+        self.lstm_shape: tuple[int, int] | None = (
+            None if lstm is None else (int(lstm.num_layers), int(lstm.hidden_size))
+        )
+
+    @property
+    def lstm_width(self) -> int:
+        """State columns of the LSTM: hidden and cell state of every layer (0: no LSTM)."""
+        return 0 if self.lstm_shape is None else 2 * self.lstm_shape[0] * self.lstm_shape[1]
+
+    @property
+    def state_width(self) -> int:
+        """Columns of ``predict``'s state: the design's, then the LSTM's."""
+        return self.design.state_width + self.lstm_width
 
     def describe(self) -> dict[str, Any]:
         """The settings a leaderboard shows: the algorithm (SB3's class name, whichever file
-        the model came from) and the observation window."""
+        the model came from) and the observation window (and a recurrent model's LSTM)."""
         model = self.model
         algo = ALGOS[model.algo].__name__ if isinstance(model, SavedModel) else type(model).__name__
-        return {"algo": algo, "history": self.history}
+        out: dict[str, Any] = {"algo": algo, "history": self.history}
+        if self.lstm_shape is not None:
+            out["lstm"] = f"{self.lstm_shape[0]}x{self.lstm_shape[1]}"
+        return out
 
     @property
     def obs_mean(self) -> np.ndarray | None:
@@ -109,13 +132,58 @@ class AgentPolicy:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, np.ndarray]:
         design = self.design
-        features, state = design.step_features(observation, state, episode_start)
-        n = state.shape[0]
+        if self.lstm_shape is None:
+            features, state = design.step_features(observation, state, episode_start)
+            n = state.shape[0]
+            if self.normalizer is not None:
+                features = self.normalizer.normalize_obs(features)
+            action, _ = self.model.predict(features.astype(np.float32), deterministic=deterministic)
+            action = design.act(state, np.asarray(action, dtype=np.float32).reshape(n, -1))
+            return action, state
+        n = np.atleast_2d(np.asarray(observation)).shape[0]
+        width = design.state_width
+        if state is None or np.shape(state) != (n, self.state_width):
+            # no state of this batch: every env starts afresh, design and LSTM alike
+            design_state, lstm = None, self._lstm_init(n)
+            fresh = np.ones(n, dtype=bool)
+        else:
+            state = np.asarray(state, dtype=np.float64)
+            design_state, lstm = state[:, :width], self._lstm_unpack(state[:, width:])
+            fresh = (
+                np.zeros(n, dtype=bool)
+                if episode_start is None
+                else np.asarray(episode_start, dtype=bool).reshape(n)
+            )
+        features, design_state = design.step_features(observation, design_state, fresh)
         if self.normalizer is not None:
             features = self.normalizer.normalize_obs(features)
-        action, _ = self.model.predict(features.astype(np.float32), deterministic=deterministic)
-        action = design.act(state, np.asarray(action, dtype=np.float32).reshape(n, -1))
-        return action, state
+        # the model zeroes the LSTM state of the rows in `fresh` before it steps them
+        action, lstm = self.model.predict(
+            features.astype(np.float32), lstm, fresh, deterministic=deterministic
+        )
+        action = design.act(design_state, np.asarray(action, dtype=np.float32).reshape(n, -1))
+        return action, np.concatenate([design_state, self._lstm_pack(lstm)], axis=1)
+
+    def _lstm_init(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """SB3's zero LSTM state (hidden, cell), each (layers, n, hidden units)."""
+        layers, hidden = cast("tuple[int, int]", self.lstm_shape)
+        return np.zeros((layers, n, hidden), np.float32), np.zeros((layers, n, hidden), np.float32)
+
+    def _lstm_pack(self, lstm: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """(hidden, cell), each (layers, n, units) -> (n, 2 layers units), one row per env."""
+        n = lstm[0].shape[1]
+        rows = [np.swapaxes(np.asarray(a), 0, 1).reshape(n, -1) for a in lstm]
+        return np.concatenate(rows, axis=1).astype(np.float64)
+
+    def _lstm_unpack(self, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The inverse of :meth:`_lstm_pack` (float32, as the model computes)."""
+        layers, hidden = cast("tuple[int, int]", self.lstm_shape)
+        n, half = columns.shape[0], layers * hidden
+        h, c = (
+            np.swapaxes(columns[:, k * half : (k + 1) * half].reshape(n, layers, hidden), 0, 1)
+            for k in (0, 1)
+        )
+        return np.ascontiguousarray(h, np.float32), np.ascontiguousarray(c, np.float32)
 
 
 def read_run_config(run: str | Path) -> dict[str, Any]:

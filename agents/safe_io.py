@@ -9,8 +9,9 @@ model ``train.py`` saves, is therefore also written as
   (tensors only; torch refuses any other object), and
 - ``policy.json``: what rebuilds the SB3 policy around those weights: the algorithm, the policy
   class, the observation and action spaces as numbers, the constructor's arguments (a class
-  only by a name from a fixed table: SB3's MLP policies, torch's activations and optimisers),
-  and the observation normalisation (mean, variance, epsilon, clip) as numbers.
+  only by a name from a fixed table: SB3's MLP policies, sb3-contrib's LSTM policy, torch's
+  activations and optimisers), and the observation normalisation (mean, variance, epsilon,
+  clip) as numbers.
 
 :func:`load_safe` rebuilds the policy from the two; nothing in them is executed. The rebuilt
 policy's actions are those of the SB3 model it was written from, bit for bit (the same weights
@@ -38,12 +39,13 @@ def _allowed_classes() -> dict[str, type]:
     """The classes a policy.json may name: SB3's policies and feature extractors, torch's
     activations and optimisers. A name outside this table is refused, never imported."""
     import torch
+    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
     from stable_baselines3.common import torch_layers
     from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.sac.policies import SACPolicy
     from stable_baselines3.td3.policies import TD3Policy
 
-    classes: list[type] = [ActorCriticPolicy, SACPolicy, TD3Policy]
+    classes: list[type] = [ActorCriticPolicy, SACPolicy, TD3Policy, RecurrentActorCriticPolicy]
     classes += [torch_layers.FlattenExtractor]
     for name in ("Tanh", "ReLU", "ELU", "LeakyReLU", "GELU", "SiLU", "Sigmoid", "Softplus"):
         classes.append(getattr(torch.nn, name))
@@ -58,7 +60,7 @@ def class_name(cls: type) -> str:
     if name not in _allowed_classes():
         raise ValueError(
             f"{name} is not a class an agent file may name (allowed: SB3's MLP policies, "
-            "FlattenExtractor, torch's activations and optimisers)"
+            "sb3-contrib's MlpLstmPolicy, FlattenExtractor, torch's activations and optimisers)"
         )
     return name
 
@@ -208,10 +210,28 @@ def _plain(value: object, where: str) -> Any:
     raise ValueError(f"{where}: a {type(value).__name__} cannot be written as agent data")
 
 
+def _recurrent_parameters(policy: Any) -> dict[str, Any]:
+    """The LSTM's constructor arguments of sb3-contrib's recurrent policy, which its
+    ``_get_constructor_parameters`` leaves out (sb3-contrib 2.9 rebuilds its policies from the
+    algorithm's ``policy_kwargs`` instead): without them the policy would be rebuilt with the
+    default 256 hidden units and its weights would not fit. Empty for any other policy."""
+    lstm = getattr(policy, "lstm_actor", None)
+    if lstm is None:
+        return {}
+    return {
+        "lstm_hidden_size": int(lstm.hidden_size),
+        "n_lstm_layers": int(lstm.num_layers),
+        "shared_lstm": bool(policy.shared_lstm),
+        "enable_critic_lstm": bool(policy.enable_critic_lstm),
+        "lstm_kwargs": dict(policy.lstm_kwargs),
+    }
+
+
 def describe(policy: Any, algo: str, normalizer: ObsNormalizer | None) -> dict[str, Any]:
     """policy.json's content for an SB3 ``policy`` (``model.policy``) of algorithm ``algo``."""
     kwargs: dict[str, Any] = {}
-    for key, value in policy._get_constructor_parameters().items():
+    params = {**policy._get_constructor_parameters(), **_recurrent_parameters(policy)}
+    for key, value in params.items():
         if key in _SKIP_ARGS:
             continue
         if key in _CLASS_ARGS:

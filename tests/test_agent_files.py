@@ -20,7 +20,7 @@ import pytest
 
 import agents
 import evaluate
-from agents.algos import ALGOS
+from agents.algos import ALGOS, MLP_POLICY
 from agents.policy import load_policy
 from agents.safe_io import SPEC_FILE, WEIGHTS_FILE, ObsNormalizer, load_safe, write_safe
 
@@ -134,9 +134,9 @@ def test_written_policy_acts_as_the_sb3_model(tmp_path, algo):
 
     env = make_vec_env("Pendulum-v1", n_envs=1, seed=0)
     kw = {"policy_kwargs": {"net_arch": [16, 16]}, "seed": 0, "device": "cpu"}
-    if algo != "ppo":
+    if algo in ("sac", "td3"):
         kw["learning_starts"] = 0
-    model = ALGOS[algo]("MlpPolicy", env, **kw)
+    model = ALGOS[algo](MLP_POLICY[algo], env, **kw)
     rng = np.random.default_rng(1)
     stats = ObsNormalizer(rng.normal(size=3), rng.uniform(0.5, 2, 3), 1e-8, 10.0)
     write_safe(model.policy, algo, stats, tmp_path)

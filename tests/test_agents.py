@@ -21,6 +21,7 @@ from alkyl_gym.evaluation import rollout
 TINY = ["--n-envs", "2", "--no-progress", "--verbose", "0"]
 TINY_HP = {
     "ppo": ["n_steps=32", "batch_size=32", "n_epochs=2"],
+    "recurrent_ppo": ["n_steps=32", "batch_size=32", "n_epochs=2"],
     "sac": ["learning_starts=32", "batch_size=32"],
     "td3": ["learning_starts=32", "batch_size=32"],
 }
@@ -123,7 +124,12 @@ def test_train_save_load_predict(tmp_path, algo):
     assert np.isfinite(r.traces["coolant"][:, : r.length.min()]).all()
     actions, state = policy.predict(np.zeros((3, 3), dtype=np.float32))
     assert actions.shape == (3, 1) and np.all(np.abs(actions) <= 1.0)
-    assert state.shape == (3, policy.design.state_width) == (3, (policy.history + 1) * 3)
+    assert state.shape == (3, policy.state_width)
+    if algo == "recurrent_ppo":  # its YAML's residual design, then the LSTM's 2 x 64 states
+        assert policy.design.name == "residual"
+        assert policy.state_width == policy.design.state_width + 2 * 64
+    else:
+        assert policy.state_width == policy.design.state_width == (policy.history + 1) * 3
     # the run's best/ folder loads as the best model, the same as best=True
     obs = np.random.default_rng(0).uniform(-0.5, 0.5, (8, 3)).astype(np.float32)
     by_folder, _ = load_policy(run / "best").predict(obs)

@@ -1,0 +1,23 @@
+# RecurrentPPO (sb3-contrib; rl-baselines3-zoo's ppo_lstm) on Alkylation-v1, rl-baselines3-zoo
+# style (script keys as in sac.yml). The LSTM is the agent's memory, so the observation window is
+# off (history 0): what the LSTM reads each step is the residual design's frame (measurement,
+# setpoint, last coolant) and the observer-PI's request and heat-generation estimate.
+Alkylation-v1:
+  n_timesteps: 1000000
+  policy: MlpLstmPolicy
+  n_envs: 36                 # four per family of the nine-family mixture
+  history: 0
+  design: residual           # on the tuned observer-PI: offset-free whatever the LSTM does
+  normalize: {norm_obs: true, norm_reward: true}
+  eval_freq: 100000
+  eval_episodes: 16
+  checkpoint_freq: 250000
+  n_steps: 128               # 36 x 128 = 4608 steps per update; sequences up to 128 steps long
+  batch_size: 1152           # steps per minibatch (4 per update)
+  n_epochs: 5
+  learning_rate: 3.0e-4
+  gamma: 0.98
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: {lstm_hidden_size: 64, n_lstm_layers: 1, enable_critic_lstm: true, net_arch: [64], log_std_init: -1.0}
