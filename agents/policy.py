@@ -93,7 +93,7 @@ class AgentPolicy:
             )
         self.normalizer: ObsNormalizer | None = normalizer
         self.name = name
-        lstm = lstm_of(model.policy)
+        lstm = lstm_of(getattr(model, "policy", None))  # any object with predict may stand in
         #: (layers, hidden units) of the actor's LSTM; None for a feed-forward model
         self.lstm_shape: tuple[int, int] | None = (
             None if lstm is None else (int(lstm.num_layers), int(lstm.hidden_size))
