@@ -48,7 +48,7 @@ def test_a_run_keeps_its_best_model_and_the_lstm(run: Path) -> None:
     for best in (False, True):
         policy = load_policy(run, best=best)
         assert policy.lstm_shape == (1, HIDDEN)
-        assert policy.describe() == {"algo": "RecurrentPPO", "history": 0, "lstm": f"1x{HIDDEN}"}
+        assert policy.describe() == {"algo": "RecurrentPPO", "history": 8, "lstm": f"1x{HIDDEN}"}
         assert policy.state_width == policy.design.state_width + 2 * HIDDEN
 
 

@@ -1,12 +1,14 @@
 # RecurrentPPO (sb3-contrib; rl-baselines3-zoo's ppo_lstm) on Alkylation-v1, rl-baselines3-zoo
-# style (script keys as in sac.yml). The LSTM is the agent's memory, so the observation window is
-# off (history 0): what the LSTM reads each step is the residual design's frame (measurement,
-# setpoint, last coolant) and the observer-PI's request and heat-generation estimate.
+# style (script keys as in sac.yml). What the LSTM reads each step is the residual design's window
+# (measurement, setpoint, last coolant; newest first) and the observer-PI's request and
+# heat-generation estimate. The window is kept beside the LSTM's memory: without it (history 0)
+# the worst family, `delayed`, drifted to 1.10-1.11x the observer-PI by 100k steps on seeds 0
+# and 1 (validation seeds, nine families), with it 1.00 and 1.03 (agents/README.md).
 Alkylation-v1:
   n_timesteps: 1000000
   policy: MlpLstmPolicy
   n_envs: 36                 # four per family of the nine-family mixture
-  history: 0
+  history: 8                 # the generalist's window
   design: residual           # on the tuned observer-PI: offset-free whatever the LSTM does
   normalize: {norm_obs: true, norm_reward: true}
   eval_freq: 100000
