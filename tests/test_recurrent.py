@@ -195,10 +195,10 @@ REFUSED = "recurrent_ppo does not accept these hyperparameters"
     ("override", "message"),
     [
         ("policy=MlpPolicy", REFUSED),
-        ("policy_kwargs={lstm_hidden_size: 0}", REFUSED),
+        ("policy_kwargs={n_lstm_layers: 0}", REFUSED),
         ("n_steps=zero", "`n_steps` must be a number"),
     ],
-    ids=["feed-forward-policy", "no-lstm-units", "not-a-number"],
+    ids=["feed-forward-policy", "no-lstm-layers", "not-a-number"],
 )
 def test_bad_hyperparameters_give_one_error_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], override: str, message: str
