@@ -21,6 +21,7 @@ from agents.algos import ALGOS
 from agents.designs import Design, make_design
 from agents.hyperparams import VALIDATION_SEED_START, design_spec
 from agents.policy import BEST_DIR, MODEL_FILE, VECNORMALIZE_FILE, AgentPolicy
+from agents.privileged import deployable, deployable_model
 from agents.safe_io import ObsNormalizer, write_safe
 from agents.vec_env import split_scenarios
 from alkyl_gym.evaluation import rollout
@@ -33,10 +34,11 @@ def validation_seeds(n: int) -> list[int]:
 
 def policy_of(model: BaseAlgorithm, design: Design, name: str = "agent") -> AgentPolicy:
     """The model with a frozen copy of its env's VecNormalize statistics, as the leaderboard
-    will see it."""
+    will see it (a privileged critic's actor alone, on the design's columns)."""
     vn = model.get_vec_normalize_env()
     frozen = ObsNormalizer.from_vecnormalize(vn) if vn is not None and vn.norm_obs else None
-    return AgentPolicy(model, design, frozen, name=name)
+    deployed, frozen = deployable_model(model, frozen)
+    return AgentPolicy(deployed, design, frozen, name=name)
 
 
 def episode_costs(policy: Any, scenario: str, seeds: Sequence[int], split: str = "train") -> dict:
@@ -175,11 +177,14 @@ def algo_name(model: BaseAlgorithm) -> str:
 def save_model(model: BaseAlgorithm, folder: Path) -> None:
     """Save ``model`` into ``folder`` twice: SB3's own ``model.zip`` + ``vecnormalize.pkl``
     (pickles, for ``train.py --resume``) and ``policy.pt`` + ``policy.json``, the files that
-    load without running code (:mod:`agents.safe_io`), which evaluation reads."""
+    load without running code (:mod:`agents.safe_io`), which evaluation reads. Of a privileged
+    critic (:mod:`agents.privileged`) these hold the actor alone, on the design's columns."""
     folder.mkdir(parents=True, exist_ok=True)
     model.save(folder / MODEL_FILE)
     vn = model.get_vec_normalize_env()
     if vn is not None:
         vn.save(str(folder / VECNORMALIZE_FILE))
     normalizer = ObsNormalizer.from_vecnormalize(vn) if vn is not None and vn.norm_obs else None
-    write_safe(model.policy, algo_name(model), normalizer, folder)
+    algo = algo_name(model)
+    policy, normalizer = deployable(model.policy, algo, normalizer)
+    write_safe(policy, algo, normalizer, folder)

@@ -52,6 +52,7 @@ SCRIPT_KEYS = {
     "design_kwargs": {},
     "validation_score": "isec",
     "reward_balance": False,
+    "privileged_critic": False,
 }
 
 
@@ -160,6 +161,11 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
         )
     if not isinstance(hp["reward_balance"], bool):
         raise TrainingError(f"`reward_balance` must be true or false, got {hp['reward_balance']!r}")
+    # .get: a run of an older train.py, resumed, has no such key
+    if not isinstance(hp.get("privileged_critic", False), bool):
+        raise TrainingError(
+            f"`privileged_critic` must be true or false, got {hp['privileged_critic']!r}"
+        )
     if hp["design"] not in DESIGNS:
         close = close_match(hp["design"], DESIGNS)
         hint = f" (did you mean {close!r}?)" if close else ""
@@ -169,6 +175,32 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
     for key, v in hp["normalize"].items():
         if key in ("norm_obs", "norm_reward") and not isinstance(v, bool):
             raise TrainingError(f"`normalize.{key}` must be true or false, got {v!r}")
+
+
+def check_privileged_critic(algo: str, hp: dict[str, Any]) -> None:
+    """``privileged_critic`` is for PPO's ``MlpPolicy`` (an actor-critic with a state-value
+    critic; SAC's and TD3's critics read the action too, and are not built for it here).
+
+    Raises:
+        TrainingError: naming the algorithm or policy that cannot take it.
+    """
+    if not hp.get("privileged_critic"):
+        return
+    if algo != "ppo":
+        raise TrainingError(
+            f"`privileged_critic` is for ppo (an asymmetric actor-critic), not {algo}: "
+            "drop it or train with --algo ppo"
+        )
+    if hp["policy"] != "MlpPolicy":
+        raise TrainingError(
+            f"`privileged_critic` builds its own MlpPolicy; it does not take policy={hp['policy']!r}"
+        )
+    kwargs = dict(hp.get("policy_kwargs") or {})
+    if kwargs.get("share_features_extractor"):
+        raise TrainingError(
+            "`privileged_critic` needs separate feature extractors: drop "
+            "policy_kwargs.share_features_extractor"
+        )
 
 
 def check_algo(algo: str) -> None:

@@ -26,6 +26,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.algos import ALGOS
 from agents.designs import Design, make_design
+from agents.privileged import PrivilegedCriticPolicy, deployable_model
 from agents.safe_io import (
     SPEC_FILE,
     WEIGHTS_FILE,
@@ -208,6 +209,11 @@ def _load_pickled(model_path: Path, algo: str, norm_obs: bool, run: Path) -> _Lo
                 raise ValueError(f"a {type(normalizer).__name__}, not a VecNormalize")
         except Exception as exc:
             raise ValueError(f"corrupt normalisation file {str(stats_path)!r}: {exc}") from exc
+    if isinstance(model.policy, PrivilegedCriticPolicy):
+        # the deployed policy is the actor alone, on the design's columns (agents/privileged.py)
+        frozen = None if normalizer is None else ObsNormalizer.from_vecnormalize(normalizer)
+        actor, frozen = deployable_model(model, frozen)
+        return _Loaded(algo, actor, frozen)
     return _Loaded(algo, model, normalizer)
 
 

@@ -45,12 +45,14 @@ from agents.hyperparams import (
     best_key,
     check_algo,
     check_hyperparams,
+    check_privileged_critic,
     check_scenario,
     design_spec,
     load_hyperparams,
     parse_overrides,
 )
 from agents.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
+from agents.privileged import SIGNALS, PrivilegedCriticPolicy
 from agents.runs import (
     REPLAY_BUFFER_FILE,
     _append_command,
@@ -106,7 +108,8 @@ def make_vec_env(scenario: str, hp: dict[str, Any]) -> VecNormalize | VecMonitor
     env: Any = VecMonitor(
         AlkylationSB3VecEnv(
             int(hp["n_envs"]), scenario, split="train", design=design_spec(hp),
-            reward_scales=reward_scales(scenario, hp), **dict(hp["env_kwargs"] or {}),
+            reward_scales=reward_scales(scenario, hp),
+            privileged=bool(hp.get("privileged_critic", False)), **dict(hp["env_kwargs"] or {}),
         )
     )  # fmt: skip
     norm = hp["normalize"]
@@ -152,6 +155,7 @@ def train(
             overrides[key] = value
     hp = load_hyperparams(algo, overrides)
     check_hyperparams(hp)
+    check_privileged_critic(algo, hp)
     if isinstance(seed, bool) or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
         raise TrainingError(
             f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, "
@@ -180,6 +184,7 @@ def train(
         "design": _design_record(env),
         "validation_score": hp["validation_score"],
         "reward_scales": _reward_scales_record(env),
+        **_privileged_record(env),
         "normalize": hp["normalize"],
         "hyperparams": jsonable(hp),
         "command": command or "",
@@ -248,11 +253,15 @@ def _setup(
         model.set_random_seed(seed + model.num_timesteps)
         env.seed(seed * SEED_STRIDE + model.num_timesteps)
         return env, model
+    kwargs = algo_kwargs(algo, hp, cast("tuple[int, ...]", env.action_space.shape)[0])
+    policy: Any = hp["policy"]
+    if hp.get("privileged_critic"):
+        # the actor reads the design's columns, the critic also the privileged ones after them
+        policy = PrivilegedCriticPolicy
+        n_actor = _design_of_env(env).obs_size
+        kwargs["policy_kwargs"] = {**dict(kwargs.get("policy_kwargs") or {}), "n_actor": n_actor}
     try:
-        model = cls(
-            hp["policy"], env, seed=seed, device="cpu", verbose=0,
-            **algo_kwargs(algo, hp, cast("tuple[int, ...]", env.action_space.shape)[0]),
-        )  # fmt: skip
+        model = cls(policy, env, seed=seed, device="cpu", verbose=0, **kwargs)
     except TrainingError:
         raise
     except Exception as exc:  # SB3 raises TypeError, ValueError, AssertionError, KeyError ...
@@ -346,6 +355,14 @@ def _reward_scales_record(env: Any) -> dict[str, float] | None:
         venv = venv.venv
     scales = {str(sc): float(p.config.reward_scale) for sc, p in zip(venv.scenarios, venv.parts)}
     return scales if len(set(scales.values())) > 1 else None
+
+
+def _privileged_record(env: Any) -> dict[str, Any]:
+    """``privileged_signals``: the columns only the critic reads (none without them)."""
+    venv = env
+    while not isinstance(venv, AlkylationSB3VecEnv):
+        venv = venv.venv
+    return {} if venv.signals is None else {"privileged_signals": list(SIGNALS)}
 
 
 def _design_record(env: Any) -> dict[str, Any]:

@@ -12,6 +12,10 @@ first and ``history`` older frames after it, and the action is the coolant. The 
 (the window, an integrator, an observer-PI) is kept here for all sub-envs; the same design,
 applied to the plain ``history=0`` observation, runs the trained policy on the env as the
 leaderboard makes it (:class:`~agents.policy.AgentPolicy`, the state in ``predict``'s ``state``).
+
+With ``privileged=True`` (training an asymmetric actor-critic, :mod:`agents.privileged`) every
+row also carries the privileged signals of its reactor after the design's features, from the
+env's ``info``; only the critic reads them.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from agents.designs import Design, make_design
+from agents.privileged import SIGNALS, PrivilegedSignals
 from alkyl_gym.env import AlkylationVectorEnv
 
 
@@ -51,6 +56,8 @@ class AlkylationSB3VecEnv(VecEnv):
             :class:`~agents.designs.Design`); None: the plain window of ``history`` frames.
         reward_scales: One ``reward_scale`` per scenario of a mixture (None: ``env_kwargs``'s
             for all), so that each family's rewards can be put on a common scale.
+        privileged: Append :data:`agents.privileged.SIGNALS` (the true plant, for a
+            privileged critic) to each row after the design's features.
         env_kwargs: Further :class:`~alkyl_gym.env.EnvConfig` fields (``reward_scale``, ...);
             ``history`` of the env itself is always 0, the window replaces it.
 
@@ -66,6 +73,7 @@ class AlkylationSB3VecEnv(VecEnv):
         history: int = 0,
         design: Design | str | dict[str, Any] | None = None,
         reward_scales: Sequence[float] | None = None,
+        privileged: bool = False,
         **env_kwargs: Any,
     ) -> None:
         env_kwargs = dict(env_kwargs)
@@ -105,7 +113,19 @@ class AlkylationSB3VecEnv(VecEnv):
         self.history = design.history
         self.state = design.init_state(num_envs)
         self.render_mode = None
-        super().__init__(num_envs, design.observation_space(), self.venv.single_action_space)
+        # one signal map per part: each relative to its own scenario's nominal plant
+        self.signals = (
+            [PrivilegedSignals(p.nominal_params) for p in self.parts] if privileged else None
+        )
+        space = design.observation_space()
+        if privileged:
+            inf = np.full(len(SIGNALS), np.inf, dtype=np.float32)
+            space = gym.spaces.Box(
+                np.concatenate([space.low, -inf]),
+                np.concatenate([space.high, inf]),
+                dtype=np.float32,
+            )
+        super().__init__(num_envs, space, self.venv.single_action_space)
         self._actions: np.ndarray | None = None
 
     # --- VecEnv API --------------------------------------------------------------------------
@@ -113,17 +133,22 @@ class AlkylationSB3VecEnv(VecEnv):
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
         if seeds is not None and any(s is None for s in seeds):
             raise ValueError(f"seed all sub-envs or none, got {seeds!r}")
-        obs = []
+        obs, extra = [], []
         self.reset_infos = []
-        for part, a, b in zip(self.parts, self.offsets[:-1], self.offsets[1:]):
+        for j, (part, a, b) in enumerate(zip(self.parts, self.offsets[:-1], self.offsets[1:])):
             # all seeded or none (checked above)
             o, info = part.reset(seed=None if seeds is None else cast("list[int]", seeds[a:b]))
             obs.append(o)
             self.reset_infos += [{"scenario": str(s)} for s in info["scenario"]]
+            if self.signals is not None:
+                extra.append(self.signals[j](info))
         self._reset_seeds()
         self._reset_options()
         self.state = self.design.init_state(self.num_envs)
-        return self.design.observe(self.state, np.concatenate(obs))
+        rows = self.design.observe(self.state, np.concatenate(obs))
+        if self.signals is None:
+            return rows
+        return np.concatenate([rows, np.concatenate(extra)], axis=1)
 
     def step_async(self, actions: np.ndarray) -> None:
         a = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
@@ -139,15 +164,23 @@ class AlkylationSB3VecEnv(VecEnv):
         truncated = np.empty(n, dtype=bool)
         isec = np.empty(n)
         failure = np.full(n, "", dtype=object)
-        for part, a, b in zip(self.parts, self.offsets[:-1], self.offsets[1:]):
+        signals = self.signals
+        # the privileged columns (none without a privileged critic)
+        extra = np.empty((n, 0 if signals is None else len(SIGNALS)), dtype=np.float32)
+        for j, (part, a, b) in enumerate(zip(self.parts, self.offsets[:-1], self.offsets[1:])):
             o, r, te, tr, info = part.step(self._actions[a:b])
             obs[a:b], rewards[a:b], terminated[a:b], truncated[a:b] = o, r, te, tr
             isec[a:b] = info["isec"]
             if "failure" in info:
                 failure[a:b] = info["failure"]
+            if signals is not None:
+                # the interval just simulated, also for the rows that end (their terminal rows)
+                extra[a:b] = signals[j](info)
         self._actions = None
         dones = terminated | truncated
         window = self.design.observe(self.state, obs, np.zeros(n, dtype=bool))
+        if signals is not None:
+            window = np.concatenate([window, extra], axis=1)
         infos: list[dict[str, Any]] = [
             {
                 "isec": float(isec[i]),
@@ -160,15 +193,23 @@ class AlkylationSB3VecEnv(VecEnv):
                 infos[i]["terminal_observation"] = window[i].copy()
                 if failure[i]:
                     infos[i]["failure"] = str(failure[i])
-            for part, a, b in zip(self.parts, self.offsets[:-1], self.offsets[1:]):
+            for j, (part, a, b) in enumerate(zip(self.parts, self.offsets[:-1], self.offsets[1:])):
                 mask = dones[a:b]
                 if mask.any():
                     # Same-step autoreset: reset the ended reactors now rather than on the next
                     # call (AlkylationVectorEnv's next-step mode), so SB3 sees fresh observations.
-                    obs[a:b] = part.reset_done(mask)
+                    if signals is None:
+                        obs[a:b] = part.reset_done(mask)
+                    else:
+                        # the same reset, with the info of the new episodes' first records
+                        obs[a:b], info = part.reset(options={"reset_mask": mask})
+                        extra[a:b][mask] = signals[j](info)[mask]
             # the ended rows start afresh from their first observation
             sub = self.state[dones]
-            window[dones] = self.design.observe(sub, obs[dones])
+            n_design = self.design.obs_size
+            window[dones, :n_design] = self.design.observe(sub, obs[dones])
+            if signals is not None:
+                window[dones, n_design:] = extra[dones]
             self.state[dones] = sub
         return window, rewards, dones, infos
 
