@@ -191,17 +191,23 @@ def test_the_deployed_policy_reads_nothing_privileged(run: Path) -> None:
     env.close()
 
 
-def test_the_pickled_model_loads_as_the_same_actor(run: Path, tmp_path: Path) -> None:
-    """SB3's model.zip + vecnormalize.pkl (trusted) load as the actor alone too, acting as the
-    safe files do."""
+def test_the_pickled_model_and_the_export_load_as_the_same_actor(run: Path, tmp_path: Path) -> None:
+    """SB3's model.zip + vecnormalize.pkl (trusted) load as the actor alone too, and so does
+    the exported agent, acting as the run's safe files do."""
+    from agents.runs import export
+
+    pickled_dir = tmp_path / "pickled"
+    pickled_dir.mkdir()
     for name in ("config.yml", "model.zip", "vecnormalize.pkl"):
-        shutil.copy2(run / name, tmp_path / name)
-    pickled = load_policy(tmp_path, trust=True)
+        shutil.copy2(run / name, pickled_dir / name)
     safe = load_policy(run)
     obs = np.random.default_rng(0).normal(0, 0.3, (5, 3)).astype(np.float32)
-    a1, _ = pickled.predict(obs)
-    a2, _ = safe.predict(obs)
-    np.testing.assert_allclose(a1, a2, rtol=0, atol=1e-6)
+    expected, _ = safe.predict(obs)
+    shipped = export(run, tmp_path / "shipped", best=False)
+    for policy in (load_policy(pickled_dir, trust=True), load_policy(shipped)):
+        assert policy.model.observation_space.shape == (policy.design.obs_size,)
+        action, _ = policy.predict(obs)
+        np.testing.assert_allclose(action, expected, rtol=0, atol=1e-6)
 
 
 def test_a_run_resumes_with_its_critic(run: Path, tmp_path: Path) -> None:
