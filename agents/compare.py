@@ -83,8 +83,8 @@ def read_curves(runs_dir: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
         steps0 = wall0 = 0.0
         labels = float(config.get("labels_used", 0))
         if init:
-            student = _student_config(init)
-            steps0 = float(student.get("num_timesteps", 0))
+            student = _student_config(init, runs_dir)
+            steps0 = float(student.get("num_timesteps", init.get("from_num_timesteps", 0)))
             wall0 = float(init.get("from_wall_time_s", 0.0))
             labels = float(init.get("from_labels_used", 0))
         worst = [float(r.get("worst_ratio") or "nan") for r in rows]
@@ -98,14 +98,17 @@ def read_curves(runs_dir: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
     return out
 
 
-def _student_config(init: dict[str, Any]) -> dict[str, Any]:
-    """The config.yml of the run a fine-tuning run started from ({} if it is gone)."""
+def _student_config(init: dict[str, Any], runs_dir: Path) -> dict[str, Any]:
+    """The config.yml of the run a fine-tuning run started from: beside it in ``runs_dir``
+    (a copied comparison), else where it was trained; {} if it is gone."""
     from agents.policy import read_run_config
 
-    try:
-        return read_run_config(Path(str(init.get("path", ""))))
-    except (ValueError, OSError):
-        return {}
+    for folder in (runs_dir / str(init.get("from_name", "")), Path(str(init.get("path", "")))):
+        try:
+            return read_run_config(folder)
+        except (ValueError, OSError):
+            continue
+    return {}
 
 
 def plot(

@@ -236,7 +236,7 @@ def _init_overrides(algo: str, init: str | Path | None, overrides: dict[str, Any
 def _student_record(config: dict[str, Any]) -> dict[str, Any]:
     """What a fine-tuning run's config.yml says of the run it started from."""
     keys = ("name", "algo", "student", "teacher", "label_budget", "labels_used", "seed",
-            "command", "wall_time_s", "teacher_wall_s", "commit")  # fmt: skip
+            "num_timesteps", "command", "wall_time_s", "teacher_wall_s")  # fmt: skip
     return {f"from_{k}": config[k] for k in keys if k in config}
 
 
