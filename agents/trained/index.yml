@@ -122,3 +122,24 @@ agents:
     env_id: Alkylation-v1
     commit: c13d46232f3e6b345c560454f231cd96dd95c8b1
     modified: none
+  challenger:
+    path: challenger
+    algo: dagger
+    scenario: nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted
+    seed: 0
+    timesteps: 97200
+    model_timesteps: 97200
+    wall_time_s: 996.2
+    best_validation_ratio: 0.8111
+    design: estimator
+    teacher: nmpc_oracle
+    label_budget: 97200
+    labels_used: 97200
+    teacher_wall_s: 716.9
+    command: 'python train.py --algo dagger --teacher nmpc_oracle --labels 97200 --scenario
+      nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted --seed 0
+      --n-envs 9 --history 8 --design estimator --out runs --name challenger_s0 --no-progress
+      --hyperparams ''design_kwargs={scale: 5.0}'' eval_episodes=16 eval_every=2'
+    env_id: Alkylation-v1
+    commit: 3add2426b26c25682f5f80291b7a57a2a2c923ff
+    modified: agents/compare.py, agents/training.py
