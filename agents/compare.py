@@ -84,7 +84,7 @@ def read_curves(runs_dir: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
         labels = float(config.get("labels_used", 0))
         if init:
             student = _student_config(init, runs_dir)
-            steps0 = float(student.get("num_timesteps", init.get("from_num_timesteps", 0)))
+            steps0 = float(student.get("num_timesteps") or init.get("from_num_timesteps") or 0)
             wall0 = float(init.get("from_wall_time_s", 0.0))
             labels = float(init.get("from_labels_used", 0))
         worst = [float(r.get("worst_ratio") or "nan") for r in rows]
