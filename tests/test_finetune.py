@@ -122,3 +122,18 @@ def test_init_needs_a_run_and_warm_up_needs_init(
     assert main(["--algo", "ppo", "--hyperparams", "critic_warmup=10", "--out", str(out)]) == 2
     assert "critic_warmup" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_comparison_counts_a_fine_tuning_on_top_of_its_student(
+    student: Path, tmp_path: Path
+) -> None:
+    from agents.compare import read_curves
+
+    run = _finetune(student, tmp_path, "ft_s0", "critic_warmup=100000")
+    curves = read_curves(tmp_path)["ft"][0]
+    config = read_run_config(student)
+    # the first row is the student itself, at the student's cost
+    assert curves["steps"][0] == config["num_timesteps"]
+    assert curves["labels"][0] == config["labels_used"] > 0
+    assert curves["wall"][0] >= config["wall_time_s"]
+    assert read_run_config(run)["init"]["from_num_timesteps"] == config["num_timesteps"]
