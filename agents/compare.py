@@ -116,6 +116,7 @@ def plot(
     path: Path,
     title: str = "Agent designs, PPO on all nine families' train splits (validation seeds 900000+)",
     logx: bool = False,
+    ylim: tuple[float, float] | None = None,
 ) -> None:
     """Validation score against env steps and wall time, and the worst family's ratio against
     env steps (where a run drifts), mean and range over the seeds."""
@@ -142,6 +143,8 @@ def plot(
         ax.set_yscale("log")
         if logx:
             ax.set_xscale("log")
+        if ylim is not None:
+            ax.set_ylim(*ylim)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("validation: ISEC / observer-PI's on the same seeds")
     axes[0].set_title("mean over the families", fontsize=10)
@@ -200,6 +203,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-offsets", action="store_true", help="skip the table's offset tests")
     p.add_argument("--title", default=None, help="the figure's title")
     p.add_argument("--logx", action="store_true", help="log scale for steps and wall time")
+    p.add_argument("--ylim", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                   help="the score axis' range")  # fmt: skip
     args = p.parse_args(argv)
     curves = read_curves(args.runs)
     if not curves:
@@ -207,7 +212,9 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)  # fmt: skip
         return 2
     if args.figure is not None:
-        plot(curves, args.figure, **({"title": args.title} if args.title else {}), logx=args.logx)
+        ylim = tuple(args.ylim) if args.ylim else None
+        plot(curves, args.figure, **({"title": args.title} if args.title else {}), logx=args.logx,
+             ylim=ylim)  # fmt: skip
         print(f"wrote {args.figure}")
     print(table(args.runs, curves, offsets=not args.no_offsets))
     return 0
