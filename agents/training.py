@@ -220,6 +220,11 @@ def _init_overrides(algo: str, init: str | Path | None, overrides: dict[str, Any
         return None
     if algo != "ppo":
         raise TrainingError(f"--init fine-tunes with ppo, not {algo}")
+    if overrides.get("privileged_critic"):
+        raise TrainingError(
+            "--init starts from a student's actor-critic; `privileged_critic` (a critic with "
+            "more inputs) cannot be combined with it"
+        )
     from agents.finetune import init_settings
 
     settings = init_settings(init)

@@ -100,6 +100,7 @@ def test_frozen_statistics_do_not_update() -> None:
         (["--algo", "ppo", "--design", "window"], "fixes `design`"),
         (["--algo", "ppo", "--history", "5"], "fixes `history`"),
         (["--algo", "dagger"], "--init"),
+        (["--algo", "ppo", "--hyperparams", "privileged_critic=true"], "privileged_critic"),
     ],
 )
 def test_bad_init_requests_are_refused(
