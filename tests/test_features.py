@@ -19,14 +19,18 @@ from baselines.registry import make_policy
 PRIVILEGED_KEYS = ("state", "params", "heat_generation", "temperature")
 
 
-def strip(info: dict) -> dict:
-    """``info`` without the plant's hidden truth."""
-    return {k: v for k, v in info.items() if k not in PRIVILEGED_KEYS}
+def strip(info: dict, keys: tuple[str, ...] = PRIVILEGED_KEYS) -> dict:
+    """``info`` without the plant's hidden truth (``keys``)."""
+    return {k: v for k, v in info.items() if k not in keys}
 
 
-def assert_acts_without_privileged_info(policy, scenario: str, seeds: list[int]) -> None:
+def assert_acts_without_privileged_info(
+    policy, scenario: str, seeds: list[int], keys: tuple[str, ...] = PRIVILEGED_KEYS,
+    atol: float = 1e-4,
+) -> None:  # fmt: skip
     """``policy``'s interface takes no info, and on an env whose info has had every privileged
-    key deleted it requests exactly the coolant it requests on the leaderboard's path."""
+    key (``keys``) deleted it requests the coolant it requests on the leaderboard's path (to
+    ``atol`` K)."""
     assert not getattr(policy, "uses_info", False)
     assert "info" not in inspect.signature(policy.predict).parameters
     ref = rollout(policy, scenario, "train", seeds)
@@ -36,15 +40,15 @@ def assert_acts_without_privileged_info(policy, scenario: str, seeds: list[int])
     state = None
     requested = np.full((n, env.config.n_steps), np.nan)
     for t in range(env.config.n_steps):
-        info = strip(info)
-        assert not set(info) & set(PRIVILEGED_KEYS)
+        info = strip(info, keys)
+        assert not set(info) & set(keys)
         action, state = policy.predict(obs, state, np.full(n, t == 0))
         requested[:, t] = env.config.action_to_coolant(action).ravel()
         obs, _, term, trunc, info = env.step(action)
         assert not (term | trunc).any() or t == env.config.n_steps - 1
     env.close()
     # the same requests as on the leaderboard's path, which leaves info as the env makes it
-    np.testing.assert_allclose(requested, ref.traces["coolant_requested"], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(requested, ref.traces["coolant_requested"], rtol=0, atol=atol)
 
 
 @pytest.mark.parametrize("family", ["noisy", "load"])

@@ -24,16 +24,12 @@ from agents.safe_io import ObsNormalizer, read_spec
 from agents.training import main
 from agents.vec_env import AlkylationSB3VecEnv
 from alkyl_gym.env import AlkylationVectorEnv
-from alkyl_gym.evaluation import rollout
 from alkyl_gym.physics.params import DEFAULT_PARAMS
+from tests.test_features import assert_acts_without_privileged_info
 
 #: Every info key that tells more than the observation (tests/test_features.py's and the
 #: signals' own): the deployed policy must run without any of them.
 HIDDEN = ("state", "params", "heat_generation", "temperature", "coolant", *INFO_KEYS)
-
-
-def strip(info: dict) -> dict:
-    return {k: v for k, v in info.items() if k not in HIDDEN}
 
 
 def _model(design: str = "residual", n_envs: int = 3) -> tuple[PPO, AlkylationSB3VecEnv]:
@@ -174,21 +170,7 @@ def test_the_deployed_policy_reads_nothing_privileged(run: Path) -> None:
     """The loaded actor runs on an env whose info has had every privileged key deleted, and
     requests what it requests on the leaderboard's path."""
     policy = load_policy(run, best=True)
-    seeds = [900_003, 900_004]
-    ref = rollout(policy, "load", "train", seeds)
-    env = AlkylationVectorEnv(num_envs=2, scenario="load", split="train")
-    obs, info = env.reset(seed=seeds)
-    state = None
-    requested = np.full((2, env.config.n_steps), np.nan)
-    for t in range(env.config.n_steps):
-        info = strip(info)
-        assert not set(info) & set(HIDDEN)
-        action, state = policy.predict(obs, state, np.full(2, t == 0))
-        requested[:, t] = env.config.action_to_coolant(action).ravel()
-        obs, _, term, trunc, info = env.step(action)
-        assert not (term | trunc).any() or t == env.config.n_steps - 1
-    np.testing.assert_allclose(requested, ref.traces["coolant_requested"], rtol=0, atol=1e-4)
-    env.close()
+    assert_acts_without_privileged_info(policy, "load", [900_003, 900_004], keys=HIDDEN)
 
 
 def test_the_pickled_model_and_the_export_load_as_the_same_actor(run: Path, tmp_path: Path) -> None:

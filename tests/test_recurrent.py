@@ -4,7 +4,6 @@ a deployed policy that reads nothing privileged."""
 
 from __future__ import annotations
 
-import inspect
 import shutil
 from pathlib import Path
 
@@ -19,7 +18,7 @@ from agents.training import main
 from agents.vec_env import AlkylationSB3VecEnv
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.evaluation import rollout
-from tests.test_features import PRIVILEGED_KEYS, strip
+from tests.test_features import assert_acts_without_privileged_info
 
 #: A few LSTM units that are not sb3-contrib's default (256): the agent file must say so.
 HIDDEN = 8
@@ -159,23 +158,7 @@ def test_the_deployed_policy_reads_nothing_privileged(run: Path) -> None:
     """The loaded policy takes no info, and on an env whose info has had every privileged key
     deleted it requests exactly what it requests on the leaderboard's path."""
     policy = load_policy(run, best=True)
-    assert not getattr(policy, "uses_info", False)
-    assert "info" not in inspect.signature(policy.predict).parameters
-    seeds = [900_003, 900_004]
-    ref = rollout(policy, "load", "train", seeds)
-    env = AlkylationVectorEnv(num_envs=2, scenario="load", split="train")
-    obs, info = env.reset(seed=seeds)
-    state = None
-    requested = np.full((2, env.config.n_steps), np.nan)
-    for t in range(env.config.n_steps):
-        info = strip(info)
-        assert not set(info) & set(PRIVILEGED_KEYS)
-        action, state = policy.predict(obs, state, np.full(2, t == 0))
-        requested[:, t] = env.config.action_to_coolant(action).ravel()
-        obs, _, term, trunc, info = env.step(action)
-        assert not (term | trunc).any() or t == env.config.n_steps - 1
-    np.testing.assert_array_equal(requested, ref.traces["coolant_requested"])
-    env.close()
+    assert_acts_without_privileged_info(policy, "load", [900_003, 900_004], atol=0.0)
 
 
 def test_resume_continues_the_recurrent_run(run: Path, tmp_path: Path) -> None:
