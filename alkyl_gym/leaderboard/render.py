@@ -149,15 +149,21 @@ def _versus_rival(lb: Leaderboard) -> list[str]:
         f"| family | best agent | episodes | its ISEC | {RIVAL}'s ISEC | ratio | verdict |",
         "|---|---|---|---|---|---|---|",
     ]
-    for h in lb.head_to_head:
-        r = h["ratio"]
-        lines.append(
-            f"| {h['scenario']} | {h['agent']} | {h['episodes']} | "
-            f"{_fmt(h['agent_isec_mean'])} | {_fmt(h['rival_isec_mean'])} | "
-            f"{_fmt(r['value'], True)} [{_fmt(r['ci_low'], True, r['value'])}, "
-            f"{_fmt(r['ci_high'], True, r['value'])}] | **{h['verdict']}** |"
-        )
+    lines += [_pairing_row(h, with_agent=True) for h in lb.head_to_head]
     return [*lines, ""]
+
+
+def _pairing_row(h: dict[str, Any], with_agent: bool) -> str:
+    """One family's row of a head-to-head table: episodes, the two mean ISECs, the paired
+    ratio with its interval and the verdict (the agent's name first if ``with_agent``)."""
+    r = h["ratio"]
+    agent = f" {h['agent']} |" if with_agent else ""
+    return (
+        f"| {h['scenario']} |{agent} {h['episodes']} | {_fmt(h['agent_isec_mean'])} | "
+        f"{_fmt(h['rival_isec_mean'])} | {_fmt(r['value'], True)} "
+        f"[{_fmt(r['ci_low'], True, r['value'])}, {_fmt(r['ci_high'], True, r['value'])}] | "
+        f"**{h['verdict']}** |"
+    )
 
 
 def _challenger(lb: Leaderboard) -> list[str]:
@@ -175,14 +181,7 @@ def _challenger(lb: Leaderboard) -> list[str]:
         f"| family | episodes | {CHALLENGER}'s ISEC | {RIVAL}'s ISEC | ratio | verdict |",
         "|---|---|---|---|---|---|",
     ]
-    for h in lb.challenger:
-        r = h["ratio"]
-        lines.append(
-            f"| {h['scenario']} | {h['episodes']} | {_fmt(h['agent_isec_mean'])} | "
-            f"{_fmt(h['rival_isec_mean'])} | {_fmt(r['value'], True)} "
-            f"[{_fmt(r['ci_low'], True, r['value'])}, {_fmt(r['ci_high'], True, r['value'])}] | "
-            f"**{h['verdict']}** |"
-        )
+    lines += [_pairing_row(h, with_agent=False) for h in lb.challenger]
     return [*lines, ""]
 
 
