@@ -15,7 +15,7 @@ from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from alkyl_gym._util import close_match
+from alkyl_gym._util import did_you_mean
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {
     "ppo": PPO,
@@ -36,8 +36,7 @@ MLP_POLICY = {
 def check_algo(algo: str) -> None:
     """Raises ValueError for an algorithm not in :data:`ALGOS` (with a close match if any)."""
     if algo not in ALGOS:
-        close = close_match(algo, ALGOS)
-        hint = f" (did you mean {close!r}?)" if close else ""
+        hint = did_you_mean(algo, ALGOS)
         raise ValueError(f"unknown algorithm {algo!r}{hint}; known: {', '.join(ALGOS)}")
 
 

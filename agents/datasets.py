@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from alkyl_gym import ENV_ID
-from alkyl_gym._util import close_match, require
+from alkyl_gym._util import did_you_mean, require
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv
 from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_from_values, episode_seeds
 
@@ -106,15 +106,13 @@ def parse_dataset_id(ident: str) -> tuple[str, str]:
 
 def check_kind(kind: str) -> None:
     if kind not in KINDS:
-        close = close_match(kind, KINDS)
-        hint = f" (did you mean {close!r}?)" if close else ""
+        hint = did_you_mean(kind, KINDS)
         raise ValueError(f"unknown dataset kind {kind!r}{hint}; known: {', '.join(KINDS)}")
 
 
 def check_family(family: str) -> None:
     if family not in SCENARIO_FAMILIES:
-        close = close_match(family, SCENARIO_FAMILIES)
-        hint = f" (did you mean {close!r}?)" if close else ""
+        hint = did_you_mean(family, SCENARIO_FAMILIES)
         raise ValueError(
             f"unknown scenario family {family!r}{hint}; known: {', '.join(SCENARIO_FAMILIES)}"
         )

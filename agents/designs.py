@@ -40,7 +40,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from alkyl_gym._util import close_match
+from alkyl_gym._util import did_you_mean
 from alkyl_gym.env import (
     MAX_HISTORY,
     OBS_LAST_COOLANT,
@@ -425,8 +425,7 @@ def make_design(
         history = int(spec.get("history", history))
         spec = str(spec.get("name", "window"))
     if spec not in DESIGNS:
-        close = close_match(spec, DESIGNS)
-        hint = f" (did you mean {close!r}?)" if close else ""
+        hint = did_you_mean(spec, DESIGNS)
         raise ValueError(f"unknown design {spec!r}{hint}; known: {', '.join(DESIGNS)}")
     factory = DESIGNS[spec]
     residual = isinstance(factory, type) and issubclass(factory, ResidualDesign)

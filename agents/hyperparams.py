@@ -19,7 +19,7 @@ from agents.algos import check_algo as _check_algo
 from agents.designs import DESIGNS
 from agents.vec_env import split_scenarios
 from alkyl_gym import ENV_ID, yaml_io
-from alkyl_gym._util import close_match
+from alkyl_gym._util import did_you_mean
 from alkyl_gym.scenarios import resolve_scenario
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
@@ -169,8 +169,7 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
             f"`privileged_critic` must be true or false, got {hp['privileged_critic']!r}"
         )
     if hp["design"] not in DESIGNS:
-        close = close_match(hp["design"], DESIGNS)
-        hint = f" (did you mean {close!r}?)" if close else ""
+        hint = did_you_mean(hp["design"], DESIGNS)
         raise TrainingError(f"unknown design {hp['design']!r}{hint}; known: {', '.join(DESIGNS)}")
     if not isinstance(hp["design_kwargs"] or {}, dict):
         raise TrainingError(f"`design_kwargs` must be a mapping, got {hp['design_kwargs']!r}")

@@ -356,10 +356,9 @@ def resolve_hyperparams(overrides: dict[str, Any] | None) -> dict[str, Any]:
     hp = dict(DEFAULTS)
     for key, value in (overrides or {}).items():
         if key not in DEFAULTS:
-            from alkyl_gym._util import close_match
+            from alkyl_gym._util import did_you_mean
 
-            close = close_match(key, DEFAULTS)
-            hint = f" (did you mean {close!r}?)" if close else ""
+            hint = did_you_mean(key, DEFAULTS)
             raise OfflineError(
                 f"unknown offline hyperparameter {key!r}{hint}; known: {', '.join(DEFAULTS)}"
             )

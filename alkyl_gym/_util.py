@@ -37,6 +37,13 @@ def close_match(word: object, options: Iterable[str], *, prefix: bool = False) -
     return close[0] if close else None
 
 
+def did_you_mean(word: object, options: Iterable[str], *, prefix: bool = False) -> str:
+    """``" (did you mean 'x'?)"`` for the :func:`close_match` of ``word``, else ``""``: the
+    hint an error message for an unknown name ends with."""
+    close = close_match(word, options, prefix=prefix)
+    return f" (did you mean {close!r}?)" if close else ""
+
+
 def jsonable(x: Any) -> Any:
     """``x`` as JSON-serialisable values: dict keys as strings, tuples and arrays as lists,
     numpy scalars as Python ones, a non-finite float as ``None``, anything else as ``str``."""

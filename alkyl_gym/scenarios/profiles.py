@@ -33,7 +33,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from alkyl_gym._util import close_match
+from alkyl_gym._util import did_you_mean
 from alkyl_gym.scenarios.distributions import Dist, Fixed, Uniform, as_dist, check_support
 
 #: The latest time a profile may name [s] (about 30 years: past any episode, far from overflow)
@@ -63,8 +63,7 @@ def step_interval(t0: float, dt: float) -> int:
 
 def _check_target(path: str, target: object) -> str:
     if target not in TARGETS:
-        close = close_match(target, TARGETS)
-        hint = f" (did you mean {close!r}?)" if close else ""
+        hint = did_you_mean(target, TARGETS)
         raise ValueError(
             f"`{path}.target` must be one of {', '.join(TARGETS)}, got {target!r}{hint}"
         )

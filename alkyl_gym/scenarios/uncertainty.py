@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from alkyl_gym._util import close_match
+from alkyl_gym._util import did_you_mean
 from alkyl_gym.physics.kinetics import N_REACTIONS
 from alkyl_gym.scenarios.distributions import ONE, ZERO, Dist, as_dist, check_support
 
@@ -20,8 +20,8 @@ MAX_E_SHIFT = 1e6
 
 
 def suggest(word: str, options: Sequence[str]) -> str:
-    close = close_match(word, options, prefix=True)
-    return f" (did you mean {close!r}?)" if close else ""
+    """The hint for a misspelt scenario key (a prefix counts: ``unc`` -> ``uncertainty``)."""
+    return did_you_mean(word, options, prefix=True)
 
 
 def check_keys(path: str, spec: Mapping[str, Any], allowed: Sequence[str]) -> None:
