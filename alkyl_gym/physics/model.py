@@ -143,6 +143,15 @@ class _Results:
         if len(self._d) > self.maxsize:
             self._d.popitem(last=False)
 
+    def solve(self, x: float, params: ReactorParams, solver: Any) -> Any:
+        """The cached ``solver(x, params)``, computed and kept on a miss."""
+        key = self.key(x, params)
+        hit = self.get(key)
+        if hit is None:
+            hit = solver(x, params)
+            self.put(key, hit)
+        return hit
+
     def __len__(self) -> int:
         return len(self._d)
 
@@ -154,12 +163,7 @@ _COOLANT = _Results(CACHE_SIZE)
 
 
 def _steady_state_cached(u: float, params: ReactorParams) -> np.ndarray:
-    key = _STEADY.key(u, params)
-    hit = _STEADY.get(key)
-    if hit is None:
-        hit = _solve_steady_state(u, params)
-        _STEADY.put(key, hit)
-    return hit
+    return _STEADY.solve(u, params, _solve_steady_state)
 
 
 def _solve_steady_state(u: float, params: ReactorParams) -> np.ndarray:
@@ -292,12 +296,7 @@ def _isothermal_state(T: float, params: ReactorParams, guess: np.ndarray) -> np.
 
 
 def _coolant_cached(T: float, params: ReactorParams) -> tuple[float, np.ndarray]:
-    key = _COOLANT.key(T, params)
-    hit = _COOLANT.get(key)
-    if hit is None:
-        hit = _solve_coolant_for(T, params)
-        _COOLANT.put(key, hit)
-    return hit
+    return _COOLANT.solve(T, params, _solve_coolant_for)
 
 
 def _solve_coolant_for(T: float, params: ReactorParams) -> tuple[float, np.ndarray]:
