@@ -58,6 +58,9 @@ class AgentPolicy:
             observation normalisation.
         name: A label for reports.
         history: The window's past frames when no ``design`` is given.
+        trained_by: How the network was trained when that is not its algorithm's own way
+            (``"dagger"``: a PPO-shaped student regressed on a teacher's labels); shown by
+            :meth:`describe`.
 
     ``predict(obs, state, episode_start, deterministic)`` takes the env's observations (N, >=3)
     and returns actions (N, 1) and the state (N, :attr:`state_width`): the design's
@@ -79,8 +82,10 @@ class AgentPolicy:
         normalizer: ObsNormalizer | VecNormalize | None = None,
         name: str = "agent",
         history: int = 0,
+        trained_by: str | None = None,
     ) -> None:
         self.model = model
+        self.trained_by = trained_by
         self.design = design if design is not None else Design(history=history)
         self.history = self.design.history
         if isinstance(normalizer, VecNormalize):
@@ -116,6 +121,8 @@ class AgentPolicy:
         model = self.model
         algo = ALGOS[model.algo].__name__ if isinstance(model, SavedModel) else type(model).__name__
         out: dict[str, Any] = {"algo": algo, "history": self.history}
+        if self.trained_by is not None:
+            out["trained_by"] = self.trained_by
         if self.lstm_shape is not None:
             out["lstm"] = f"{self.lstm_shape[0]}x{self.lstm_shape[1]}"
         return out
@@ -356,6 +363,7 @@ def load_policy(path: str | Path, best: bool = False, trust: bool = False) -> Ag
         design,
         loaded.normalizer if norm_obs else None,
         name=str(config.get("name", run.name)),
+        trained_by=str(config["algo"]) if "student" in config else None,
     )
 
 

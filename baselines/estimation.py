@@ -178,6 +178,8 @@ class EKF:
         self.sigma_d0 = float(sigma_d0)
         self.H = np.zeros(self.n_z)
         self.H[3 + self.delay - 1 if self.delay else 0] = 1.0
+        #: the transition mapped over n columns, per batch size n (built on first use)
+        self._maps: dict[int, ca.Function] = {}
 
     def init(self, row: np.ndarray, y: float, u: float, d0: float = 0.0) -> None:
         """Start a filter at ``T = y`` (the plant is at rest before t = 0), ``d = d0``, ``u_j = u``."""
@@ -212,10 +214,9 @@ class EKF:
 
     def _transition_map(self, n: int) -> ca.Function:
         """The model's transition evaluated on ``n`` columns at once (one CasADi call)."""
-        maps = self.__dict__.setdefault("_maps", {})
-        if n not in maps:
-            maps[n] = self.model.transition.map(n)
-        return maps[n]
+        if n not in self._maps:
+            self._maps[n] = self.model.transition.map(n)
+        return self._maps[n]
 
     def predict_batch(self, rows: np.ndarray, u: np.ndarray, q: np.ndarray) -> None:
         """:meth:`predict` on every row of ``rows`` (N, width) at once, in place: the same

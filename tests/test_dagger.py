@@ -146,3 +146,12 @@ def test_a_seeded_run_repeats(tmp_path: Path) -> None:
         assert read_run_config(tmp_path / name)["training_seeds"].startswith("0..1 ")
     for key, value in weights[0].items():
         assert torch.equal(value, weights[1][key]), key
+
+
+def test_the_loaded_student_says_how_it_was_trained(run: Path) -> None:
+    """The leaderboard's settings column shows a PPO-shaped network trained by DAgger."""
+    assert load_policy(run, best=True).describe() == {
+        "algo": "PPO",
+        "history": 0,
+        "trained_by": "dagger",
+    }
