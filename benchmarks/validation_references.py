@@ -22,9 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.callbacks import reference_costs, validation_seeds
+from agents.callbacks import episode_costs, reference_costs, validation_seeds
 from alkyl_gym.env import AlkylationVectorEnv
-from alkyl_gym.evaluation import rollout
 from alkyl_gym.scenarios import SCENARIO_FAMILIES
 from baselines.registry import make_policy
 
@@ -41,11 +40,10 @@ def main() -> None:
         out[name] = {}
         for family in SCENARIO_FAMILIES:
             t0 = time.time()
-            env = AlkylationVectorEnv(num_envs=len(seeds), scenario=family, split="train")
-            r = rollout(make_policy(name, env), env=env, seeds=seeds)
-            isec = np.nansum(r.traces["isec"], axis=1) + np.nansum(r.traces["penalty"], axis=1)
-            ref = reference_costs([family], seeds)[0]
-            out[name][family] = float(np.mean(isec) / np.mean(ref))
+            # the env only tells a per-family baseline its family (nmpc@family's settings)
+            policy = make_policy(name, AlkylationVectorEnv(num_envs=1, scenario=family))
+            cost = episode_costs(policy, family, seeds)["mean_isec"]
+            out[name][family] = float(cost / np.mean(reference_costs([family], seeds)[0]))
             print(f"{name} {family} {out[name][family]:.4f} ({time.time() - t0:.0f} s)", flush=True)
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(out, indent=1) + "\n")
