@@ -10,13 +10,23 @@ affects, or, if the change is meant and the agents are accounted for, regenerate
     python tests/make_fingerprint.py
 
 and say in the commit why the fingerprint moved.
+
+The runs are made with MKL's conditional numerical reproducibility pinned
+(:data:`PINNED_ENV`, ``MKL_CBWR=COMPATIBLE``): torch's float32 matrix products then take one
+code path on every x86-64 CPU, Intel or AMD, instead of the fastest one each CPU offers (which
+moved the SAC run's coolant by 1.5e-6 K, one float32 ulp of the action, between an Intel and an
+AMD machine). MKL reads the setting when it loads, so the runs go in a fresh interpreter
+(:func:`fingerprint_in_subprocess`); torch's own vectorised kernels still differ between
+instruction-set classes, which the test checks (``torch_cpu_capability``).
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import os
 import platform
+import subprocess
 import sys
 import tempfile
 import time
@@ -30,6 +40,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if __name__ == "__main__" and str(ROOT) not in sys.path:
     # run as a script: fingerprint this checkout's code, not an installed copy elsewhere
     sys.path.insert(0, str(ROOT))
+
+#: The environment the runs are made in: MKL pinned to its one cross-CPU code path.
+PINNED_ENV = {"MKL_CBWR": "COMPATIBLE"}
 
 SCENARIO = "load"
 SEED = 0
@@ -97,12 +110,43 @@ def fingerprint(algo: str, out: Path, seed: int = SEED) -> dict[str, Any]:
     }
 
 
-def main() -> int:
+def fingerprint_all(seed: int = SEED, algos: list[str] | None = None) -> dict[str, dict[str, Any]]:
+    """The runs of :data:`RUNS` (all, or ``algos``; seed ``seed``), in temporary folders."""
+    with tempfile.TemporaryDirectory() as tmp:
+        return {a: fingerprint(a, Path(tmp) / a, seed=seed) for a in algos or list(RUNS)}
+
+
+def fingerprint_in_subprocess(
+    seed: int = SEED, algos: list[str] | None = None, env: dict[str, str] | None = None
+) -> dict[str, dict[str, Any]]:
+    """:func:`fingerprint_all` in a fresh interpreter with :data:`PINNED_ENV` (and ``env``) set
+    (MKL reads it when it loads, so it cannot be set in a process that has imported torch)."""
+    env = {**os.environ, **PINNED_ENV, **(env or {})}
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--print", "--seed", str(seed)]
+    cmd += ["--algos", ",".join(algos)] if algos else []
+    done = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr[-4000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _pinned() -> bool:
+    return all(os.environ.get(k) == v for k, v in PINNED_ENV.items())
+
+
+def main(argv: list[str]) -> int:
     from agents.training import versions
 
+    seed = int(argv[argv.index("--seed") + 1]) if "--seed" in argv else SEED
+    algos = argv[argv.index("--algos") + 1].split(",") if "--algos" in argv else None
+    if "--print" in argv:  # the test's subprocess: the numbers as one JSON line on stdout
+        print(json.dumps(fingerprint_all(seed, algos)))
+        return 0
+    if not _pinned():
+        print(f"run with {PINNED_ENV} set (python tests/make_fingerprint.py sets it)")
+        return 2
     start = time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        runs = {algo: fingerprint(algo, Path(tmp)) for algo in RUNS}
+    runs = fingerprint_all(seed)
     v = versions()
     data = {
         "scenario": SCENARIO,
@@ -112,6 +156,7 @@ def main() -> int:
         "made_at_commit": v.get("commit"),
         "versions": {k: v[k] for k in v if k not in ("commit", "modified")},
         "platform": platform.platform(),
+        "pinned_env": PINNED_ENV,
     }
     FINGERPRINT_PATH.parent.mkdir(exist_ok=True)
     FINGERPRINT_PATH.write_text(json.dumps(data, indent=1) + "\n")
@@ -123,5 +168,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
+    if not _pinned() and "--print" not in sys.argv:
+        # MKL reads its setting when it loads: start again with it set, before torch is imported
+        os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, **PINNED_ENV})
     np.set_printoptions(precision=6)
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

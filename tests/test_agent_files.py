@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numerics import assert_float32_close
 
 import agents
 import evaluate
@@ -109,10 +110,13 @@ def test_policy_json_names_only_allowed_classes(tmp_path, field, value, message)
         load_safe(folder)
 
 
-def test_shipped_agents_act_as_their_pickled_originals_bit_for_bit():
+def test_shipped_agents_act_as_their_pickled_originals_to_float32_resolution():
     """``tests/data/shipped_agent_actions.npz``: 300 observations and the actions the shipped
-    pickled SB3 models gave on them (loaded with SB3, before their re-export), in batches of 30
-    carrying the design's state; the re-exported agents must give the same float32 bits."""
+    pickled SB3 models gave on them (loaded with SB3, before their re-export, on an AVX-512 Intel
+    CPU), in batches of 30 carrying the design's state; the re-exported agents must give the same
+    actions to float32 resolution. Bit for bit holds on that machine only: on an AMD CPU MKL's
+    other code path moved 178 of ppo_all's 300 actions by up to 6e-8 (half an ulp at 1.0); a
+    wrong weight, design or normaliser moves them by orders of magnitude more."""
     data = np.load(DATA / "shipped_agent_actions.npz")
     obs = data["obs"]
     shipped = agents.shipped_agents()
@@ -122,8 +126,22 @@ def test_shipped_agents_act_as_their_pickled_originals_bit_for_bit():
         for t in range(0, len(obs), 30):
             a, state = policy.predict(obs[t : t + 30], state, None, True)
             got.append(a)
-        np.testing.assert_array_equal(np.concatenate(got), data[name], err_msg=name)
+        assert_float32_close(np.concatenate(got), data[name], err_msg=name)
         assert np.unique(data[name]).size > 100, name  # the actions vary: a real comparison
+
+
+def test_the_float32_comparison_is_not_blind():
+    """One ulp-scale tolerance would still catch a real change: a weight nudged by 1e-4 moves
+    the shipped actions far beyond it (1e-4 on the action head's weights)."""
+    import torch
+
+    data = np.load(DATA / "shipped_agent_actions.npz")
+    policy = load_policy(agents.shipped_agents()["ppo_mixed"])
+    with torch.no_grad():
+        policy.model.policy.action_net.weight.add_(1e-4)
+    got, _ = policy.predict(data["obs"][:30], None, None, True)
+    with pytest.raises(AssertionError):
+        assert_float32_close(got, data["ppo_mixed"][:30])
 
 
 @pytest.mark.parametrize("algo", sorted(ALGOS))
