@@ -110,10 +110,10 @@ def register_policies(providers: tuple[str, ...] = PROVIDERS) -> None:
 
 
 def _model_loaded(path: str) -> str:
-    """Which model file an agent's path means, in words (agents.policy.model_files decides)."""
+    """Which model file an agent's path means, in words (agents.files.policy.model_files decides)."""
     try:
-        from agents.policy import BEST_DIR, model_files, read_run_config
-        from agents.safe_io import WEIGHTS_FILE, has_safe
+        from agents.files.policy import BEST_DIR, model_files, read_run_config
+        from agents.files.safe_io import WEIGHTS_FILE, has_safe
     except ImportError:
         return path
     run, model = model_files(path)

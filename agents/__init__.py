@@ -7,16 +7,19 @@ The leaderboard's entry points::
         policy = load_policy(run)                   # ValueError for a folder that is not a run
         actions, state = policy.predict(obs_batch, state=None, episode_start=None, deterministic=True)
 
-Training is ``python train.py --algo sac --scenario load --seed 0`` (see :mod:`agents.training`).
+Training is ``python train.py --algo sac --scenario load --seed 0`` (see :mod:`agents.online.training`).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import agents.features  # noqa: F401  (registers the ``estimator`` design with DESIGNS)
-from agents.policy import AgentPolicy, load_policy, read_run_config
+import agents.env.features  # noqa: F401  (registers the ``estimator`` design with DESIGNS)
+from agents import moved
+from agents.files.policy import AgentPolicy, load_policy, read_run_config
 from alkyl_gym import yaml_io
+
+moved.install()  # the flat layout's module paths (agents.training, ...) keep working
 
 #: Where the shipped agents live, and their index (name -> folder relative to it, and notes).
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"

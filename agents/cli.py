@@ -1,18 +1,23 @@
-"""The command line of ``train.py`` (the parser; :func:`agents.training.main` runs it)."""
+"""The command line of ``train.py`` (the parser; :func:`agents.online.training.main` runs it)."""
 
 from __future__ import annotations
 
 import argparse
 
-from agents.algos import ALGOS
-from agents.designs import DESIGNS
-from agents.hyperparams import HYPERPARAMS_DIR, SCRIPT_KEYS, SEED_STRIDE, VALIDATION_SEED_START
+from agents.env.designs import DESIGNS
+from agents.online.hyperparams import (
+    HYPERPARAMS_DIR,
+    SCRIPT_KEYS,
+    SEED_STRIDE,
+    VALIDATION_SEED_START,
+)
+from agents.registry import ALGOS
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.scenarios import SCENARIO_FAMILIES
 
-#: The offline algorithms (agents/offline.py), which learn from --dataset alone.
+#: The offline algorithms (agents/offline/learn.py), which learn from --dataset alone.
 OFFLINE_ALGOS = ("bc", "iql")
-#: Teacher-student distillation (agents/dagger.py): a privileged teacher labels the student's states.
+#: Teacher-student distillation (agents/imitation/dagger.py): a privileged teacher labels the student's states.
 DISTILL_ALGOS = ("dagger",)
 
 
@@ -80,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument(
         "--design", default=None,
-        help=f"the agent's design: {', '.join(DESIGNS)} (agents/designs.py; settings via --hyperparams 'design_kwargs={{scale: 2}}'; default: the YAML's, else window)",
+        help=f"the agent's design: {', '.join(DESIGNS)} (agents/env/designs.py; settings via --hyperparams 'design_kwargs={{scale: 2}}'; default: the YAML's, else window)",
     )  # fmt: skip
     p.add_argument(
         "--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
@@ -88,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument(
         "--init", default=None, metavar="RUN",
-        help="ppo: start from this run's policy (a dagger student or a ppo run; its design and history are used) and fine-tune it; critic_warmup=N holds the actor still for the first N steps (agents/finetune.py)",
+        help="ppo: start from this run's policy (a dagger student or a ppo run; its design and history are used) and fine-tune it; critic_warmup=N holds the actor still for the first N steps (agents/imitation/finetune.py)",
     )  # fmt: skip
     p.add_argument(
         "--resume",

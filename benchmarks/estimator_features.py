@@ -22,8 +22,8 @@ from functools import partial
 
 import numpy as np
 
-from agents.designs import make_design
-from agents.features import EstimatorDesign
+from agents.env.designs import make_design
+from agents.env.features import EstimatorDesign
 
 
 def row_by_row(ekf, rows, u, y, q) -> None:

@@ -1,6 +1,6 @@
 """What a teacher label costs, and how good each privileged teacher is, on train-split episodes.
 
-A teacher-student trainer (``agents/dagger.py``) asks a privileged teacher for the action at
+A teacher-student trainer (``agents/imitation/dagger.py``) asks a privileged teacher for the action at
 every state the student visits, so the teacher's ``predict`` per env step is the price of one
 label. For each candidate teacher (``nmpc_oracle``: the NMPC on the true temperature, heat
 generation and interval parameters; ``linearizing``: exact linearising feedback on the true

@@ -79,7 +79,7 @@ RUNS: dict[str, dict[str, Any]] = {
         },
     },
 }
-#: The generalist's design (a residual on the tuned observer-PI, agents/designs.py), on PPO's
+#: The generalist's design (a residual on the tuned observer-PI, agents/env/designs.py), on PPO's
 #: tiny run: a change of the design's transform or of the observer-PI under it moves this one.
 RUNS["ppo_residual"] = {
     "algo": "ppo",
@@ -90,8 +90,8 @@ RUNS["ppo_residual"] = {
 
 def fingerprint(algo: str, out: Path, seed: int = SEED) -> dict[str, Any]:
     """Train ``algo``'s tiny run (seed ``seed``) in ``out`` and return its numbers."""
-    from agents.policy import load_policy
-    from agents.training import train
+    from agents.files.policy import load_policy
+    from agents.online.training import train
     from alkyl_gym.evaluation import rollout
 
     spec = RUNS[algo]
@@ -135,7 +135,7 @@ def _pinned() -> bool:
 
 
 def main(argv: list[str]) -> int:
-    from agents.training import versions
+    from agents.online.training import versions
 
     seed = int(argv[argv.index("--seed") + 1]) if "--seed" in argv else SEED
     algos = argv[argv.index("--algos") + 1].split(",") if "--algos" in argv else None

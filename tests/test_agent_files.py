@@ -21,9 +21,9 @@ from numerics import assert_float32_close
 
 import agents
 import evaluate
-from agents.algos import ALGOS, MLP_POLICY
-from agents.policy import load_policy
-from agents.safe_io import SPEC_FILE, WEIGHTS_FILE, ObsNormalizer, load_safe, write_safe
+from agents.files.policy import load_policy
+from agents.files.safe_io import SPEC_FILE, WEIGHTS_FILE, ObsNormalizer, load_safe, write_safe
+from agents.registry import ALGOS, MLP_POLICY
 
 DATA = Path(__file__).parent / "data"
 

@@ -11,10 +11,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import agents
 import alkyl_gym
 from agents import load_policy, shipped_agents
-from agents.designs import Design
-from agents.policy import AgentPolicy
-from agents.training import ALGOS, main
-from agents.vec_env import AlkylationSB3VecEnv
+from agents.env.designs import Design
+from agents.env.vec_env import AlkylationSB3VecEnv
+from agents.files.policy import AgentPolicy
+from agents.online.training import ALGOS, main
 from alkyl_gym.evaluation import rollout
 
 # tiny budgets: one validation at the end, on two episodes
@@ -224,7 +224,7 @@ def test_shipped_agents_load_and_control():
         policy = load_policy(run)
         config = yaml.safe_load((run / "config.yml").read_text())
         assert config["command"].startswith("python train.py"), name
-        # an SB3 agent's policy.pt, or an offline agent's actor.pt (agents/offline_policy.py)
+        # an SB3 agent's policy.pt, or an offline agent's actor.pt (agents/offline/policy.py)
         weights = run / "policy.pt" if (run / "policy.pt").is_file() else run / "actor.pt"
         assert weights.stat().st_size < 2_000_000, name
         # shipped in the format that loads without running code, and nothing pickled beside it
@@ -235,7 +235,7 @@ def test_shipped_agents_load_and_control():
 
 def test_export_records_the_commit_in_the_index(tmp_path):
     """The index says at which code a shipped run's command repeats it: env version and commit."""
-    from agents.export import ship
+    from agents.files.export import ship
 
     assert _train(tmp_path, "ppo", steps=64, name="run") == 0
     trained = tmp_path / "trained"
@@ -302,14 +302,14 @@ def test_help_shows_the_defaults(capsys):
 
 
 def test_hyperparameters_read_yaml_1_2_floats():
-    from agents.training import parse_overrides
+    from agents.online.training import parse_overrides
 
     hp = parse_overrides(["learning_rate=8e-4", "gamma=9.8e-1", "batch_size=64", "lr2=lin_1e-3"])
     assert hp == {"learning_rate": 8e-4, "gamma": 0.98, "batch_size": 64, "lr2": "lin_1e-3"}
 
 
 def test_reward_balance_puts_each_family_on_the_observer_pi_scale():
-    from agents.training import load_hyperparams, reward_scales
+    from agents.online.training import load_hyperparams, reward_scales
 
     assert reward_scales("nominal,startup", load_hyperparams("ppo")) is None
     scales = reward_scales("nominal,startup", load_hyperparams("ppo", {"reward_balance": True}))

@@ -2,7 +2,7 @@
 
 Its teacher read the plant's hidden state during training; the shipped policy must read exactly
 what the non-privileged NMPC reads (the observation), hold the setpoint after sustained upsets
-that no training family contains (``agents.compare.OFFSET_SCENARIOS``), and say in the index
+that no training family contains (``agents.sweep.compare.OFFSET_SCENARIOS``), and say in the index
 how to repeat it (command, seed, commit, env id, teacher and label budget).
 """
 
@@ -13,8 +13,8 @@ import pytest
 pytest.importorskip("casadi")
 
 from agents import load_policy, shipped_agents
-from agents.compare import OFFSET_SCENARIOS, offset_test
-from agents.designs import ResidualDesign
+from agents.env.designs import ResidualDesign
+from agents.sweep.compare import OFFSET_SCENARIOS, offset_test
 from alkyl_gym import yaml_io
 from tests.test_features import assert_acts_without_privileged_info
 from tests.test_generalist import MAX_OFFSET

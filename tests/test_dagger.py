@@ -1,4 +1,4 @@
-"""DAgger (agents/dagger.py): tiny budgets through train.py, the label budget, the student's
+"""DAgger (agents/imitation/dagger.py): tiny budgets through train.py, the label budget, the student's
 files, the teacher's actions in the first iteration, and a student that reads no privileged key."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import torch
 pytest.importorskip("casadi")
 
 from agents import load_policy
-from agents.dagger import DEFAULTS, _fit, _Part, _rollout, _student_model
-from agents.designs import make_design
-from agents.policy import read_run_config
-from agents.training import main
+from agents.env.designs import make_design
+from agents.files.policy import read_run_config
+from agents.imitation.dagger import DEFAULTS, _fit, _Part, _rollout, _student_model
+from agents.online.training import main
 from tests.test_features import assert_acts_without_privileged_info
 
 
@@ -48,7 +48,7 @@ def test_a_run_records_its_teacher_and_label_budget(run: Path) -> None:
 def test_the_student_loads_without_pickle_and_as_ppo(run: Path, tmp_path: Path) -> None:
     from stable_baselines3 import PPO
 
-    from agents.runs import export
+    from agents.files.runs import export
 
     for best in (False, True):
         policy = load_policy(run, best=best)

@@ -1,13 +1,13 @@
-"""Agent designs (agents/designs.py): the transforms, their offsets, and training = deployment."""
+"""Agent designs (agents/env/designs.py): the transforms, their offsets, and training = deployment."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from agents.designs import DESIGNS, IncrementalDesign, IntegralDesign, make_design
-from agents.policy import AgentPolicy
-from agents.vec_env import AlkylationSB3VecEnv
+from agents.env.designs import DESIGNS, IncrementalDesign, IntegralDesign, make_design
+from agents.env.vec_env import AlkylationSB3VecEnv
+from agents.files.policy import AgentPolicy
 from alkyl_gym.env import EnvConfig
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.scenarios import Scenario

@@ -1,4 +1,4 @@
-"""The Ray backend (alkyl_gym/backends.py) and the Tune sweep (agents/sweep.py).
+"""The Ray backend (alkyl_gym/backends.py) and the Tune sweep (agents/sweep/tune.py).
 
 One local two-node Ray cluster (``ray.cluster_utils.Cluster``, one CPU a node) serves the
 whole file. Skipped without Ray (``pip install -e '.[distributed]'``), except the checks of

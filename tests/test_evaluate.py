@@ -410,7 +410,7 @@ def test_a_run_owns_its_output_folder(tmp_path):
 
 
 def test_the_cli_says_which_model_it_loads(tmp_path):
-    from agents.policy import model_files
+    from agents.files.policy import model_files
 
     shipped = next((s for s in lb.known_policies().values() if s.kind == "agent"), None)
     if shipped is None:

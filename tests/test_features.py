@@ -1,4 +1,4 @@
-"""Estimator features (agents/features.py): the agent's filter is the NMPC's, fed the same stream."""
+"""Estimator features (agents/env/features.py): the agent's filter is the NMPC's, fed the same stream."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from agents.designs import make_design
-from agents.features import EstimatorDesign, ekf_defaults
+from agents.env.designs import make_design
+from agents.env.features import EstimatorDesign, ekf_defaults
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.evaluation import rollout
 from baselines.registry import make_policy

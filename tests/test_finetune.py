@@ -1,4 +1,4 @@
-"""PPO fine-tuning of a distilled student (agents/finetune.py, ``train.py --algo ppo --init``):
+"""PPO fine-tuning of a distilled student (agents/imitation/finetune.py, ``train.py --algo ppo --init``):
 the warm start is exact, the critic warm-up holds the actor still, the student's input
 statistics stay frozen, and bad requests are refused before any folder is written."""
 
@@ -11,9 +11,9 @@ import pytest
 import torch
 
 from agents import load_policy
-from agents.finetune import ACTOR_PREFIXES, FrozenRunningMeanStd
-from agents.policy import read_run_config
-from agents.training import main
+from agents.files.policy import read_run_config
+from agents.imitation.finetune import ACTOR_PREFIXES, FrozenRunningMeanStd
+from agents.online.training import main
 
 #: Two families, so the mixture paths are exercised; cheap teacher and design.
 SCENARIO = "nominal,load"
@@ -128,7 +128,7 @@ def test_init_needs_a_run_and_warm_up_needs_init(
 def test_the_comparison_counts_a_fine_tuning_on_top_of_its_student(
     student: Path, tmp_path: Path
 ) -> None:
-    from agents.compare import read_curves
+    from agents.sweep.compare import read_curves
 
     run = _finetune(student, tmp_path, "ft_s0", "critic_warmup=100000")
     curves = read_curves(tmp_path)["ft"][0]

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from numerics import float32_resolution
 
-from agents.training import versions as fp_versions
+from agents.online.training import versions as fp_versions
 from alkyl_gym.env import EnvConfig
 
 STORED = json.loads(fp.FINGERPRINT_PATH.read_text())

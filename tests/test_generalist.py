@@ -1,6 +1,6 @@
 """The shipped generalist: offset-free after sustained upsets it was never trained on.
 
-Two scenarios built here and nowhere in training (``agents.compare.OFFSET_SCENARIOS``): a +35 %
+Two scenarios built here and nowhere in training (``agents.sweep.compare.OFFSET_SCENARIOS``): a +35 %
 propylene step at 900 s on a plant whose heat transfer is 25 % below the model's, and a −4 K
 feed-temperature step. A controller without integral action settles off the setpoint and stays
 there (the window agents: 0.2–2 K, agents/README.md); the generalist must hold the setpoint to
@@ -12,8 +12,8 @@ from __future__ import annotations
 import pytest
 
 from agents import load_policy, shipped_agents
-from agents.compare import OFFSET_SCENARIOS, offset_test
-from agents.designs import ResidualDesign
+from agents.env.designs import ResidualDesign
+from agents.sweep.compare import OFFSET_SCENARIOS, offset_test
 
 #: The bound on the mean |T - T_ref| over the last 10 minutes [K]: within it the loop is
 #: offset-free in practice (a refinery asks for the temperature within 1 °C).

@@ -1,4 +1,4 @@
-"""The asymmetric actor-critic (agents/privileged.py): the critic reads the true plant, the actor
+"""The asymmetric actor-critic (agents/imitation/privileged.py): the critic reads the true plant, the actor
 and every saved policy only the design's features; a trained run deploys on a stripped info."""
 
 from __future__ import annotations
@@ -12,17 +12,17 @@ import torch as th
 from stable_baselines3 import PPO
 
 from agents import load_policy
-from agents.policy import read_run_config
-from agents.privileged import (
+from agents.env.vec_env import AlkylationSB3VecEnv
+from agents.files.policy import read_run_config
+from agents.files.safe_io import ObsNormalizer, read_spec
+from agents.imitation.privileged import (
     INFO_KEYS,
     SIGNALS,
     PrivilegedCriticPolicy,
     PrivilegedSignals,
     actor_only,
 )
-from agents.safe_io import ObsNormalizer, read_spec
-from agents.training import main
-from agents.vec_env import AlkylationSB3VecEnv
+from agents.online.training import main
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.physics.params import DEFAULT_PARAMS
 from tests.test_features import assert_acts_without_privileged_info
@@ -176,7 +176,7 @@ def test_the_deployed_policy_reads_nothing_privileged(run: Path) -> None:
 def test_the_pickled_model_and_the_export_load_as_the_same_actor(run: Path, tmp_path: Path) -> None:
     """SB3's model.zip + vecnormalize.pkl (trusted) load as the actor alone too, and so does
     the exported agent, acting as the run's safe files do."""
-    from agents.runs import export
+    from agents.files.runs import export
 
     pickled_dir = tmp_path / "pickled"
     pickled_dir.mkdir()

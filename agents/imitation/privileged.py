@@ -1,7 +1,7 @@
 """The asymmetric actor-critic: a PPO critic that reads what the plant hides, an actor that cannot.
 
 In simulation the truth is free at training time. With the PPO hyperparameter
-``privileged_critic: true`` the training env (:class:`~agents.vec_env.AlkylationSB3VecEnv`)
+``privileged_critic: true`` the training env (:class:`~agents.env.vec_env.AlkylationSB3VecEnv`)
 appends :data:`SIGNALS` to every observation row, after the design's features, and the policy
 is a :class:`PrivilegedCriticPolicy`: separate feature extractors for the two heads
 (``share_features_extractor=False``), of which the critic's reads every column and the actor's
@@ -53,7 +53,7 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor
 
-from agents.safe_io import ObsNormalizer, SavedModel
+from agents.files.safe_io import ObsNormalizer, SavedModel
 from alkyl_gym.env import TEMP_SCALE
 from alkyl_gym.physics.kinetics import R_GAS
 from alkyl_gym.physics.operating import SETPOINT
@@ -272,8 +272,8 @@ def deployable(
 
 
 def deployable_model(model: Any, normalizer: ObsNormalizer | None) -> tuple[Any, Any]:
-    """An SB3 model (or :class:`~agents.safe_io.SavedModel`) and its normaliser as
-    :class:`~agents.policy.AgentPolicy` takes them: a privileged model's actor, else as given."""
+    """An SB3 model (or :class:`~agents.files.safe_io.SavedModel`) and its normaliser as
+    :class:`~agents.files.policy.AgentPolicy` takes them: a privileged model's actor, else as given."""
     if not isinstance(model.policy, PrivilegedCriticPolicy):
         return model, normalizer
     actor, normalizer = actor_only(model.policy, normalizer)

@@ -4,7 +4,7 @@
 PPO with an LSTM before the actor's and the critic's heads. Its memory is carried from step to
 step by the caller (the policy's ``predict`` takes and returns the LSTM state), so a deployed
 recurrent agent keeps it in ``predict``'s ``state`` beside the design's
-(:class:`agents.policy.AgentPolicy`).
+(:class:`agents.files.policy.AgentPolicy`).
 """
 
 from __future__ import annotations

@@ -70,7 +70,7 @@ ALGORITHMS = {
 #: Train-split seeds on which the reference scores are measured (random and nmpc).
 REFERENCE_SEED_START, REFERENCE_EPISODES = 580_000, 16
 #: The reference returns per family (``python -m agents.datasets --references`` writes it).
-REFERENCES_FILE = Path(__file__).resolve().parent / "data" / "offline_references.json"
+REFERENCES_FILE = Path(__file__).resolve().parents[1] / "data" / "offline_references.json"
 #: The Minari namespace of the datasets: ``alkyl_gym/<family>/<kind>-v0``.
 NAMESPACE = "alkyl_gym"
 VERSION = 0
@@ -149,7 +149,7 @@ def load_dataset(ident: str, root: str | Path = DEFAULT_ROOT) -> Any:
         if not (path / ident / "data" / "metadata.json").is_file():
             raise ValueError(
                 f"no dataset {ident!r} under {str(path)!r}; build it with `python -m "
-                f"agents.datasets --kind {kind} --scenario {family} --out {root}`"
+                f"agents.offline.datasets --kind {kind} --scenario {family} --out {root}`"
             )
         return minari.load_dataset(ident, download=False)
 
@@ -161,14 +161,14 @@ class StepTestPolicy:
     """The observer-PI with a PRBS test signal added to its request (see the module docstring).
 
     The PI's observer is fed its own share of the applied coolant (the residual design's
-    ``pi_share``), so the loop is the :class:`~agents.designs.ResidualDesign` with the test
+    ``pi_share``), so the loop is the :class:`~agents.env.designs.ResidualDesign` with the test
     signal as its residual; the signal of each episode is drawn from its own seed.
     """
 
     uses_info = False
 
     def __init__(self, env: AlkylationVectorEnv, seeds: Sequence[int]) -> None:
-        from agents.designs import ResidualDesign
+        from agents.env.designs import ResidualDesign
 
         amp_hi = PRBS_AMPLITUDE[1]
         self.design = ResidualDesign(env.config, 0, scale=amp_hi)
@@ -441,7 +441,7 @@ def build(
             minari.create_dataset_from_buffers(
                 ident, buffers, env=spec, eval_env=spec,
                 algorithm_name=ALGORITHMS[kind], author="alkyl_gym",
-                code_permalink="agents/datasets.py",
+                code_permalink="agents/offline/datasets.py",
                 observation_space=env.observation_space, action_space=env.action_space,
                 ref_min_score=refs["random"], ref_max_score=refs["nmpc"],
                 description=_description(kind, family, seeds, wall),
@@ -513,7 +513,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     f"{folder_size(path) / 1e6:.2f} MB, {time.perf_counter() - t0:.1f} s -> {path}"
                 )
     except (ValueError, ImportError) as exc:
-        print(f"agents.datasets: error: {exc}", file=sys.stderr)
+        print(f"agents.offline.datasets: error: {exc}", file=sys.stderr)
         return 2
     return 0
 

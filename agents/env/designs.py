@@ -4,8 +4,8 @@ A design is one batched, stateful transform between the env's plain observation 
 setpoint, last coolant; ``history=0``) and the policy: :meth:`Design.observe` turns an
 observation into the policy's input, :meth:`Design.act` turns the policy's output (in
 ``[-1, 1]``) into the env's action. Its memory is one float64 array, one row per env, so the
-same object serves training (:class:`~agents.vec_env.AlkylationSB3VecEnv`, one state for all
-sub-envs) and deployment (:class:`~agents.policy.AgentPolicy`, the state carried in
+same object serves training (:class:`~agents.env.vec_env.AlkylationSB3VecEnv`, one state for all
+sub-envs) and deployment (:class:`~agents.files.policy.AgentPolicy`, the state carried in
 ``predict``'s ``state``). The design's name and settings go into the run's ``config.yml``, and
 :func:`make_design` rebuilds it from them.
 

@@ -1,7 +1,7 @@
 """Offline agents: trained from logged datasets alone, with no env step during training.
 
 ``python train.py --algo iql --dataset alkyl_gym/load/historian-v0 --design residual``
-trains on the Minari datasets named (:mod:`agents.datasets`), validates on the train split's
+trains on the Minari datasets named (:mod:`agents.offline.datasets`), validates on the train split's
 validation seeds (the only env steps of a run; training never steps the env) and writes a run
 folder as the online agents do::
 
@@ -13,7 +13,7 @@ folder as the online agents do::
         logs/progress.csv           training losses   logs/validation.csv  validation scores
 
 Loading runs no code: ``torch.load(actor.pt, weights_only=True)`` and JSON
-(:mod:`agents.offline_policy`, which :func:`agents.load_policy` calls for these runs).
+(:mod:`agents.offline.policy`, which :func:`agents.load_policy` calls for these runs).
 
 The algorithms (:data:`OFFLINE_ALGOS`):
 
@@ -26,7 +26,7 @@ The algorithms (:data:`OFFLINE_ALGOS`):
     regression, so it stays on the logged actions and improves only where the data shows
     that another action did better.
 
-The design (:mod:`agents.designs`) sets what the actor sees and does, as for the online
+The design (:mod:`agents.env.designs`) sets what the actor sees and does, as for the online
 agents. A logged episode is run through the design to give the actor's inputs, and each
 logged action is inverted into the design's action (:func:`design_action`): for ``residual``
 the residual on the observer-PI, ``(u_logged - u_PI) / scale``, with the design's PI fed its
@@ -49,8 +49,8 @@ import torch
 from torch import nn
 
 from agents.cli import OFFLINE_ALGOS
-from agents.designs import Design, IncrementalDesign, ResidualDesign, make_design
-from agents.offline_policy import (
+from agents.env.designs import Design, IncrementalDesign, ResidualDesign, make_design
+from agents.offline.policy import (
     Actor,
     OfflinePolicy,
     mlp,
@@ -164,7 +164,7 @@ def load_transitions(
     data (relative to the families' mean), so a loud family (``startup``) does not outweigh
     a quiet one in the critic's loss, as ``reward_balance`` does for the online agents.
     """
-    from agents.datasets import load_dataset, parse_dataset_id
+    from agents.offline.datasets import load_dataset, parse_dataset_id
 
     parts: dict[str, list[tuple[np.ndarray, ...]]] = {}
     record: dict[str, Any] = {"datasets": {}}
@@ -388,14 +388,14 @@ class Validator:
     """The actor on validation seeds of each family's train split, against the observer-PI."""
 
     def __init__(self, families: Sequence[str], episodes: int) -> None:
-        from agents.callbacks import reference_costs, validation_seeds
+        from agents.env.callbacks import reference_costs, validation_seeds
 
         self.families = list(families)
         self.seeds = validation_seeds(episodes)
         self.reference = [float(np.mean(c)) for c in reference_costs(self.families, self.seeds)]
 
     def __call__(self, policy: OfflinePolicy) -> dict[str, Any]:
-        from agents.callbacks import episode_costs
+        from agents.env.callbacks import episode_costs
 
         costs = [episode_costs(policy, f, self.seeds)["mean_isec"] for f in self.families]
         ratios = [c / r for c, r in zip(costs, self.reference)]
@@ -410,7 +410,7 @@ class Validator:
 def expand_datasets(datasets: Sequence[str], families: str = "all") -> list[str]:
     """Dataset ids: an id as given, a kind (``historian``) for each of ``families`` (a
     comma-separated list or ``all``)."""
-    from agents.datasets import dataset_id
+    from agents.offline.datasets import dataset_id
     from alkyl_gym.scenarios import SCENARIO_FAMILIES
 
     fams = list(SCENARIO_FAMILIES) if families == "all" else str(families).split(",")
@@ -443,7 +443,7 @@ def train_offline(
     Raises:
         OfflineError: a bad argument or dataset.
     """
-    from agents.runs import _append_command, _new_run_folder, _write_config, versions
+    from agents.files.runs import _append_command, _new_run_folder, _write_config, versions
     from alkyl_gym._util import pin_threads
 
     if algo not in OFFLINE_ALGOS:

@@ -15,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from agents.policy import (
+from agents.files.policy import (
     BEST_DIR,
     CONFIG_FILE,
     MODEL_FILE,
@@ -23,7 +23,7 @@ from agents.policy import (
     model_files,
     read_run_config,
 )
-from agents.safe_io import SavedModel, has_safe, write_safe
+from agents.files.safe_io import SavedModel, has_safe, write_safe
 from alkyl_gym import provenance
 
 REPLAY_BUFFER_FILE = "replay_buffer.pkl"
@@ -53,7 +53,7 @@ def versions() -> dict[str, str]:
         out["torch_cpu_capability"] = str(torch.backends.cpu.get_cpu_capability())
     except Exception:
         out["torch_cpu_capability"] = "unknown"
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]
     out["commit"] = provenance.git_commit(here) or "unknown"
     # the files that differed from that commit when the run started (others edit this tree)
     modified = provenance.modified_files(here)
@@ -86,12 +86,12 @@ def _append_command(run: Path, command: str | None) -> None:
 
 def write_agent(model: str | Path, dest: str | Path, trust: bool = False) -> Path:
     """Load the model at ``model`` (a run folder or model file, as :func:`load_policy` reads
-    it) and write it into ``dest`` as ``policy.pt`` + ``policy.json`` (:mod:`agents.safe_io`).
+    it) and write it into ``dest`` as ``policy.pt`` + ``policy.json`` (:mod:`agents.files.safe_io`).
     SB3's pickles in another folder ``dest`` (an earlier export's) are removed; converted in
     place, a run keeps them (``train.py --resume`` reads them). ``trust``: the model is a pickle
     you trust."""
-    from agents.callbacks import algo_name
-    from agents.policy import load_policy
+    from agents.env.callbacks import algo_name
+    from agents.files.policy import load_policy
 
     dest = Path(dest)
     source = model_files(model)[1].parent
@@ -109,7 +109,7 @@ def write_agent(model: str | Path, dest: str | Path, trust: bool = False) -> Pat
 
 def export(run: str | Path, dest: str | Path, best: bool = True, trust: bool = False) -> Path:
     """Write a run's model (the best one by default) into ``dest`` in the format that runs no
-    code when loaded (``policy.pt`` + ``policy.json``, :mod:`agents.safe_io`), with its config
+    code when loaded (``policy.pt`` + ``policy.json``, :mod:`agents.files.safe_io`), with its config
     and validation log; SB3's pickles are not copied.
 
     A run whose folder has only SB3's pickles (an older ``train.py``) is read only with
@@ -118,9 +118,9 @@ def export(run: str | Path, dest: str | Path, best: bool = True, trust: bool = F
     run, dest = Path(run), Path(dest)
     config = read_run_config(run)
     if config.get("offline"):
-        # an offline run keeps its actor as actor.pt + policy.json (agents/offline.py): weights
+        # an offline run keeps its actor as actor.pt + policy.json (agents/offline/learn.py): weights
         # and numbers already, copied as they are
-        from agents.offline_policy import MODEL_FILES
+        from agents.offline.policy import MODEL_FILES
 
         src = run / BEST_DIR if best and (run / BEST_DIR / MODEL_FILES[0]).is_file() else run
         dest.mkdir(parents=True, exist_ok=True)

@@ -15,14 +15,15 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.noise import NormalActionNoise
 
-from agents.algos import check_algo as _check_algo
-from agents.designs import DESIGNS
-from agents.vec_env import split_scenarios
+from agents.env.designs import DESIGNS
+from agents.env.vec_env import split_scenarios
+from agents.registry import check_algo as _check_algo
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym._util import did_you_mean
 from alkyl_gym.scenarios import resolve_scenario
 
-HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+#: The tables (``<algo>.yml``) live in ``agents/hyperparams/``, beside the shipped agents.
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
 
 
 #: Validation episodes use train-split seeds from here on; training seeds stay below it.
@@ -245,7 +246,7 @@ def algo_kwargs(algo: str, hp: dict[str, Any], n_actions: int = 1) -> dict[str, 
 
 
 def design_spec(hp: dict[str, Any]) -> dict[str, Any]:
-    """The design that ``hp`` asks for, as :func:`agents.designs.make_design` reads it."""
+    """The design that ``hp`` asks for, as :func:`agents.env.designs.make_design` reads it."""
     return {"name": hp["design"], "history": int(hp["history"]), **dict(hp["design_kwargs"] or {})}
 
 

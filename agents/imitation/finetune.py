@@ -1,6 +1,6 @@
 """PPO fine-tuning of a distilled student: ``train.py --algo ppo --init RUN``.
 
-A DAgger student (:mod:`agents.dagger`) imitates its teacher as well as its inputs allow; RL
+A DAgger student (:mod:`agents.imitation.dagger`) imitates its teacher as well as its inputs allow; RL
 on the env's own reward can then improve it where imitation leaves a gap (the teacher reads
 the plant, the student does not, so the teacher's action is not always the best one from what
 the student sees). Three things keep the first PPO updates from undoing the distillation:
@@ -34,9 +34,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.hyperparams import TrainingError
-from agents.policy import read_run_config
-from agents.safe_io import has_safe, load_safe
+from agents.files.policy import read_run_config
+from agents.files.safe_io import has_safe, load_safe
+from agents.online.hyperparams import TrainingError
 
 #: The actor's parameters in SB3's ``ActorCriticPolicy`` (separate pi and vf networks).
 ACTOR_PREFIXES = ("mlp_extractor.policy_net.", "action_net.", "log_std")

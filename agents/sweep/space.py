@@ -1,5 +1,5 @@
 """The search space of a sweep (agents/hyperparams/sweep.yml): reading and checking it, and
-turning one sample of it into a ``train.py`` command line (``agents.sweep`` runs them)."""
+turning one sample of it into a ``train.py`` command line (``agents.sweep.tune`` runs them)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.hyperparams import (
+from agents.online.hyperparams import (
     HYPERPARAMS_DIR,
     TrainingError,
     check_algo,

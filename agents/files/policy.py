@@ -6,7 +6,7 @@ policy keeps the agent's observation window in the ``state`` of ``predict`` and 
 saved normalisation statistics, so :func:`alkyl_gym.evaluation.rollout` scores it exactly as it
 scores the baselines.
 
-Which files load: ``policy.pt`` + ``policy.json`` (:mod:`agents.safe_io`) run no code when
+Which files load: ``policy.pt`` + ``policy.json`` (:mod:`agents.files.safe_io`) run no code when
 read, and load from anywhere. SB3's own ``model.zip`` and ``vecnormalize.pkl`` are pickles:
 reading one runs any code it holds, so they load only with ``trust=True`` (``evaluate.py
 --trust``), for files you made or whose source you trust; without it they are refused before a
@@ -24,10 +24,8 @@ from typing import Any, cast
 import numpy as np
 from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.algos import ALGOS, lstm_of
-from agents.designs import Design, make_design
-from agents.privileged import PrivilegedCriticPolicy, deployable_model
-from agents.safe_io import (
+from agents.env.designs import Design, make_design
+from agents.files.safe_io import (
     SPEC_FILE,
     WEIGHTS_FILE,
     ObsNormalizer,
@@ -35,6 +33,8 @@ from agents.safe_io import (
     has_safe,
     load_safe,
 )
+from agents.imitation.privileged import PrivilegedCriticPolicy, deployable_model
+from agents.registry import ALGOS, lstm_of
 from alkyl_gym import yaml_io
 from alkyl_gym.env import EnvConfig
 
@@ -42,7 +42,7 @@ CONFIG_FILE = "config.yml"
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 BEST_DIR = "best"
-#: An offline agent's model file (agents/offline_policy.py's ACTOR_FILE).
+#: An offline agent's model file (agents/offline/policy.py's ACTOR_FILE).
 OFFLINE_ACTOR_FILE = "actor.pt"
 
 
@@ -51,7 +51,7 @@ class AgentPolicy:
 
     Args:
         model: The SB3 model (PPO, RecurrentPPO, SAC, TD3), or a :class:`SavedModel`.
-        design: The run's design (:mod:`agents.designs`): what the model sees and what its
+        design: The run's design (:mod:`agents.env.designs`): what the model sees and what its
             output does; None: the plain window of ``history`` past frames.
         normalizer: The run's observation normalisation: an :class:`ObsNormalizer` or SB3's
             ``VecNormalize`` (its numbers are taken; no env needed), or None for a run without
@@ -233,7 +233,7 @@ def model_files(path: str | Path, best: bool = False) -> tuple[Path, Path]:
     else:
         run, model = path, (path / BEST_DIR / MODEL_FILE if best else path / MODEL_FILE)
     if not model.is_file() and (model.parent / OFFLINE_ACTOR_FILE).is_file():
-        # an offline agent's actor (agents/offline_policy.py), beside its policy.json
+        # an offline agent's actor (agents/offline/policy.py), beside its policy.json
         model = model.parent / OFFLINE_ACTOR_FILE
     return run, model
 
@@ -285,7 +285,7 @@ def _load_pickled(model_path: Path, algo: str, norm_obs: bool, run: Path) -> _Lo
         except Exception as exc:
             raise ValueError(f"corrupt normalisation file {str(stats_path)!r}: {exc}") from exc
     if isinstance(model.policy, PrivilegedCriticPolicy):
-        # the deployed policy is the actor alone, on the design's columns (agents/privileged.py)
+        # the deployed policy is the actor alone, on the design's columns (agents/imitation/privileged.py)
         frozen = None if normalizer is None else ObsNormalizer.from_vecnormalize(normalizer)
         actor, frozen = deployable_model(model, frozen)
         return _Loaded(algo, actor, frozen)
@@ -314,11 +314,11 @@ def load_policy(path: str | Path, best: bool = False, trust: bool = False) -> Ag
     """
     run, model_path = model_files(path, best)
     config = read_run_config(run)
-    # a distilled student (agents/dagger.py) is an SB3 policy of the algorithm in `student`
+    # a distilled student (agents/imitation/dagger.py) is an SB3 policy of the algorithm in `student`
     algo = str(config.get("student", config["algo"]))
     if config.get("offline"):
-        # an offline agent (agents/offline.py): a state_dict and JSON, loaded without pickle
-        from agents.offline_policy import load_offline
+        # an offline agent (agents/offline/learn.py): a state_dict and JSON, loaded without pickle
+        from agents.offline.policy import load_offline
 
         name = str(config.get("name", run.name))
         return load_offline(model_path.parent, design_of(config), name)  # type: ignore[return-value]

@@ -6,14 +6,14 @@ SB3's same-step autoreset: an env that ends is reset in the same call, its last 
 ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]`` says whether it was cut short
 (time limit or integrator failure) rather than terminated (left the safe band).
 
-What the agent sees and what its action does is its design (:mod:`agents.designs`): by default
+What the agent sees and what its action does is its design (:mod:`agents.env.designs`): by default
 a window of the env's plain observation (measurement, setpoint, last coolant), the newest frame
 first and ``history`` older frames after it, and the action is the coolant. The design's state
 (the window, an integrator, an observer-PI) is kept here for all sub-envs; the same design,
 applied to the plain ``history=0`` observation, runs the trained policy on the env as the
-leaderboard makes it (:class:`~agents.policy.AgentPolicy`, the state in ``predict``'s ``state``).
+leaderboard makes it (:class:`~agents.files.policy.AgentPolicy`, the state in ``predict``'s ``state``).
 
-With ``privileged=True`` (training an asymmetric actor-critic, :mod:`agents.privileged`) every
+With ``privileged=True`` (training an asymmetric actor-critic, :mod:`agents.imitation.privileged`) every
 row also carries the privileged signals of its reactor after the design's features, from the
 env's ``info``; only the critic reads them.
 """
@@ -28,8 +28,8 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from agents.designs import Design, make_design
-from agents.privileged import SIGNALS, PrivilegedSignals
+from agents.env.designs import Design, make_design
+from agents.imitation.privileged import SIGNALS, PrivilegedSignals
 from alkyl_gym.env import AlkylationVectorEnv
 
 
@@ -52,11 +52,11 @@ class AlkylationSB3VecEnv(VecEnv):
             are then shared out in blocks, one block per scenario, in order.
         split: ``"train"`` or ``"test"``.
         history: Older frames in the observation window (0: the env's own observation).
-        design: The agent's design (:func:`agents.designs.make_design`'s name or record, or a
-            :class:`~agents.designs.Design`); None: the plain window of ``history`` frames.
+        design: The agent's design (:func:`agents.env.designs.make_design`'s name or record, or a
+            :class:`~agents.env.designs.Design`); None: the plain window of ``history`` frames.
         reward_scales: One ``reward_scale`` per scenario of a mixture (None: ``env_kwargs``'s
             for all), so that each family's rewards can be put on a common scale.
-        privileged: Append :data:`agents.privileged.SIGNALS` (the true plant, for a
+        privileged: Append :data:`agents.imitation.privileged.SIGNALS` (the true plant, for a
             privileged critic) to each row after the design's features.
         env_kwargs: Further :class:`~alkyl_gym.env.EnvConfig` fields (``reward_scale``, ...);
             ``history`` of the env itself is always 0, the window replaces it.

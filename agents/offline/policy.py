@@ -1,6 +1,6 @@
 """An offline agent's actor as a controller, saved and loaded without running code.
 
-The actor (:mod:`agents.offline` trains it) is ``tanh(mlp((x - mean) / std))`` on the features
+The actor (:mod:`agents.offline.learn` trains it) is ``tanh(mlp((x - mean) / std))`` on the features
 of the run's design. It is saved as ``actor.pt``, a torch ``state_dict`` of tensors loaded
 with ``torch.load(weights_only=True)``, and ``policy.json``, its layout and normalisation as
 numbers: nothing in either file is executed when it is read, so a shipped offline agent needs
@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.designs import Design
+from agents.env.designs import Design
 
 ACTOR_FILE = "actor.pt"
 POLICY_FILE = "policy.json"
@@ -72,7 +72,7 @@ def save_actor(actor: Actor, folder: Path, hidden: Sequence[int]) -> None:
 class OfflinePolicy:
     """An offline actor behind the policy interface: the design, then the actor (batched).
 
-    ``predict`` keeps the design's state in ``state``, as :class:`agents.policy.AgentPolicy`.
+    ``predict`` keeps the design's state in ``state``, as :class:`agents.files.policy.AgentPolicy`.
     """
 
     uses_info = False

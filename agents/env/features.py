@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from agents.designs import DESIGNS, ResidualDesign
+from agents.env.designs import DESIGNS, ResidualDesign
 from alkyl_gym.env import TEMP_SCALE, EnvConfig, decode_observation
 from alkyl_gym.physics.params import ReactorParams
 from baselines.registry import tuned_defaults
@@ -54,7 +54,7 @@ class EstimatorDesign(ResidualDesign):
     """The residual design plus the NMPC's EKF estimate (see the module docstring).
 
     Args:
-        scale, base, observer_input: as :class:`~agents.designs.ResidualDesign`.
+        scale, base, observer_input: as :class:`~agents.env.designs.ResidualDesign`.
         q_T, q_d, r: the EKF's noise settings (None: the tuned NMPC's).
         delay: the measurement delay the filter assumes [samples].
         lag_tau: the refrigeration lag the filter assumes [s].

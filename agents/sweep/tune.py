@@ -12,7 +12,7 @@ by train.py's defaults), so trials never fight for cores; Ray runs as many at on
 
 After every validation a trial checkpoints its model, its observation statistics and (SAC,
 TD3) its replay buffer; a trial whose process dies is restarted by Tune from its last
-checkpoint, and continues its own run folder through :func:`agents.training.resume` (its
+checkpoint, and continues its own run folder through :func:`agents.online.training.resume` (its
 ``command.txt`` then records the ``--resume`` line). ``--resume`` continues an interrupted
 sweep.
 
@@ -24,8 +24,8 @@ Written to ``--out`` (default ``runs/sweep``)::
         runs/<trial>/                         each trial's train.py run folder
         tune/                                 Ray Tune's experiment state and checkpoints
 
-The space (reading, checking, a sample's ``train.py`` command) is :mod:`agents.sweep_space`; the
-results table :mod:`agents.sweep_report`; this module runs the trials on Ray Tune.
+The space (reading, checking, a sample's ``train.py`` command) is :mod:`agents.sweep.space`; the
+results table :mod:`agents.sweep.report`; this module runs the trials on Ray Tune.
 
 The best trial reproduces through ``train.py`` alone: its recorded command, rerun, writes a
 run folder with the same validation scores (a trial that was restarted from a checkpoint
@@ -48,15 +48,16 @@ from typing import Any
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.callbacks import save_model
 from agents.cli import build_parser
-from agents.hyperparams import (
+from agents.env.callbacks import save_model
+from agents.files.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
+from agents.files.runs import REPLAY_BUFFER_FILE, _write_config
+from agents.online.hyperparams import (
     best_key,
     parse_overrides,
 )
-from agents.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
-from agents.runs import REPLAY_BUFFER_FILE, _write_config
-from agents.sweep_report import (
+from agents.online.training import resume, train
+from agents.sweep.report import (
     COLUMNS,
     METRIC,
     _rows,
@@ -65,7 +66,7 @@ from agents.sweep_report import (
     trial_id_of,
     write_tables,
 )
-from agents.sweep_space import (
+from agents.sweep.space import (
     SAMPLERS,
     SPACE_FILE,
     SPACE_KEYS,
@@ -77,7 +78,6 @@ from agents.sweep_space import (
     trial_cpus,
     trial_hyperparams,
 )
-from agents.training import resume, train
 from alkyl_gym.backends import RayBackend
 
 __all__ = [
@@ -108,7 +108,7 @@ STATE_FILE = "trial_state.json"
 class TuneReport(BaseCallback):
     """After each validation, reports its score to Tune with a checkpoint of the run.
 
-    The validation callback is the first of the list SB3 calls (:func:`agents.training.train`);
+    The validation callback is the first of the list SB3 calls (:func:`agents.online.training.train`);
     this one runs after it and reads its ``n_validations`` and ``last_score``.
     """
 
@@ -334,7 +334,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             search_seed=args.search_seed, resume_sweep=args.resume,
         )  # fmt: skip
     except (SweepError, ConnectionError) as err:
-        print(f"agents.sweep: error: {err}", file=sys.stderr)
+        print(f"agents.sweep.tune: error: {err}", file=sys.stderr)
         return 2
     print(to_markdown(rows, args.space))
     print(f"wrote {args.out}/sweep_results.csv and .md", file=sys.stderr)

@@ -65,7 +65,7 @@ def read_curves(runs_dir: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
     student) carries that run's cost: its steps and wall time are counted on top of the
     student's, and ``labels`` is the student's teacher labels (0 for a run without teacher).
     """
-    from agents.policy import read_run_config
+    from agents.files.policy import read_run_config
 
     out: dict[str, dict[int, dict[str, np.ndarray]]] = {}
     for log in sorted(runs_dir.glob("*_s*/logs/validation.csv")):
@@ -101,7 +101,7 @@ def read_curves(runs_dir: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
 def _student_config(init: dict[str, Any], runs_dir: Path) -> dict[str, Any]:
     """The config.yml of the run a fine-tuning run started from: beside it in ``runs_dir``
     (a copied comparison), else where it was trained; {} if it is gone."""
-    from agents.policy import read_run_config
+    from agents.files.policy import read_run_config
 
     for folder in (runs_dir / str(init.get("from_name", "")), Path(str(init.get("path", "")))):
         try:
@@ -162,7 +162,7 @@ def table(
 ) -> str:
     """A markdown table: best and final validation score (mean [min, max] over the seeds), wall
     time, and the offset test of the best models (the worst over the seeds)."""
-    from agents.policy import load_policy
+    from agents.files.policy import load_policy
 
     lines = [
         "| design | seeds | best validation score | its worst family | final score | teacher "

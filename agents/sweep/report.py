@@ -1,5 +1,5 @@
 """The results table of a sweep: one row per trial, best first, with its ``train.py`` command
-(``sweep_results.csv`` and ``sweep_results.md``, written by ``agents.sweep``)."""
+(``sweep_results.csv`` and ``sweep_results.md``, written by ``agents.sweep.tune``)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.sweep_space import command_line, trial_argv, trial_hyperparams
+from agents.sweep.space import command_line, trial_argv, trial_hyperparams
 from alkyl_gym._util import jsonable
 
 #: What a trial reports at each validation point, and what ASHA minimises: the score train.py

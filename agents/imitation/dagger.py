@@ -10,7 +10,7 @@
    student every later one);
 2. **labels**: at every visited state the teacher, given the env's ``info`` (the true state,
    the interval's plant parameters, the true heat generation), says what it would do; its
-   coolant is turned into the design's action (:func:`agents.offline.design_action`: for the
+   coolant is turned into the design's action (:func:`agents.offline.learn.design_action`: for the
    residual designs ``(u_teacher - u_PI) / scale``, clipped to [-1, 1]);
 3. **regression**: the student's action mean regresses the labels of *all* iterations so far
    (mean squared error, Adam), its inputs normalised by the aggregate's statistics.
@@ -21,7 +21,7 @@ policy (``agents/hyperparams/ppo.yml``'s network), saved as every run's model is
 (``policy.pt`` + ``policy.json``, and SB3's ``model.zip`` with its ``vecnormalize.pkl``), so
 :func:`agents.load_policy` loads it and PPO can fine-tune it. The run's ``config.yml`` records
 ``algo: dagger``, ``student: ppo``, the teacher, the label budget and the labels used, and the
-teacher's share of the wall time. Validation is the online agents' (:mod:`agents.callbacks`):
+teacher's share of the wall time. Validation is the online agents' (:mod:`agents.env.callbacks`):
 train-split seeds from 900000 on, after every ``eval_every`` iterations.
 
 The student reads what its design computes from the observation alone; the teacher's ``info``
@@ -42,18 +42,18 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.callbacks import ValidationCallback, save_model
-from agents.designs import Design, make_design
-from agents.hyperparams import (
+from agents.env.callbacks import ValidationCallback, save_model
+from agents.env.designs import Design, make_design
+from agents.env.vec_env import AlkylationSB3VecEnv, split_scenarios
+from agents.files.runs import _append_command, _new_run_folder, _write_config, versions
+from agents.offline.learn import design_action
+from agents.online.hyperparams import (
     SEED_STRIDE,
     VALIDATION_SEED_START,
     TrainingError,
     best_key,
     load_hyperparams,
 )
-from agents.offline import design_action
-from agents.runs import _append_command, _new_run_folder, _write_config, versions
-from agents.vec_env import AlkylationSB3VecEnv, split_scenarios
 from alkyl_gym import ENV_ID
 from alkyl_gym._util import jsonable, pin_threads
 from alkyl_gym.env import AlkylationVectorEnv

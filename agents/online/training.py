@@ -33,11 +33,21 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-from agents.algos import ALGOS
-from agents.callbacks import ValidationCallback, save_model
 from agents.cli import DISTILL_ALGOS, OFFLINE_ALGOS, build_parser
-from agents.designs import Design
-from agents.hyperparams import (
+from agents.env.callbacks import ValidationCallback, save_model
+from agents.env.designs import Design
+from agents.env.vec_env import AlkylationSB3VecEnv, split_scenarios
+from agents.files.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
+from agents.files.runs import (
+    REPLAY_BUFFER_FILE,
+    _append_command,
+    _new_run_folder,
+    _write_config,
+    export,
+    versions,
+)
+from agents.imitation.privileged import SIGNALS, PrivilegedCriticPolicy
+from agents.online.hyperparams import (
     SEED_STRIDE,
     VALIDATION_SEED_START,
     TrainingError,
@@ -51,17 +61,7 @@ from agents.hyperparams import (
     load_hyperparams,
     parse_overrides,
 )
-from agents.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
-from agents.privileged import SIGNALS, PrivilegedCriticPolicy
-from agents.runs import (
-    REPLAY_BUFFER_FILE,
-    _append_command,
-    _new_run_folder,
-    _write_config,
-    export,
-    versions,
-)
-from agents.vec_env import AlkylationSB3VecEnv, split_scenarios
+from agents.registry import ALGOS
 from alkyl_gym import ENV_ID
 from alkyl_gym._util import jsonable, pin_threads
 
@@ -94,7 +94,7 @@ def reward_scales(scenario: str, hp: dict[str, Any]) -> list[float] | None:
     """
     if not hp.get("reward_balance"):
         return None
-    from agents.callbacks import reference_costs
+    from agents.env.callbacks import reference_costs
     from alkyl_gym.env import EnvConfig
     from alkyl_gym.scenarios import episode_seeds
 
@@ -142,11 +142,11 @@ def train(
     """Train ``algo`` on ``scenario`` (train split) and write a run folder; returns its path.
 
     ``init`` names a run whose policy the model starts from (PPO only: a DAgger student or a
-    PPO run, :mod:`agents.finetune`); its design and history are the run's.
+    PPO run, :mod:`agents.imitation.finetune`); its design and history are the run's.
 
     ``callbacks`` are further SB3 callbacks, run after the validation callback (which is
     ``callbacks[0]`` of the list SB3 sees: its ``last_score`` and ``n_validations`` say how
-    validation stands). ``design`` names the agent's design (:mod:`agents.designs`; also the
+    validation stands). ``design`` names the agent's design (:mod:`agents.env.designs`; also the
     ``design`` hyperparameter, with its settings in ``design_kwargs``).
     """
     check_algo(algo)
@@ -177,7 +177,7 @@ def train(
     env, model = _setup(algo, int(seed), scenario, hp)
     loaded = None
     if init is not None:
-        from agents.finetune import warm_start
+        from agents.imitation.finetune import warm_start
 
         try:
             loaded = warm_start(model, env, init)
@@ -225,7 +225,7 @@ def _init_overrides(algo: str, init: str | Path | None, overrides: dict[str, Any
             "--init starts from a student's actor-critic; `privileged_critic` (a critic with "
             "more inputs) cannot be combined with it"
         )
-    from agents.finetune import init_settings
+    from agents.imitation.finetune import init_settings
 
     settings = init_settings(init)
     for key in ("design", "history", "design_kwargs"):
@@ -349,7 +349,7 @@ def _learn(
     validation.verbose = verbose
     callbacks: list[BaseCallback] = [validation]
     if int(hp.get("critic_warmup", 0)) > 0:
-        from agents.finetune import CriticWarmup
+        from agents.imitation.finetune import CriticWarmup
 
         callbacks.append(CriticWarmup(int(hp["critic_warmup"])))
     if int(hp["checkpoint_freq"]) > 0:
@@ -475,8 +475,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main_dagger(args: Any, command: str) -> int:
-    """train.py for DAgger: a privileged teacher labels the student's states (agents/dagger.py)."""
-    from agents.dagger import train_dagger
+    """train.py for DAgger: a privileged teacher labels the student's states (agents/imitation/dagger.py)."""
+    from agents.imitation.dagger import train_dagger
 
     if args.resume is not None or args.timesteps is not None or args.init is not None:
         raise TrainingError(
@@ -496,8 +496,8 @@ def _main_dagger(args: Any, command: str) -> int:
 
 
 def _main_offline(args: Any, command: str) -> int:
-    """train.py for an offline algorithm: learn from ``--dataset`` alone (agents/offline.py)."""
-    from agents.offline import OfflineError, train_offline
+    """train.py for an offline algorithm: learn from ``--dataset`` alone (agents/offline/learn.py)."""
+    from agents.offline.learn import OfflineError, train_offline
 
     if (
         args.resume is not None

@@ -2,7 +2,7 @@
 
 Writes the run's best model (or ``--final``) with its observation statistics into
 ``agents/trained/<name>/`` as ``policy.pt`` + ``policy.json`` (weights and numbers: loading them
-runs no code, :mod:`agents.safe_io`), with its config and validation log, and lists it in
+runs no code, :mod:`agents.files.safe_io`), with its config and validation log, and lists it in
 ``agents/trained/index.yml``, which :func:`agents.shipped_agents` reads.
 
 ``python -m agents.export --convert FOLDER --trust`` writes the same two files beside an SB3
@@ -22,8 +22,8 @@ from typing import Any
 import yaml
 
 from agents import INDEX_FILE, TRAINED_DIR
-from agents.policy import load_policy, model_files, read_run_config
-from agents.runs import export, write_agent
+from agents.files.policy import load_policy, model_files, read_run_config
+from agents.files.runs import export, write_agent
 from alkyl_gym import yaml_io
 
 

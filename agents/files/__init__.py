@@ -1,0 +1,4 @@
+"""Files: run folders (:mod:`~agents.files.runs`: create, config, command, versions), the
+policy file format that runs no code when read (:mod:`~agents.files.safe_io`), loading any run
+or shipped agent as a policy (:mod:`~agents.files.policy`) and exporting a run into
+``agents/trained/`` (:mod:`~agents.files.export`, ``python -m agents.export``)."""
