@@ -9,11 +9,10 @@ from agents.online.hyperparams import (
     HYPERPARAMS_DIR,
     SCRIPT_KEYS,
     SEED_STRIDE,
-    VALIDATION_SEED_START,
 )
 from agents.registry import ALGOS
 from alkyl_gym import ENV_ID, yaml_io
-from alkyl_gym.scenarios import SCENARIO_FAMILIES
+from alkyl_gym.scenarios import RUN_SEEDS, SCENARIO_FAMILIES
 
 #: The offline algorithms (agents/offline/learn.py), which learn from --dataset alone.
 OFFLINE_ALGOS = ("bc", "iql")
@@ -65,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument(
         "--seed", type=int, default=0,
-        help=f"0..{VALIDATION_SEED_START // SEED_STRIDE - 1}; picks the training episodes and the network's initialisation (default: %(default)s)",
+        help=f"{RUN_SEEDS.start}..{RUN_SEEDS.stop - 1}; picks the training episodes (the seed plan's training block: seed * {SEED_STRIDE} + sub-env) and the network's initialisation (default: %(default)s)",
     )  # fmt: skip
     p.add_argument(
         "--timesteps", type=int, default=None,

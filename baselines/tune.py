@@ -39,7 +39,7 @@ import numpy as np
 from alkyl_gym.env import AlkylationVectorEnv, EnvConfig
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.physics.params import DEFAULT_PARAMS, ReactorParams
-from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds
+from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds, seed_block
 from baselines import analysis
 from baselines.controllers import (
     BaselinePolicy,
@@ -202,8 +202,14 @@ def tune(
     controllers: Sequence[str] | None = None,
     config: EnvConfig | None = None,
     progress: bool = True,
+    seed_start: int | None = None,
 ) -> dict[str, Any]:
-    """Run the grid search; returns the tuned.json content (without command and date)."""
+    """Run the grid search; returns the tuned.json content (without command and date).
+
+    The episodes are the train split's ``tuning`` block of the seed plan
+    (:data:`alkyl_gym.scenarios.SEED_PLAN`) from ``seed_start`` (default: the block's first);
+    the shipped ``tuned.json`` was made on seeds 0..7, from before the plan (its command says
+    ``--seed-start 0``)."""
     from tqdm import tqdm
 
     from alkyl_gym.scenarios import resolve_scenario
@@ -214,7 +220,8 @@ def tune(
     unknown = [c for c in controllers if c not in GRID]
     if unknown:
         raise ValueError(f"unknown controller(s) {unknown}; known: {list(GRID)}")
-    seeds = episode_seeds("train", n_episodes)
+    start = seed_block("tuning").start if seed_start is None else int(seed_start)
+    seeds = episode_seeds("train", n_episodes, start=start)
     model = identify_fopdt(cfg, DEFAULT_PARAMS)
     every = [(c, p) for c in controllers for p in _points(c, family=True)]
     index = {(c, _key(p)): i for i, (c, p) in enumerate(every)}
@@ -361,6 +368,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--controllers", nargs="*", default=None,
         help=f"subset of {list(GRID)} (default: all but {', '.join(EXPENSIVE)})",
     )  # fmt: skip
+    ap.add_argument(
+        "--seed-start", type=int, default=None,
+        help="the first train-split seed (default: the seed plan's tuning block, "
+        f"{seed_block('tuning').start}; the shipped tuned.json: 0)",
+    )  # fmt: skip
     ap.add_argument("--out", type=Path, default=TUNED_PATH, help="output JSON")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.add_argument(
@@ -369,7 +381,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="replace only these controllers' entries in --out (e.g. the NMPC, tuned apart)",
     )
     args = ap.parse_args(argv)
-    result = tune(args.families, args.episodes, args.controllers, progress=not args.quiet)
+    result = tune(
+        args.families, args.episodes, args.controllers, progress=not args.quiet,
+        seed_start=args.seed_start,
+    )  # fmt: skip
     result = {
         "command": " ".join(
             ["python -m baselines.tune", *(sys.argv[1:] if argv is None else argv)]

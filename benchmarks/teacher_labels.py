@@ -30,12 +30,12 @@ from typing import Any
 import numpy as np
 
 from alkyl_gym.evaluation import rollout
-from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds
+from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds, seed_block
 from baselines import make_policy
 
 #: Train-split seeds of this benchmark: after the reward-balance block (800000-800015), before
 #: the validation seeds (900000 on); training uses ``seed * 1000 + i`` for ``seed < 800``.
-SEED_START = 850_000
+SEED_START = seed_block("teacher_labels").start
 TEACHERS = ("observer_pi", "linearizing", "nmpc_oracle", "nmpc")
 
 

@@ -268,7 +268,7 @@ def test_shipped_index_records_each_agents_commit():
         (["--hyperparams", "batch_size=[1]"], "`batch_size` must be a number"),
         (["--hyperparams", "eval_episodes=2.5"], "`eval_episodes` must be an integer"),
         (["--hyperparams", "no_such_key=1"], "does not accept these hyperparameters"),
-        (["--seed", "-3"], "`seed` must be an integer in 0..899"),
+        (["--seed", "-3"], "`seed` must be an integer in 0..499"),
         (["--name", "a/b"], "`--name` must be a folder name"),
         (["--resume", "{tmp}/run", "--timesteps", "0"], "`n_timesteps` (--timesteps)"),
     ],

@@ -52,6 +52,7 @@ from agents.online.hyperparams import (
     VALIDATION_SEED_START,
     TrainingError,
     best_key,
+    check_run_seed,
     load_hyperparams,
 )
 from alkyl_gym import ENV_ID
@@ -220,10 +221,7 @@ def train_dagger(
     """Run DAgger on ``scenario``'s train split and write a run folder; returns its path."""
     hp = {**DEFAULTS, **dict(hyperparams or {})}
     check_settings(hp)
-    if isinstance(seed, bool) or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
-        raise TrainingError(
-            f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, got {seed!r}"
-        )
+    check_run_seed(seed)
     scenarios = split_scenarios(scenario)
     n_envs = int(hp["n_envs"])
     if n_envs < len(scenarios):

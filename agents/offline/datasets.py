@@ -28,9 +28,10 @@ actions), records the env spec of its family's train split, and ``ref_min_score`
 ``seed`` and ``options["scenario_values"]`` (the drawn scenario as JSON): ``replay`` runs the
 recorded actions through a fresh env to the recorded rewards (``tests/test_offline.py``).
 
-Episodes use the train split's seeds from a block per kind (:data:`SEED_STARTS`), disjoint
-from the online agents' training (``seed * 1000 + i``), validation (900000 on) and reward
-balance (800000 on) seeds; so a dataset is a pure function of its arguments and the code.
+Episodes use the train split's seeds from a block per kind (:data:`SEED_STARTS`: the seed
+plan's ``dataset.<kind>`` blocks, :data:`alkyl_gym.scenarios.SEED_PLAN`), disjoint from the
+online agents' training, validation and reward balance seeds; so a dataset is a pure function
+of its arguments and the code.
 """
 
 from __future__ import annotations
@@ -53,13 +54,13 @@ import numpy as np
 from alkyl_gym import ENV_ID
 from alkyl_gym._util import did_you_mean, require
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv
-from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_from_values, episode_seeds
+from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_from_values, episode_seeds, seed_block
 
 #: The kinds of dataset, in the order ``--kind all`` builds them.
 KINDS = ("historian", "step-tests", "expert", "random")
 #: The first train-split seed of each kind's episodes (a block of 20000 each).
-SEED_STARTS = {"historian": 500_000, "step-tests": 520_000, "expert": 540_000, "random": 560_000}
-SEED_BLOCK = 20_000
+SEED_STARTS = {kind: seed_block(f"dataset.{kind}").start for kind in KINDS}
+SEED_BLOCK = min(seed_block(f"dataset.{kind}").size for kind in KINDS)
 #: The behaviour policy of each kind, as Minari's ``algorithm_name``.
 ALGORITHMS = {
     "historian": "observer_pi",
@@ -68,7 +69,7 @@ ALGORITHMS = {
     "random": "uniform random coolant",
 }
 #: Train-split seeds on which the reference scores are measured (random and nmpc).
-REFERENCE_SEED_START, REFERENCE_EPISODES = 580_000, 16
+REFERENCE_SEED_START, REFERENCE_EPISODES = seed_block("dataset.references").start, 16
 #: The reference returns per family (``python -m agents.datasets --references`` writes it).
 REFERENCES_FILE = Path(__file__).resolve().parents[1] / "data" / "offline_references.json"
 #: The Minari namespace of the datasets: ``alkyl_gym/<family>/<kind>-v0``.

@@ -20,18 +20,19 @@ from agents.env.vec_env import split_scenarios
 from agents.registry import check_algo as _check_algo
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym._util import did_you_mean
-from alkyl_gym.scenarios import resolve_scenario
+from alkyl_gym.scenarios import RUN_SEED_STRIDE, RUN_SEEDS, resolve_scenario, seed_block
 
 #: The tables (``<algo>.yml``) live in ``agents/hyperparams/``, beside the shipped agents.
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
 
 
-#: Validation episodes use train-split seeds from here on; training seeds stay below it.
-VALIDATION_SEED_START = 900_000
+#: Validation episodes use the seed plan's ``validation`` block of the train split
+#: (:data:`alkyl_gym.scenarios.SEED_PLAN`); training seeds its ``training`` block.
+VALIDATION_SEED_START = seed_block("validation").start
 
 
 #: Training sub-env ``i`` of a run with seed ``s`` starts from episode seed ``s * SEED_STRIDE + i``.
-SEED_STRIDE = 1000
+SEED_STRIDE = RUN_SEED_STRIDE
 
 
 #: Hyperparameters that the training script consumes; the rest go to the algorithm.
@@ -210,6 +211,16 @@ def check_algo(algo: str) -> None:
         _check_algo(algo)
     except ValueError as exc:
         raise TrainingError(str(exc)) from exc
+
+
+def check_run_seed(seed: Any) -> None:
+    """A run seed that the seed plan has training seeds for (:data:`alkyl_gym.scenarios.RUN_SEEDS`:
+    its sub-envs draw the ``training`` block, never a dataset's, the validation's or the
+    reward balance's episodes)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed not in RUN_SEEDS:
+        raise TrainingError(
+            f"`seed` must be an integer in {RUN_SEEDS.start}..{RUN_SEEDS.stop - 1}, got {seed!r}"
+        )
 
 
 def check_scenario(scenario: str) -> None:

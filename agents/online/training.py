@@ -56,6 +56,7 @@ from agents.online.hyperparams import (
     check_algo,
     check_hyperparams,
     check_privileged_critic,
+    check_run_seed,
     check_scenario,
     design_spec,
     load_hyperparams,
@@ -64,6 +65,7 @@ from agents.online.hyperparams import (
 from agents.registry import ALGOS
 from alkyl_gym import ENV_ID
 from alkyl_gym._util import jsonable, pin_threads
+from alkyl_gym.scenarios import seed_block
 
 __all__ = [
     "ALGOS",
@@ -78,9 +80,9 @@ __all__ = [
 ]
 
 
-#: Train-split seeds on which ``reward_balance`` measures each family's observer-PI cost: a block
-#: no training run (seeds ``seed * 1000 + i``, ``seed < 800`` by convention) or validation uses.
-BALANCE_SEED_START, BALANCE_EPISODES = 800_000, 16
+#: Train-split seeds on which ``reward_balance`` measures each family's observer-PI cost: the
+#: seed plan's ``reward_balance`` block, which no training run or validation draws.
+BALANCE_SEED_START, BALANCE_EPISODES = seed_block("reward_balance").start, 16
 
 
 def reward_scales(scenario: str, hp: dict[str, Any]) -> list[float] | None:
@@ -161,11 +163,7 @@ def train(
     hp = load_hyperparams(algo, overrides)
     check_hyperparams(hp)
     check_privileged_critic(algo, hp)
-    if isinstance(seed, bool) or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
-        raise TrainingError(
-            f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, "
-            f"got {seed!r}"
-        )
+    check_run_seed(seed)
     label = "-".join(Path(str(sc)).stem for sc in split_scenarios(scenario))
     run_name = name or f"{algo}_{label}_s{seed}"
     if Path(run_name).name != run_name or run_name in ("", ".", ".."):

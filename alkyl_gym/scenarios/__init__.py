@@ -30,7 +30,18 @@ from alkyl_gym.scenarios.distributions import (
 )
 from alkyl_gym.scenarios.episodes import episode_from_values
 from alkyl_gym.scenarios.profiles import TARGETS, Ramp, RandomWalk, Sinusoid, Step, step_interval
-from alkyl_gym.scenarios.seeds import TEST_SEEDS, TRAIN_SEEDS, episode_seeds, split_of_seed
+from alkyl_gym.scenarios.seeds import (
+    RUN_SEED_STRIDE,
+    RUN_SEEDS,
+    SEED_PLAN,
+    TEST_SEEDS,
+    TRAIN_SEEDS,
+    SeedBlock,
+    episode_seeds,
+    run_seeds,
+    seed_block,
+    split_of_seed,
+)
 from alkyl_gym.scenarios.spec import FILE_SUFFIXES, Scenario
 from alkyl_gym.scenarios.uncertainty import Uncertainty
 from alkyl_gym.yaml_io import short_repr
@@ -39,7 +50,10 @@ DEFAULT_SCENARIO = "nominal"
 
 __all__ = [
     "DEFAULT_SCENARIO",
+    "RUN_SEEDS",
+    "RUN_SEED_STRIDE",
     "SCENARIO_FAMILIES",
+    "SEED_PLAN",
     "TARGETS",
     "TEST_SEEDS",
     "TRAIN_SEEDS",
@@ -51,6 +65,7 @@ __all__ = [
     "RandInt",
     "RandomWalk",
     "Scenario",
+    "SeedBlock",
     "Sinusoid",
     "Step",
     "Uncertainty",
@@ -59,6 +74,8 @@ __all__ = [
     "episode_from_values",
     "episode_seeds",
     "resolve_scenario",
+    "run_seeds",
+    "seed_block",
     "split_of_seed",
     "step_interval",
 ]
