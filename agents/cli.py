@@ -4,26 +4,26 @@ from __future__ import annotations
 
 import argparse
 
+from agents import registry
 from agents.env.designs import DESIGNS
 from agents.online.hyperparams import (
     HYPERPARAMS_DIR,
     SCRIPT_KEYS,
     SEED_STRIDE,
 )
-from agents.registry import ALGOS
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.scenarios import RUN_SEEDS, SCENARIO_FAMILIES
 
 #: The offline algorithms (agents/offline/learn.py), which learn from --dataset alone.
-OFFLINE_ALGOS = ("bc", "iql")
-#: Teacher-student distillation (agents/imitation/dagger.py): a privileged teacher labels the student's states.
-DISTILL_ALGOS = ("dagger",)
+OFFLINE_ALGOS = tuple(registry.names("offline"))
+#: Teacher-student distillation (agents/imitation/dagger.py): a teacher labels the student's states.
+DISTILL_ALGOS = tuple(registry.names("distill"))
 
 
 def _yaml_defaults(key: str) -> str:
     """``"ppo 1000000, sac 200000, td3 200000"``: each algorithm's YAML value of ``key``."""
     parts = []
-    for algo in ALGOS:
+    for algo in registry.names("online"):
         try:
             table = yaml_io.load((HYPERPARAMS_DIR / f"{algo}.yml").read_text()) or {}
             parts.append(f"{algo} {table[ENV_ID].get(key, SCRIPT_KEYS.get(key))}")
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--algo", default="sac",
-        help=f"one of {', '.join(ALGOS)}, offline from --dataset: {', '.join(OFFLINE_ALGOS)}, or distilled from a teacher: {', '.join(DISTILL_ALGOS)} (default: %(default)s)",
+        help=f"one of {', '.join(registry.names('online'))}, offline from --dataset: {', '.join(OFFLINE_ALGOS)}, or distilled from a teacher: {', '.join(DISTILL_ALGOS)} (default: %(default)s)",
     )  # fmt: skip
     p.add_argument(
         "--dataset", nargs="+", default=None, metavar="ID",

@@ -1,4 +1,13 @@
-"""The algorithms a run may name (``config.yml``'s ``algo``), by name: SB3's and sb3-contrib's.
+"""The algorithms a run may name (``train.py --algo``, ``config.yml``'s ``algo``), in one registry.
+
+Each :class:`Algorithm` says what kind of learner it is (``online``: an SB3 or sb3-contrib
+algorithm trained on the env; ``offline``: learnt from Minari datasets alone; ``distill``: a
+student labelled by a teacher), where its trainer lives and what it can do. ``train.py``'s
+parser and dispatch, the policy loader, export, sweeps and the docs read this table; nothing
+else names an algorithm. Adding one is one module (its trainer) plus one :func:`register` call::
+
+    register(Algorithm("a2c", "online", trainer="agents.online.training:train",
+                       sb3_class="stable_baselines3:A2C", policy="MlpPolicy"))
 
 ``recurrent_ppo`` is sb3-contrib's ``RecurrentPPO`` (rl-baselines3-zoo calls it ``ppo_lstm``):
 PPO with an LSTM before the actor's and the critic's heads. Its memory is carried from step to
@@ -9,37 +18,138 @@ recurrent agent keeps it in ``predict``'s ``state`` beside the design's
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 from typing import Any
-
-from sb3_contrib import RecurrentPPO
-from stable_baselines3 import PPO, SAC, TD3
-from stable_baselines3.common.base_class import BaseAlgorithm
 
 from alkyl_gym._util import did_you_mean
 
-ALGOS: dict[str, type[BaseAlgorithm]] = {
-    "ppo": PPO,
-    "recurrent_ppo": RecurrentPPO,
-    "sac": SAC,
-    "td3": TD3,
-}
+#: The kinds of learner, and what each one learns from.
+KINDS = {
+    "online": "an SB3 algorithm trained on the env (train.py --algo NAME)",
+    "offline": "learnt from Minari datasets alone (train.py --algo NAME --dataset ...)",
+    "distill": "a student labelled by a teacher on its own states (train.py --algo NAME --teacher ...)",
+}  # fmt: skip
 
-#: Each algorithm's MLP policy name (what ``hyperparams/<algo>.yml``'s ``policy`` holds).
-MLP_POLICY = {
-    "ppo": "MlpPolicy",
-    "recurrent_ppo": "MlpLstmPolicy",
-    "sac": "MlpPolicy",
-    "td3": "MlpPolicy",
-}
+
+@dataclass(frozen=True)
+class Algorithm:
+    """One algorithm: its name, kind, trainer and abilities.
+
+    Attributes:
+        name: what ``--algo`` and ``config.yml`` call it.
+        kind: one of :data:`KINDS`.
+        trainer: ``"module:function"`` that trains it (imported only when it runs).
+        sb3_class: ``"module:Class"`` of an online algorithm (loaded on first use).
+        policy: its MLP policy's name (what ``hyperparams/<algo>.yml``'s ``policy`` holds).
+        finetune: ``--init RUN`` can start it from a student's or a run's policy.
+        privileged_critic: it can train an asymmetric critic (``privileged_critic=true``).
+        summary: one line for ``--help`` and the docs.
+    """
+
+    name: str
+    kind: str
+    trainer: str
+    sb3_class: str | None = None
+    policy: str | None = None
+    finetune: bool = False
+    privileged_critic: bool = False
+    summary: str = ""
+
+    def load_class(self) -> Any:
+        """The SB3 class of an online algorithm (``PPO``, ``SAC``, ...)."""
+        if self.sb3_class is None:
+            raise ValueError(f"{self.name} is an {self.kind} algorithm, not an SB3 class")
+        return _load(self.sb3_class)
+
+
+def _load(target: str) -> Any:
+    module, _, attr = target.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+#: Every registered algorithm, by name (registration order: the order ``--help`` lists them).
+ALGORITHMS: dict[str, Algorithm] = {}
+
+
+def register(algo: Algorithm) -> Algorithm:
+    """Add ``algo`` to the registry; ValueError for a clash or an unknown kind."""
+    if algo.kind not in KINDS:
+        raise ValueError(f"{algo.name}: kind must be one of {', '.join(KINDS)}, got {algo.kind!r}")
+    if algo.name in ALGORITHMS:
+        raise ValueError(f"an algorithm named {algo.name!r} is registered already")
+    if algo.kind == "online" and (algo.sb3_class is None or algo.policy is None):
+        raise ValueError(f"{algo.name}: an online algorithm needs sb3_class and policy")
+    ALGORITHMS[algo.name] = algo
+    return algo
+
+
+def get(name: str, kind: str | None = None) -> Algorithm:
+    """The algorithm registered as ``name`` (of ``kind``, if given).
+
+    Raises:
+        ValueError: naming the registered ones (with a close match if any).
+    """
+    known = names(kind)
+    if name not in known:
+        hint = did_you_mean(name, known)
+        raise ValueError(f"unknown algorithm {name!r}{hint}; known: {', '.join(known)}")
+    return ALGORITHMS[name]
+
+
+def names(kind: str | None = None) -> list[str]:
+    """The registered names (of one kind, if given)."""
+    return [n for n, a in ALGORITHMS.items() if kind is None or a.kind == kind]
 
 
 def check_algo(algo: str) -> None:
-    """Raises ValueError for an algorithm not in :data:`ALGOS` (with a close match if any)."""
-    if algo not in ALGOS:
-        hint = did_you_mean(algo, ALGOS)
-        raise ValueError(f"unknown algorithm {algo!r}{hint}; known: {', '.join(ALGOS)}")
+    """Raises ValueError for a name that is not a registered online algorithm."""
+    get(algo, "online")
 
 
 def lstm_of(policy: Any) -> Any:
     """The actor's ``torch.nn.LSTM`` of a recurrent SB3 policy, or None for a feed-forward one."""
     return getattr(policy, "lstm_actor", None)
+
+
+_ONLINE = "agents.online.training:train"
+for _algo in (
+    Algorithm("ppo", "online", _ONLINE, "stable_baselines3:PPO", "MlpPolicy", finetune=True,
+              privileged_critic=True, summary="PPO (on-policy actor-critic)"),
+    Algorithm("recurrent_ppo", "online", _ONLINE, "sb3_contrib:RecurrentPPO", "MlpLstmPolicy",
+              summary="sb3-contrib's RecurrentPPO (PPO with an LSTM)"),
+    Algorithm("sac", "online", _ONLINE, "stable_baselines3:SAC", "MlpPolicy",
+              summary="SAC (off-policy, entropy-regularised)"),
+    Algorithm("td3", "online", _ONLINE, "stable_baselines3:TD3", "MlpPolicy",
+              summary="TD3 (off-policy, deterministic)"),
+    Algorithm("bc", "offline", "agents.offline.learn:train_offline",
+              summary="behaviour cloning of a dataset's actions"),
+    Algorithm("iql", "offline", "agents.offline.learn:train_offline",
+              summary="implicit Q-learning (TorchRL's loss)"),
+    Algorithm("dagger", "distill", "agents.imitation.dagger:train_dagger",
+              summary="DAgger: a teacher labels the student's states"),
+):  # fmt: skip
+    register(_algo)
+
+
+class _OnlineClasses(Mapping[str, Any]):
+    """``ALGOS[name]``: the SB3 class of each registered online algorithm, imported on first use."""
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in names("online"):
+            raise KeyError(key)
+        return get(key, "online").load_class()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(names("online"))
+
+    def __len__(self) -> int:
+        return len(names("online"))
+
+
+#: The online algorithms' SB3 classes by name (read from the registry).
+ALGOS: Mapping[str, Any] = _OnlineClasses()
+
+#: Each online algorithm's MLP policy name (read from the registry).
+MLP_POLICY = {a.name: a.policy for a in ALGORITHMS.values() if a.kind == "online"}

@@ -53,6 +53,7 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor
 
+from agents import registry
 from agents.files.safe_io import ObsNormalizer, SavedModel
 from alkyl_gym.env import TEMP_SCALE
 from alkyl_gym.physics.kinetics import R_GAS
@@ -265,7 +266,7 @@ def deployable(
     """(the SB3 policy to write or score, its normaliser): ``policy`` as it is, or for a
     :class:`PrivilegedCriticPolicy` its :func:`actor_only`."""
     if isinstance(policy, PrivilegedCriticPolicy):
-        if algo != "ppo":
+        if not registry.get(algo).privileged_critic:
             raise ValueError(f"a privileged critic is a PPO policy, not {algo}'s")
         return actor_only(policy, normalizer)
     return policy, normalizer

@@ -48,7 +48,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.cli import OFFLINE_ALGOS
 from agents.env.designs import Design, IncrementalDesign, ResidualDesign, make_design
 from agents.offline.policy import (
     Actor,
@@ -56,8 +55,12 @@ from agents.offline.policy import (
     mlp,
     save_actor,
 )
+from agents.registry import names
 from alkyl_gym import ENV_ID
 from alkyl_gym._util import jsonable
+
+#: The offline algorithms, from the registry (:mod:`agents.registry`).
+OFFLINE_ALGOS = tuple(names("offline"))
 
 #: Default settings (``--hyperparams key=value`` overrides any of them).
 DEFAULTS: dict[str, Any] = {

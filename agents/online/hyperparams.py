@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.noise import NormalActionNoise
 
+from agents import registry
 from agents.env.designs import DESIGNS
 from agents.env.vec_env import split_scenarios
 from agents.registry import check_algo as _check_algo
@@ -189,7 +190,7 @@ def check_privileged_critic(algo: str, hp: dict[str, Any]) -> None:
     """
     if not hp.get("privileged_critic"):
         return
-    if algo != "ppo":
+    if not registry.get(algo).privileged_critic:
         raise TrainingError(
             f"`privileged_critic` is for ppo (an asymmetric actor-critic), not {algo}: "
             "drop it or train with --algo ppo"

@@ -33,6 +33,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+from agents import registry
 from agents.cli import DISTILL_ALGOS, OFFLINE_ALGOS, build_parser
 from agents.env.callbacks import ValidationCallback, save_model
 from agents.env.designs import Design
@@ -216,8 +217,9 @@ def _init_overrides(algo: str, init: str | Path | None, overrides: dict[str, Any
         if overrides.get("critic_warmup"):
             raise TrainingError("`critic_warmup` is for a run started from a policy (--init RUN)")
         return None
-    if algo != "ppo":
-        raise TrainingError(f"--init fine-tunes with ppo, not {algo}")
+    if not registry.get(algo).finetune:
+        can = ", ".join(a.name for a in registry.ALGORITHMS.values() if a.finetune)
+        raise TrainingError(f"--init fine-tunes with {can}, not {algo}")
     if overrides.get("privileged_critic"):
         raise TrainingError(
             "--init starts from a student's actor-critic; `privileged_critic` (a critic with "
@@ -445,9 +447,10 @@ def _main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     command = "python train.py " + " ".join(shlex.quote(a) for a in argv)
     try:
-        if args.algo in OFFLINE_ALGOS or args.dataset:
+        kind = registry.get(args.algo).kind if args.algo in registry.ALGORITHMS else "online"
+        if kind == "offline" or args.dataset:
             return _main_offline(args, command)
-        if args.algo in DISTILL_ALGOS:
+        if kind == "distill":
             return _main_dagger(args, command)
         if args.teacher is not None or args.labels is not None:
             raise TrainingError(f"--teacher and --labels are for {', '.join(DISTILL_ALGOS)}")
