@@ -23,7 +23,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from alkyl_gym._util import did_you_mean
+from alkyl_gym.util import did_you_mean
 
 #: The kinds of learner, and what each one learns from.
 KINDS = {

@@ -53,10 +53,11 @@ __all__ = [
 # ``gymnasium.make("alkyl_gym:Alkylation-v1")`` work without an explicit import.
 import gymnasium as _gym
 
+from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig, decode_observation
+
 # ENV_ID_V0 is the previous version, kept so that results and agents made on it reproduce: the
 # same env with v0's termination penalty (``penalty="edge"``; see the env's Version History).
-from alkyl_gym._util import ENV_ID, ENV_ID_V0
-from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig, decode_observation
+from alkyl_gym.util import ENV_ID, ENV_ID_V0
 
 for _id, _kwargs in ((ENV_ID, {}), (ENV_ID_V0, {"penalty": "edge"})):
     if _id not in _gym.registry:

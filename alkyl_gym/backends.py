@@ -38,7 +38,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from types import TracebackType
 from typing import Any, ClassVar
 
-from alkyl_gym._util import pin_threads
+from alkyl_gym.util import pin_threads
 
 #: The backends :func:`make_backend` knows, the default first.
 BACKENDS = ("process", "ray", "serial")

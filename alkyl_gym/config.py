@@ -114,7 +114,7 @@ class EnvConfig:
                 f"`safe_band` must lie in 0..{MAX_TEMPERATURE:g} K, got {self.safe_band!r}"
             )
 
-        object.__setattr__(self, "history", _count("history", self.history, 0, MAX_HISTORY))
+        object.__setattr__(self, "history", count_arg("history", self.history, 0, MAX_HISTORY))
         if self.action_units not in ("normalized", "kelvin"):
             raise ValueError(
                 f"`action_units` must be 'normalized' or 'kelvin', got {self.action_units!r}"
@@ -214,7 +214,7 @@ def coolant_requests(action: Any, n: int, config: EnvConfig) -> np.ndarray:
     a = np.asarray(action)
     if a.dtype.kind not in "fiu":
         raise ValueError(
-            f"action must be real numbers (a float array), got {a.dtype} {_short(action)}"
+            f"action must be real numbers (a float array), got {a.dtype} {short_message(action)}"
         )
     if a.size != n or (a.ndim > 1 and a.shape[-1] != 1) or a.ndim > 2:
         want = "one number" if n == 1 else f"shape ({n}, 1) or ({n},)"
@@ -228,12 +228,12 @@ def coolant_requests(action: Any, n: int, config: EnvConfig) -> np.ndarray:
     return a if config.action_units == "kelvin" else config.u_mid + config.u_half * a
 
 
-def _short(x: object, n: int = 60) -> str:
+def short_message(x: object, n: int = 60) -> str:
     """A bounded one-line repr for a message (an object array's repr spans lines)."""
     return one_line(short_repr(x, n))
 
 
-def _count(name: str, v: object, lo: int, hi: int) -> int:
+def count_arg(name: str, v: object, lo: int, hi: int) -> int:
     """``v`` as an int in ``lo..hi`` (an integer type: not a bool, a float or a string)."""
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral) or not lo <= v <= hi:  # type: ignore[operator]
         raise ValueError(f"`{name}` must be an integer in {lo}..{hi}, got {v!r}")

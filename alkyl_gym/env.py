@@ -29,9 +29,9 @@ from alkyl_gym.config import (
     TEMP_CENTER,
     TEMP_SCALE,
     EnvConfig,
-    _short,
     coolant_requests,
     make_config,
+    short_message,
 )
 from alkyl_gym.episode import Episode
 from alkyl_gym.observation import ObservationView, decode_observation
@@ -186,7 +186,7 @@ class AlkylationEnv(gym.Env):
         if episode is not None and not isinstance(episode, Episode):
             raise ValueError(
                 f'`options["episode"]` must be an Episode (e.g. Scenario.sample(...) or '
-                f"episode_from_values(info['scenario_values'])), got {_short(episode)}"
+                f"episode_from_values(info['scenario_values'])), got {short_message(episode)}"
             )
         if episode is None:
             episode = self.scenario.sample(self.np_random, n_steps=self.config.n_steps, dt=self.dt)

@@ -18,7 +18,7 @@ import numpy as np
 from alkyl_gym.config import BAND, PENALTIES, EnvConfig
 from alkyl_gym.episode import Episode
 from alkyl_gym.observation import encode_row
-from alkyl_gym.physics import _kernels as _k
+from alkyl_gym.physics import kernels as _k
 from alkyl_gym.physics.integrator import STATUS_NAMES
 from alkyl_gym.physics.kinetics import N_STATES, T_INDEX
 from alkyl_gym.physics.model import coolant_for_temperature

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from alkyl_gym._util import require
+from alkyl_gym.util import require
 
 if TYPE_CHECKING:
     from alkyl_gym.env import EnvConfig

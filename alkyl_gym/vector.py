@@ -16,8 +16,8 @@ from alkyl_gym.config import (
     MAX_BATCH_STEPS,
     MAX_NUM_ENVS,
     EnvConfig,
-    _count,
     coolant_requests,
+    count_arg,
     make_config,
 )
 from alkyl_gym.episode import Episode
@@ -80,7 +80,7 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
                 f"`max_episode_steps` ({max_episode_steps}) must equal episode_length / dt "
                 f"({self.config.n_steps}); set `episode_length` instead"
             )
-        n = _count("num_envs", num_envs, 1, MAX_NUM_ENVS)
+        n = count_arg("num_envs", num_envs, 1, MAX_NUM_ENVS)
         if n * self.config.n_steps > MAX_BATCH_STEPS:
             raise ValueError(
                 f"`num_envs` × intervals per episode must be at most {MAX_BATCH_STEPS:,}, got "

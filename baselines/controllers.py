@@ -24,7 +24,7 @@ import numpy as np
 import scipy.linalg
 
 from alkyl_gym.env import EnvConfig, decode_observation
-from alkyl_gym.physics import _kernels as _k
+from alkyl_gym.physics import kernels as _k
 from alkyl_gym.physics.kinetics import T_INDEX
 from alkyl_gym.physics.model import coolant_for_temperature, heat_generation
 from alkyl_gym.physics.operating import SETPOINT

@@ -76,7 +76,7 @@ def settings_from_point(point: dict[str, Any]) -> dict[str, Any]:
     return kw
 
 
-def _declared(scenario: Any, field: str) -> tuple[float, float] | None:
+def declared_support(scenario: Any, field: str) -> tuple[float, float] | None:
     """The support ``(low, high)`` of a scenario's declared distribution, or ``None``."""
     dist = getattr(scenario, field, None) if scenario is not None else None
     if dist is None:
@@ -142,7 +142,7 @@ class NMPC(BaselinePolicy):
         self.rate_limit = self._resolve_rate(rate_limit, scenario)
         # the highest limit the scenario allows: a move planned at the learnt limit is asked
         # for up to this, so that the actuator's cut shows the episode's own limit
-        sup = _declared(scenario, "rate_limit") if rate_limit == "declared" else None
+        sup = declared_support(scenario, "rate_limit") if rate_limit == "declared" else None
         self.rate_high = self.rate_limit if sup is None else sup[1]
         self.model = ReducedModel(self.params, self.dt)
         self.lag = lag_coefficients(self.lag_tau, self.dt)
@@ -162,7 +162,7 @@ class NMPC(BaselinePolicy):
     @staticmethod
     def _resolve_delay(delay: int | str, scenario: Any) -> int:
         if delay == "declared":
-            sup = _declared(scenario, "delay")
+            sup = declared_support(scenario, "delay")
             return 0 if sup is None else round(0.5 * (sup[0] + sup[1]))
         if isinstance(delay, str) or int(delay) != delay or delay < 0:
             raise ValueError(f"`delay` must be a non-negative integer or 'declared', got {delay!r}")
@@ -171,7 +171,7 @@ class NMPC(BaselinePolicy):
     @staticmethod
     def _resolve_lag(lag_tau: float | str, scenario: Any) -> float:
         if lag_tau == "declared":
-            sup = _declared(scenario, "lag_tau")
+            sup = declared_support(scenario, "lag_tau")
             return 0.0 if sup is None else 0.5 * (sup[0] + sup[1])
         if isinstance(lag_tau, str) or not (math.isfinite(lag_tau) and lag_tau >= 0):
             raise ValueError(f"`lag_tau` must be a number >= 0 or 'declared', got {lag_tau!r}")
@@ -182,7 +182,7 @@ class NMPC(BaselinePolicy):
         if rate is None:
             return None
         if rate == "declared":
-            sup = _declared(scenario, "rate_limit")
+            sup = declared_support(scenario, "rate_limit")
             return None if sup is None else sup[0]
         if isinstance(rate, str) or not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"`rate_limit` must be > 0, None or 'declared', got {rate!r}")

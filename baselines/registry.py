@@ -9,7 +9,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from alkyl_gym._util import close_match
+from alkyl_gym.util import close_match
 from baselines.controllers import (
     BaselinePolicy,
     ConstantCoolant,

@@ -164,9 +164,9 @@ def _redundant(name: str, point: dict[str, Any], scenario: Any) -> bool:
     delay and a lag that the family does not declare): its score is its robust twin's."""
     if name != "nmpc" or point.get("declared") == FAMILY_GRID["nmpc"]["declared"][0]:
         return False
-    from baselines.nmpc import _declared
+    from baselines.nmpc import declared_support
 
-    sup = [_declared(scenario, f) for f in ("delay", "lag_tau")]
+    sup = [declared_support(scenario, f) for f in ("delay", "lag_tau")]
     return all(s is None or s[1] == 0 for s in sup)
 
 

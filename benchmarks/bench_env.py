@@ -5,7 +5,7 @@ repeat so that a busy machine slows both alike:
 
 - single env: µs per ``AlkylationEnv.step`` (raw) and through ``gymnasium.make`` (TimeLimit,
   OrderEnforcing, PassiveEnvChecker), against :func:`alkyl_gym.physics.integrator.advance` per step
-  (warm-started, the same coolant sequence) and the bare compiled ``_kernels.integrate``;
+  (warm-started, the same coolant sequence) and the bare compiled ``kernels.integrate``;
 - vector env: µs per env-step of :class:`AlkylationVectorEnv` at N = 1, 16, 256, next to
   :func:`alkyl_gym.physics.integrator.advance_batch` per reactor-step at the same N;
 - the workload: a new random coolant every interval (normalised action uniform in −0.6…0.2),
@@ -37,7 +37,7 @@ import numpy as np
 
 import alkyl_gym  # noqa: F401  (registers Alkylation-v1)
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig
-from alkyl_gym.physics import _kernels as _k
+from alkyl_gym.physics import kernels as _k
 from alkyl_gym.physics.integrator import advance, advance_batch
 from alkyl_gym.physics.model import coolant_for_temperature
 from alkyl_gym.physics.operating import SETPOINT
@@ -95,7 +95,7 @@ def _single_fns() -> dict[str, Callable[[], float]]:
 
     return {
         "advance": engine,
-        "bare _kernels.integrate": kernel,
+        "bare kernels.integrate": kernel,
         "AlkylationEnv.step": stepper(raw),
         "gymnasium.make(...).step": stepper(made),
     }

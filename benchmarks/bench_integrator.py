@@ -31,7 +31,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from alkyl_gym.physics import _kernels as _k
+from alkyl_gym.physics import kernels as _k
 from alkyl_gym.physics import model, numpy_model
 from alkyl_gym.physics.integrator import DEFAULT_OPTIONS, advance, advance_batch
 from alkyl_gym.physics.kinetics import N_SPECIES, N_STATES, T_INDEX
@@ -276,7 +276,7 @@ def profile_single(x0: np.ndarray, us: np.ndarray, params: ReactorParams) -> dic
     total = stats.total_tt
     kernel = sum(
         tt for (fn, _, name), (_, _, tt, _, _) in stats.stats.items()
-        if fn.endswith("_kernels.py") and name == "integrate"
+        if fn.endswith("kernels.py") and name == "integrate"
     )  # fmt: skip
     buf = io.StringIO()
     pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(8)
@@ -331,7 +331,7 @@ def main(argv: list[str] | None = None) -> dict:
             "Radau", model.rhs, model.jacobian, x0, us[:n_ref], params, 1), "us_per_step"),
         "advance": ("(c) advance (single)", lambda: time_advance(
             x0, us[:n_single], params, 1), "us_per_step"),
-        "kernel": ("    bare _kernels.integrate (same loop)", None, "kernel_us_per_step"),
+        "kernel": ("    bare kernels.integrate (same loop)", None, "kernel_us_per_step"),
     }  # fmt: skip
     for n in BATCH_SIZES:
         n_steps = max(10, min(200, 40_000 // (n * (2 if args.quick else 1)) // 10))

@@ -13,7 +13,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from alkyl_gym.physics import _kernels as _k
+from alkyl_gym.physics import kernels as _k
 from alkyl_gym.provenance import git
 
 
@@ -41,7 +41,7 @@ def machine() -> dict:
 def provenance() -> dict:
     """The commit and the hashes of the engine sources: the figures belong to exactly these."""
     root = Path(_k.__file__).resolve().parent
-    files = ("_kernels.py", "integrator.py")
+    files = ("kernels.py", "integrator.py")
     return {
         "git_head": git("rev-parse", "--short", "HEAD", cwd=root) or "?",
         **{f: hashlib.sha256((root / f).read_bytes()).hexdigest()[:12] for f in files},

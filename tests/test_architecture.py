@@ -183,8 +183,8 @@ def test_the_graph_sees_lazy_imports() -> None:
     graph = _graph()
     assert "alkyl_gym.leaderboard.plots" in graph["alkyl_gym.leaderboard.io"]  # in write()
     assert (
-        "alkyl_gym.physics._kernels" in graph["alkyl_gym.plant"]
-    )  # ``from alkyl_gym import _kernels``
+        "alkyl_gym.physics.kernels" in graph["alkyl_gym.plant"]
+    )  # ``from alkyl_gym import kernels``
     assert "alkyl_gym.leaderboard" in graph["baselines.registry"]  # in register_all()
     assert "baselines.registry" in graph["evaluate"]  # only by the entry string of a provider
     assert _documented_arrows(

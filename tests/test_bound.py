@@ -9,7 +9,7 @@ import pytest
 
 ca = pytest.importorskip("casadi")
 
-from alkyl_gym.physics import _kernels as _k  # noqa: E402
+from alkyl_gym.physics import kernels as _k  # noqa: E402
 from alkyl_gym.physics.kinetics import N_STATES  # noqa: E402
 from alkyl_gym.physics.model import coolant_for_temperature  # noqa: E402
 from alkyl_gym.physics.params import DEFAULT_PARAMS  # noqa: E402

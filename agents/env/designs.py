@@ -40,7 +40,6 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from alkyl_gym._util import did_you_mean
 from alkyl_gym.env import (
     MAX_HISTORY,
     OBS_LAST_COOLANT,
@@ -49,6 +48,7 @@ from alkyl_gym.env import (
     decode_observation,
 )
 from alkyl_gym.physics.params import DEFAULT_PARAMS, ReactorParams
+from alkyl_gym.util import did_you_mean
 from baselines.controllers import ObserverPI, nominal_heat_generation
 from baselines.registry import tuned_defaults
 

@@ -62,7 +62,82 @@ def versions() -> dict[str, str]:
     return out
 
 
-def _new_run_folder(out: Path, name: str) -> Path:
+#: The fields every run's ``config.yml`` holds (online, distilled and offline alike), with
+#: their types: the one schema, checked by :func:`write_config` before anything is written.
+CONFIG_SCHEMA: dict[str, type | tuple[type, ...]] = {
+    "name": str,
+    "algo": str,
+    "env_id": str,
+    "scenario": str,
+    "split": str,
+    "seed": int,
+    "validation_seeds": str,
+    "history": int,
+    "design": dict,
+    "validation_score": str,
+    "normalize": dict,
+    "hyperparams": dict,
+    "command": str,
+    "versions": dict,
+}
+
+
+def validation_seeds_record(episodes: int) -> str:
+    """What a config says of its validation episodes (the seed plan's ``validation`` block)."""
+    from agents.online.hyperparams import VALIDATION_SEED_START
+
+    return f"train split {VALIDATION_SEED_START}..{VALIDATION_SEED_START + int(episodes) - 1}"
+
+
+def run_config(
+    run: Path,
+    algo: str,
+    scenario: str,
+    seed: int,
+    validation_episodes: int,
+    command: str | None,
+    **fields: Any,
+) -> dict[str, Any]:
+    """A run's config: the fields every run has (name, algo, env id, scenario, split, seed,
+    validation seeds; the command and versions last) around the algorithm's own ``fields``."""
+    from alkyl_gym import ENV_ID
+
+    config: dict[str, Any] = {
+        "name": run.name,
+        "algo": algo,
+        "env_id": ENV_ID,
+        "scenario": scenario,
+        "split": "train",
+        "seed": int(seed),
+    }
+    training = fields.pop("training_seeds", None)
+    if training is not None:
+        config["training_seeds"] = training
+    config["validation_seeds"] = validation_seeds_record(validation_episodes)
+    config.update(fields)
+    config["command"] = command or ""
+    config["versions"] = versions()
+    return config
+
+
+def check_config(config: dict[str, Any]) -> None:
+    """Raises ValueError naming the first field of :data:`CONFIG_SCHEMA` that ``config`` lacks
+    or holds with another type."""
+    for key, kind in CONFIG_SCHEMA.items():
+        if key not in config:
+            raise ValueError(f"a run config needs `{key}`; it has {', '.join(config)}")
+        value = config[key]
+        if isinstance(value, bool) or not isinstance(value, kind):
+            raise ValueError(f"a run config's `{key}` must be a {kind}, got {value!r}")
+
+
+def read_config(run: str | Path) -> dict[str, Any]:
+    """A run folder's ``config.yml`` (ValueError saying why ``run`` is not a run)."""
+    return read_run_config(run)
+
+
+def new_run_folder(out: Path, name: str) -> Path:
+    """A new folder ``out/name`` (``name_2``, ``name_3``, ... if taken), created."""
     run = out / name
     k = 2
     while run.exists():
@@ -72,13 +147,17 @@ def _new_run_folder(out: Path, name: str) -> Path:
     return run
 
 
-def _write_config(run: Path, config: dict[str, Any]) -> None:
+def write_config(run: Path, config: dict[str, Any]) -> None:
+    """Check ``config`` against :data:`CONFIG_SCHEMA` and write it as ``run/config.yml``
+    (atomically: a reader never sees half a file)."""
+    check_config(config)
     tmp = run / (CONFIG_FILE + ".tmp")
     tmp.write_text(yaml.safe_dump(config, sort_keys=False))
     tmp.replace(run / CONFIG_FILE)
 
 
-def _append_command(run: Path, command: str | None) -> None:
+def append_command(run: Path, command: str | None) -> None:
+    """Append ``command`` (if any) to ``run/command.txt``: one line per train or resume."""
     if command:
         with (run / "command.txt").open("a") as f:
             f.write(command + "\n")

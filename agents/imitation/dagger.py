@@ -45,19 +45,17 @@ from stable_baselines3.common.vec_env import VecNormalize
 from agents.env.callbacks import ValidationCallback, save_model
 from agents.env.designs import Design, make_design
 from agents.env.vec_env import AlkylationSB3VecEnv, split_scenarios
-from agents.files.runs import _append_command, _new_run_folder, _write_config, versions
+from agents.files.runs import append_command, new_run_folder, run_config, write_config
 from agents.offline.learn import design_action
 from agents.online.hyperparams import (
     SEED_STRIDE,
-    VALIDATION_SEED_START,
     TrainingError,
     best_key,
     check_run_seed,
     load_hyperparams,
 )
-from alkyl_gym import ENV_ID
-from alkyl_gym._util import jsonable, pin_threads
 from alkyl_gym.env import AlkylationVectorEnv
+from alkyl_gym.util import jsonable, pin_threads
 
 #: Defaults of a DAgger run (``--hyperparams key=value`` overrides any of them).
 DEFAULTS: dict[str, Any] = {
@@ -250,20 +248,17 @@ def train_dagger(
     vn = model.get_vec_normalize_env()
     assert vn is not None
     label = "-".join(Path(str(sc)).stem for sc in scenarios)
-    run = _new_run_folder(Path(out), name or f"dagger_{label}_s{seed}")
-    config: dict[str, Any] = {
-        "name": run.name, "algo": "dagger", "student": "ppo", "env_id": ENV_ID,
-        "scenario": scenario, "split": "train", "seed": int(seed),
-        "training_seeds": f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + iterations * n_envs - 1} (iteration i: {n_envs} episodes from {seed * SEED_STRIDE} + {n_envs} i)",
-        "validation_seeds": f"train split {VALIDATION_SEED_START}..{VALIDATION_SEED_START + int(hp['eval_episodes']) - 1}",
-        "history": int(hp["history"]), "design": jsonable(design.describe()),
-        "teacher": hp["teacher"], "label_budget": int(hp["labels"]),
-        "validation_score": hp["validation_score"],
-        "normalize": {"norm_obs": True, "norm_reward": False},
-        "hyperparams": jsonable(hp), "command": command or "", "versions": versions(),
-    }  # fmt: skip
-    _write_config(run, config)
-    _append_command(run, command)
+    run = new_run_folder(Path(out), name or f"dagger_{label}_s{seed}")
+    config = run_config(
+        run, "dagger", scenario, seed, int(hp["eval_episodes"]), command,
+        training_seeds=f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + iterations * n_envs - 1} (iteration i: {n_envs} episodes from {seed * SEED_STRIDE} + {n_envs} i)",
+        student="ppo", history=int(hp["history"]), design=jsonable(design.describe()),
+        teacher=hp["teacher"], label_budget=int(hp["labels"]),
+        validation_score=hp["validation_score"],
+        normalize={"norm_obs": True, "norm_reward": False}, hyperparams=jsonable(hp),
+    )  # fmt: skip
+    write_config(run, config)
+    append_command(run, command)
     logger = configure(str(run / "logs"), ["csv"])
     model.set_logger(logger)
     # validation runs after iterations (below), not every `eval_freq` steps
@@ -328,7 +323,7 @@ def train_dagger(
         "teacher_wall_s": round(teacher_s, 1), "wall_time_s": round(wall, 1),
         best_key(hp): float(validation.best),
     })  # fmt: skip
-    _write_config(run, config)
+    write_config(run, config)
     for part in parts:
         part.env.close()
     if verbose:

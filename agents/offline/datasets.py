@@ -52,9 +52,9 @@ from typing import Any
 import numpy as np
 
 from alkyl_gym import ENV_ID
-from alkyl_gym._util import did_you_mean, require
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv
 from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_from_values, episode_seeds, seed_block
+from alkyl_gym.util import did_you_mean, require
 
 #: The kinds of dataset, in the order ``--kind all`` builds them.
 KINDS = ("historian", "step-tests", "expert", "random")

@@ -56,8 +56,7 @@ from agents.offline.policy import (
     save_actor,
 )
 from agents.registry import names
-from alkyl_gym import ENV_ID
-from alkyl_gym._util import jsonable
+from alkyl_gym.util import jsonable
 
 #: The offline algorithms, from the registry (:mod:`agents.registry`).
 OFFLINE_ALGOS = tuple(names("offline"))
@@ -359,7 +358,7 @@ def resolve_hyperparams(overrides: dict[str, Any] | None) -> dict[str, Any]:
     hp = dict(DEFAULTS)
     for key, value in (overrides or {}).items():
         if key not in DEFAULTS:
-            from alkyl_gym._util import did_you_mean
+            from alkyl_gym.util import did_you_mean
 
             hint = did_you_mean(key, DEFAULTS)
             raise OfflineError(
@@ -446,8 +445,8 @@ def train_offline(
     Raises:
         OfflineError: a bad argument or dataset.
     """
-    from agents.files.runs import _append_command, _new_run_folder, _write_config, versions
-    from alkyl_gym._util import pin_threads
+    from agents.files.runs import append_command, new_run_folder, run_config, write_config
+    from alkyl_gym.util import pin_threads
 
     if algo not in OFFLINE_ALGOS:
         raise OfflineError(f"unknown offline algorithm {algo!r}; known: {', '.join(OFFLINE_ALGOS)}")
@@ -468,30 +467,26 @@ def train_offline(
     label = "-".join(sorted({d.split("/")[1] for d in datasets}))
     if len(label) > 40:
         label = f"{len(data.families)}families"
-    run = _new_run_folder(Path(out), name or f"{algo}_{label}_s{seed}")
-    config: dict[str, Any] = {
-        "name": run.name,
-        "algo": algo,
-        "env_id": ENV_ID,
-        "scenario": ",".join(data.families),
-        "split": "train",
-        "seed": int(seed),
-        "offline": True,
-        "datasets": list(datasets),
-        "dataset_root": str(root),
-        "dataset_record": record,
-        "transitions": len(data),
-        "validation_seeds": "train split 900000..900000+eval_episodes-1 (env steps only there)",
-        "history": des.history,
-        "design": jsonable(des.describe()),
-        "validation_score": hp["validation_score"],
-        "normalize": {"norm_obs": False, "norm_reward": False},
-        "hyperparams": jsonable(hp),
-        "command": command or "",
-        "versions": versions(),
-    }
-    _write_config(run, config)
-    _append_command(run, command)
+    run = new_run_folder(Path(out), name or f"{algo}_{label}_s{seed}")
+    config = run_config(
+        run,
+        algo,
+        ",".join(data.families),
+        seed,
+        int(hp["eval_episodes"]),
+        command,
+        offline=True,
+        datasets=list(datasets),
+        dataset_root=str(root),
+        dataset_record=record,
+        transitions=len(data),
+        history=des.history,
+        design=jsonable(des.describe()),
+        validation_score=hp["validation_score"],
+        normalize={"norm_obs": False, "norm_reward": False},
+        hyperparams=jsonable(hp),
+    )  # fmt: skip    write_config(run, config)
+    append_command(run, command)
     learner = Learner(algo, data, hp, int(seed))
     validate = Validator(data.families, int(hp["eval_episodes"])) if hp["eval_freq"] else None
     (run / "logs").mkdir(exist_ok=True)
@@ -537,7 +532,7 @@ def train_offline(
     config["wall_time_s"] = round(time.perf_counter() - t_run + load_s, 1)
     if np.isfinite(best):
         config[f"best_validation_{score_key}"] = float(best)
-    _write_config(run, config)
+    write_config(run, config)
     if verbose:
         scored = f"best validation {score_key} {best:.4g}" if np.isfinite(best) else "no validation"
         print(

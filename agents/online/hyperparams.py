@@ -20,8 +20,8 @@ from agents.env.designs import DESIGNS
 from agents.env.vec_env import split_scenarios
 from agents.registry import check_algo as _check_algo
 from alkyl_gym import ENV_ID, yaml_io
-from alkyl_gym._util import did_you_mean
 from alkyl_gym.scenarios import RUN_SEED_STRIDE, RUN_SEEDS, resolve_scenario, seed_block
+from alkyl_gym.util import did_you_mean
 
 #: The tables (``<algo>.yml``) live in ``agents/hyperparams/``, beside the shipped agents.
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"

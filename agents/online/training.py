@@ -41,16 +41,16 @@ from agents.env.vec_env import AlkylationSB3VecEnv, split_scenarios
 from agents.files.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
 from agents.files.runs import (
     REPLAY_BUFFER_FILE,
-    _append_command,
-    _new_run_folder,
-    _write_config,
+    append_command,
     export,
+    new_run_folder,
+    run_config,
     versions,
+    write_config,
 )
 from agents.imitation.privileged import SIGNALS, PrivilegedCriticPolicy
 from agents.online.hyperparams import (
     SEED_STRIDE,
-    VALIDATION_SEED_START,
     TrainingError,
     algo_kwargs,
     best_key,
@@ -64,9 +64,8 @@ from agents.online.hyperparams import (
     parse_overrides,
 )
 from agents.registry import ALGOS
-from alkyl_gym import ENV_ID
-from alkyl_gym._util import jsonable, pin_threads
 from alkyl_gym.scenarios import seed_block
+from alkyl_gym.util import jsonable, pin_threads
 
 __all__ = [
     "ALGOS",
@@ -183,30 +182,22 @@ def train(
         except TrainingError:
             env.close()
             raise
-    run = _new_run_folder(Path(out), run_name)
-    config = {
-        "name": run.name,
-        "algo": algo,
-        "env_id": ENV_ID,
-        "scenario": scenario,
-        "split": "train",
-        "seed": int(seed),
-        "training_seeds": f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + int(hp['n_envs']) - 1} (one per sub-env)",
-        "validation_seeds": f"train split {VALIDATION_SEED_START}..{VALIDATION_SEED_START + int(hp['eval_episodes']) - 1}",
-        "history": int(hp["history"]),
-        "design": _design_record(env),
-        "validation_score": hp["validation_score"],
-        "reward_scales": _reward_scales_record(env),
+    run = new_run_folder(Path(out), run_name)
+    config = run_config(
+        run, algo, scenario, seed, int(hp["eval_episodes"]), command,
+        training_seeds=f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + int(hp['n_envs']) - 1} (one per sub-env)",
+        history=int(hp["history"]),
+        design=_design_record(env),
+        validation_score=hp["validation_score"],
+        reward_scales=_reward_scales_record(env),
         **_privileged_record(env),
-        "normalize": hp["normalize"],
-        "hyperparams": jsonable(hp),
-        "command": command or "",
-        "versions": versions(),
-    }
+        normalize=hp["normalize"],
+        hyperparams=jsonable(hp),
+    )  # fmt: skip
     if loaded is not None and student is not None:
         config["init"] = {**loaded, **_student_record(student)}
-    _write_config(run, config)
-    _append_command(run, command)
+    write_config(run, config)
+    append_command(run, command)
     return _learn(run, config, hp, env, model, True, progress_bar, verbose, callbacks)
 
 
@@ -268,7 +259,7 @@ def resume(
     check_hyperparams(hp)
     algo, seed = config["algo"], int(config["seed"])
     env, model = _setup(algo, seed, config["scenario"], hp, run)
-    _append_command(run, command)
+    append_command(run, command)
     config.setdefault("resumes", []).append({"command": command or "", "timesteps": int(timesteps)})
     return _learn(run, config, hp, env, model, False, progress_bar, verbose, callbacks)
 
@@ -381,7 +372,7 @@ def _learn(
     config["num_timesteps"] = int(model.num_timesteps)
     config["wall_time_s"] = round(float(config.get("wall_time_s", 0.0)) + wall, 1)
     config[score_key] = float(validation.best)
-    _write_config(run, config)
+    write_config(run, config)
     env.close()
     if interrupted:
         print(

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.sweep.space import command_line, trial_argv, trial_hyperparams
-from alkyl_gym._util import jsonable
+from alkyl_gym.util import jsonable
 
 #: What a trial reports at each validation point, and what ASHA minimises: the score train.py
 #: selects its best model by (``validation_score``: the mean ISEC by default).
@@ -36,7 +36,7 @@ COLUMNS = (
 )
 
 
-def _rows(grid: Any, runs: Path, timesteps: int) -> list[dict[str, Any]]:
+def result_rows(grid: Any, runs: Path, timesteps: int) -> list[dict[str, Any]]:
     rows = []
     for result in grid:
         config = jsonable(result.config)

@@ -16,7 +16,7 @@ from agents.online.hyperparams import (
     check_scenario,
 )
 from alkyl_gym import yaml_io
-from alkyl_gym._util import jsonable  # numpy scalars from the samplers as Python numbers
+from alkyl_gym.util import jsonable  # numpy scalars from the samplers as Python numbers
 
 #: The default search space.
 SPACE_FILE = HYPERPARAMS_DIR / "sweep.yml"
@@ -129,7 +129,7 @@ def _values(value: Any) -> list[Any]:
     return [value]
 
 
-def _to_tune(space: Any) -> Any:
+def to_tune(space: Any) -> Any:
     """The space as Tune's ``param_space`` (samplers -> ``tune.choice`` ...)."""
     from ray import tune
 
@@ -141,7 +141,7 @@ def _to_tune(space: Any) -> Any:
             return tune.grid_search(arg)
         return getattr(tune, kind)(*arg)
     if isinstance(space, dict):
-        return {k: _to_tune(v) for k, v in space.items()}
+        return {k: to_tune(v) for k, v in space.items()}
     return space
 
 

@@ -51,7 +51,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from agents.cli import build_parser
 from agents.env.callbacks import save_model
 from agents.files.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
-from agents.files.runs import REPLAY_BUFFER_FILE, _write_config
+from agents.files.runs import REPLAY_BUFFER_FILE, write_config
 from agents.online.hyperparams import (
     best_key,
     parse_overrides,
@@ -60,7 +60,7 @@ from agents.online.training import resume, train
 from agents.sweep.report import (
     COLUMNS,
     METRIC,
-    _rows,
+    result_rows,
     to_csv,
     to_markdown,
     trial_id_of,
@@ -71,9 +71,9 @@ from agents.sweep.space import (
     SPACE_FILE,
     SPACE_KEYS,
     SweepError,
-    _to_tune,
     command_line,
     load_space,
+    to_tune,
     trial_argv,
     trial_cpus,
     trial_hyperparams,
@@ -160,7 +160,7 @@ def _restore(run: Path, folder: Path) -> dict[str, Any]:
             shutil.copy2(folder / name, run / name)
     config = read_run_config(run)
     config[best_key(config["hyperparams"])] = float(state["best"])
-    _write_config(run, config)
+    write_config(run, config)
     # the validations the dead attempt made after this checkpoint are not part of the run
     log = run / "logs" / "validation.csv"
     if log.is_file():
@@ -254,7 +254,7 @@ def run_sweep(
     sched = dict(space.get("scheduler") or {})
     eval_freq = int(space["hyperparams"]["eval_freq"])
     max_t = max(1, math.ceil(int(space["timesteps"]) / eval_freq))
-    param_space = _to_tune({k: v for k, v in space.items() if k not in ("samples", "scheduler")})
+    param_space = to_tune({k: v for k, v in space.items() if k not in ("samples", "scheduler")})
     trainable = tune.with_resources(
         tune.with_parameters(run_trial, runs=str(runs), callbacks=tuple(callbacks)),
         lambda config: tune.PlacementGroupFactory([{"CPU": trial_cpus(config)}]),
@@ -293,7 +293,7 @@ def run_sweep(
                 ),
             )
         grid = tuner.fit()
-        rows = _rows(grid, runs, int(space["timesteps"]))
+        rows = result_rows(grid, runs, int(space["timesteps"]))
     write_tables(rows, out, path)
     return rows
 

@@ -22,7 +22,6 @@ provenance), ``across`` (the aggregates across families, the head-to-head with t
 
 from __future__ import annotations
 
-from alkyl_gym._util import ENV_ID
 from alkyl_gym.leaderboard.io import FILES, write
 from alkyl_gym.leaderboard.planning import (
     DEFAULT_EPISODES,
@@ -68,6 +67,7 @@ from alkyl_gym.leaderboard.runner import (
     run_job,
     unstartable_seeds,
 )
+from alkyl_gym.util import ENV_ID
 
 __all__ = [
     "BOUND",

@@ -14,9 +14,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from alkyl_gym._util import require
 from alkyl_gym.leaderboard.policies import BOUND, PAPER, RATIO_BASE
 from alkyl_gym.physics.operating import COOLANT_BOUNDS
+from alkyl_gym.util import require
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from alkyl_gym._util import close_match
+from alkyl_gym.util import close_match
 
 #: The ratio base: the controller every ratio (and the normalised score's 0) is taken against,
 #: the paper's observer-PI, tuned at dt = 10 s.

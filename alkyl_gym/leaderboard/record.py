@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from alkyl_gym._util import ENV_ID
 from alkyl_gym.aggregates import iqm, normalized_score
 from alkyl_gym.leaderboard.across import across_families, head_to_head
 from alkyl_gym.leaderboard.planning import SPLIT, Plan, scenario_record
@@ -33,6 +32,7 @@ from alkyl_gym.metrics import (
     summary_columns,
 )
 from alkyl_gym.provenance import git_commit, modified_files, versions
+from alkyl_gym.util import ENV_ID
 
 #: Columns of ``leaderboard.csv`` and of the rows of ``leaderboard.json``, in order.
 ID_COLUMNS = ("policy", "scenario", "kind", "privileged", "episodes")

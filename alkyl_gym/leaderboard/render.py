@@ -10,11 +10,11 @@ import math
 from pathlib import Path
 from typing import Any
 
-from alkyl_gym._util import jsonable
 from alkyl_gym.leaderboard.across import IMPROVEMENT_OVER
 from alkyl_gym.leaderboard.policies import BOUND, CHALLENGER, PAPER, RATIO_BASE, RIVAL
 from alkyl_gym.leaderboard.record import COLUMNS, Leaderboard
 from alkyl_gym.metrics import paired_ratio
+from alkyl_gym.util import jsonable
 
 # ------------------------------------------------------------------------------ rendering
 

@@ -8,7 +8,7 @@ docs/model.md.
   stoichiometry derived from it.
 - :mod:`~alkyl_gym.physics.params`: :class:`ReactorParams` (frozen, a unit on every field) and
   its packed vector.
-- :mod:`~alkyl_gym.physics._kernels`: the compiled (numba) kernels: the right-hand side, its
+- :mod:`~alkyl_gym.physics.kernels`: the compiled (numba) kernels: the right-hand side, its
   Jacobian, the heat generation, the Rodas3 step.
 - :mod:`~alkyl_gym.physics.model`: :func:`rhs`, :func:`jacobian`, steady states, the coolant that
   holds a temperature.

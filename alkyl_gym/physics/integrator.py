@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from alkyl_gym.physics import _kernels as _k
+from alkyl_gym.physics import kernels as _k
 from alkyl_gym.physics.kinetics import N_STATES
 from alkyl_gym.physics.operating import SETPOINT
 from alkyl_gym.physics.params import N_PARAMS, ReactorParams

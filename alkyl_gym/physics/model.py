@@ -2,7 +2,7 @@
 
 All functions take a state ``x`` of shape (21,) (20 concentrations [mol/m³], then T [K]), a
 coolant temperature ``u`` [K] and a :class:`~alkyl_gym.physics.params.ReactorParams`. The heavy lifting
-is done by the compiled kernels in :mod:`alkyl_gym.physics._kernels`.
+is done by the compiled kernels in :mod:`alkyl_gym.physics.kernels`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from alkyl_gym.physics import _kernels as _k
+from alkyl_gym.physics import kernels as _k
 from alkyl_gym.physics.kinetics import N_STATES, T_INDEX
 from alkyl_gym.physics.params import DEFAULT_PARAMS, ReactorParams
 

@@ -3,7 +3,7 @@
 It is built from the reaction tables of :mod:`alkyl_gym.physics.kinetics` (the stoichiometric matrix
 ``STOICH``, the reactant table ``REACTANTS``, the acid orders ``HX_ORDER``) and the fields of a
 :class:`~alkyl_gym.physics.params.ReactorParams`, independently of the compiled kernels in
-:mod:`alkyl_gym.physics._kernels`. It has two jobs:
+:mod:`alkyl_gym.physics.kernels`. It has two jobs:
 
 - the reference "numpy rhs" of the integrator benchmark (``benchmarks/bench_integrator.py``),
   the cost that the engine's speed targets (30× per step, 100× per reactor-step at N = 256)

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from alkyl_gym._util import close_match
 from alkyl_gym.scenarios.builtin import FAMILY_SPLITS, SCENARIO_FAMILIES
 from alkyl_gym.scenarios.distributions import (
     Dist,
@@ -44,6 +43,7 @@ from alkyl_gym.scenarios.seeds import (
 )
 from alkyl_gym.scenarios.spec import FILE_SUFFIXES, Scenario
 from alkyl_gym.scenarios.uncertainty import Uncertainty
+from alkyl_gym.util import close_match
 from alkyl_gym.yaml_io import short_repr
 
 DEFAULT_SCENARIO = "nominal"

@@ -33,8 +33,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from alkyl_gym._util import did_you_mean
 from alkyl_gym.scenarios.distributions import Dist, Fixed, Uniform, as_dist, check_support
+from alkyl_gym.util import did_you_mean
 
 #: The latest time a profile may name [s] (about 30 years: past any episode, far from overflow)
 MAX_TIME = 1e9

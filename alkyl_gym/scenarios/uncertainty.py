@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from alkyl_gym._util import did_you_mean
 from alkyl_gym.physics.kinetics import N_REACTIONS
 from alkyl_gym.scenarios.distributions import ONE, ZERO, Dist, as_dist, check_support
+from alkyl_gym.util import did_you_mean
 
 #: The largest uncertainty factor and E shift [J/mol]: times a file's largest parameter
 #: (``spec.MAX_PARAM_FACTOR`` of nominal) they stay within ReactorParams' MAX_FACTOR.

@@ -14,7 +14,7 @@ import numpy as np
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv, EnvConfig
 from alkyl_gym.episode import Episode
 from alkyl_gym.evaluation import rollout
-from alkyl_gym.physics import _kernels as _k
+from alkyl_gym.physics import kernels as _k
 from alkyl_gym.physics.kinetics import N_STATES
 from alkyl_gym.scenarios import Scenario
 from baselines.registry import make_policy

@@ -43,7 +43,7 @@ T_SCALE = 10.0  # [K]
 
 def casadi_rhs(x: Any, u: Any, p: Any) -> Any:
     """dx/dt of the 21-state model as a CasADi expression (the same equations as
-    :func:`alkyl_gym._kernels.rhs_into`, from the same reaction table)."""
+    :func:`alkyl_gym.kernels.rhs_into`, from the same reaction table)."""
     import casadi as ca
 
     T = x[T_INDEX]

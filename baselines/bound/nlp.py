@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from alkyl_gym.physics import _kernels as _k
+from alkyl_gym.physics import kernels as _k
 from alkyl_gym.physics.kinetics import N_STATES, T_INDEX
 from alkyl_gym.physics.params import N_PARAMS
 from baselines.bound.episode import EpisodeData, interval_params, lag, simulate_points

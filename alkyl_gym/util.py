@@ -75,9 +75,9 @@ def pin_threads(numba_threads: int = 1, torch_threads: int | None = 1) -> None:
     with contextlib.suppress(Exception):
         import numba
 
-        from alkyl_gym.physics import _kernels
+        from alkyl_gym.physics import kernels
 
-        _kernels.prepare_parallel()  # before numba loads its OpenMP runtime
+        kernels.prepare_parallel()  # before numba loads its OpenMP runtime
         # numba.config sets NUMBA_NUM_THREADS at import (from the environment)
         most: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
         numba.set_num_threads(min(int(numba_threads), most))
