@@ -1,8 +1,14 @@
-"""The command line of ``train.py`` (the parser; :func:`agents.online.training.main` runs it)."""
+"""The command line of ``train.py``: its parser, and :func:`main`, which checks the request at
+this boundary and hands it to the trainer of the algorithm's kind (:data:`TRAINERS`, read with
+the registry, :mod:`agents.registry`)."""
 
 from __future__ import annotations
 
 import argparse
+import shlex
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from agents import registry
 from agents.env.designs import DESIGNS
@@ -10,6 +16,8 @@ from agents.online.hyperparams import (
     HYPERPARAMS_DIR,
     SCRIPT_KEYS,
     SEED_STRIDE,
+    TrainingError,
+    parse_overrides,
 )
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.scenarios import RUN_SEEDS, SCENARIO_FAMILIES
@@ -108,3 +116,106 @@ def build_parser() -> argparse.ArgumentParser:
         help="0 quiet, 1 summary, 2 SB3's log (default: %(default)s)",
     )
     return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """train.py: SIGTERM (``kill``, ``timeout``) is handled like Ctrl-C (the model is saved)."""
+    from alkyl_gym.signals import sigterm_as_interrupt
+
+    with sigterm_as_interrupt():
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    command = "python train.py " + " ".join(shlex.quote(a) for a in argv)
+    try:
+        kind = registry.get(args.algo).kind if args.algo in registry.ALGORITHMS else "online"
+        if args.dataset:
+            kind = "offline"
+        if kind != "online":
+            return TRAINERS[kind](args, command)
+        if args.teacher is not None or args.labels is not None:
+            raise TrainingError(f"--teacher and --labels are for {', '.join(DISTILL_ALGOS)}")
+        if args.resume is not None and args.init is not None:
+            raise TrainingError("--resume continues a run as it is; --init is for a new run")
+        if args.resume is not None:
+            if args.timesteps is None:
+                raise TrainingError("--resume needs --timesteps (how many more steps)")
+            from agents.online.training import resume
+
+            resume(args.resume, args.timesteps, not args.no_progress, args.verbose, command)
+        else:
+            from agents.online.training import train
+
+            train(
+                args.algo, args.scenario, args.seed, args.timesteps, args.out, args.n_envs,
+                args.history, parse_overrides(args.hyperparams), args.name,
+                not args.no_progress, args.verbose, command, design=args.design,
+                init=args.init,
+            )  # fmt: skip
+    except TrainingError as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+def _main_dagger(args: Any, command: str) -> int:
+    """train.py for DAgger: a privileged teacher labels the student's states (agents/imitation/dagger.py)."""
+    from agents.imitation.dagger import train_dagger
+
+    if args.resume is not None or args.timesteps is not None or args.init is not None:
+        raise TrainingError(
+            "--algo dagger runs until its label budget is spent: it takes --labels, not "
+            "--timesteps, --resume or --init (fine-tune the student with "
+            "`--algo ppo --init RUN` instead)"
+        )
+    hp = parse_overrides(args.hyperparams)
+    for key, value in (
+        ("teacher", args.teacher), ("labels", args.labels), ("n_envs", args.n_envs),
+        ("history", args.history), ("design", args.design),
+    ):  # fmt: skip
+        if value is not None:
+            hp[key] = value
+    train_dagger(args.scenario, args.seed, args.out, args.name, hp, args.verbose, command)
+    return 0
+
+
+def _main_offline(args: Any, command: str) -> int:
+    """train.py for an offline algorithm: learn from ``--dataset`` alone (agents/offline/learn.py)."""
+    from agents.offline.learn import OfflineError, train_offline
+
+    if (
+        args.resume is not None
+        or args.timesteps is not None
+        or args.n_envs is not None
+        or args.init is not None
+    ):
+        raise TrainingError(
+            f"--algo {args.algo} learns from --dataset: it takes no --resume, --init, --timesteps "
+            "or --n-envs (set n_updates with --hyperparams)"
+        )
+    if args.algo not in OFFLINE_ALGOS:
+        raise TrainingError(
+            f"--dataset is for the offline algorithms ({', '.join(OFFLINE_ALGOS)}), not {args.algo!r}"
+        )
+    try:
+        train_offline(
+            args.algo, args.dataset or [], args.dataset_root, args.scenario, args.seed, args.out,
+            args.name,
+            args.design, args.history, parse_overrides(args.hyperparams), args.verbose, command,
+        )  # fmt: skip
+    except OfflineError as exc:
+        raise TrainingError(str(exc)) from exc
+    return 0
+
+
+#: The trainer of each kind of algorithm (:data:`agents.registry.KINDS`); online runs go to
+#: :func:`agents.online.training.train` and ``resume`` above.
+TRAINERS: dict[str, Callable[[Any, str], int]] = {
+    "offline": _main_offline,
+    "distill": _main_dagger,
+}

@@ -2,12 +2,13 @@
 
 Each :class:`Algorithm` says what kind of learner it is (``online``: an SB3 or sb3-contrib
 algorithm trained on the env; ``offline``: learnt from Minari datasets alone; ``distill``: a
-student labelled by a teacher), where its trainer lives and what it can do. ``train.py``'s
-parser and dispatch, the policy loader, export, sweeps and the docs read this table; nothing
-else names an algorithm. Adding one is one module (its trainer) plus one :func:`register` call::
+student labelled by a teacher) and what it can do; the trainer of each kind is
+:data:`agents.cli.TRAINERS`. ``train.py``'s parser and dispatch, the policy loader, export,
+sweeps and the docs read this table; nothing else names an algorithm. Adding an SB3 one is one :func:`register` call (and its
+``hyperparams/<name>.yml``); a new kind of learner is its module plus its trainer in
+:data:`agents.cli.TRAINERS`::
 
-    register(Algorithm("a2c", "online", trainer="agents.online.training:train",
-                       sb3_class="stable_baselines3:A2C", policy="MlpPolicy"))
+    register(Algorithm("a2c", "online", sb3_class="stable_baselines3:A2C", policy="MlpPolicy"))
 
 ``recurrent_ppo`` is sb3-contrib's ``RecurrentPPO`` (rl-baselines3-zoo calls it ``ppo_lstm``):
 PPO with an LSTM before the actor's and the critic's heads. Its memory is carried from step to
@@ -35,12 +36,11 @@ KINDS = {
 
 @dataclass(frozen=True)
 class Algorithm:
-    """One algorithm: its name, kind, trainer and abilities.
+    """One algorithm: its name, kind and abilities.
 
     Attributes:
         name: what ``--algo`` and ``config.yml`` call it.
         kind: one of :data:`KINDS`.
-        trainer: ``"module:function"`` that trains it (imported only when it runs).
         sb3_class: ``"module:Class"`` of an online algorithm (loaded on first use).
         policy: its MLP policy's name (what ``hyperparams/<algo>.yml``'s ``policy`` holds).
         finetune: ``--init RUN`` can start it from a student's or a run's policy.
@@ -50,7 +50,6 @@ class Algorithm:
 
     name: str
     kind: str
-    trainer: str
     sb3_class: str | None = None
     policy: str | None = None
     finetune: bool = False
@@ -113,22 +112,18 @@ def lstm_of(policy: Any) -> Any:
     return getattr(policy, "lstm_actor", None)
 
 
-_ONLINE = "agents.online.training:train"
 for _algo in (
-    Algorithm("ppo", "online", _ONLINE, "stable_baselines3:PPO", "MlpPolicy", finetune=True,
+    Algorithm("ppo", "online", "stable_baselines3:PPO", "MlpPolicy", finetune=True,
               privileged_critic=True, summary="PPO (on-policy actor-critic)"),
-    Algorithm("recurrent_ppo", "online", _ONLINE, "sb3_contrib:RecurrentPPO", "MlpLstmPolicy",
+    Algorithm("recurrent_ppo", "online", "sb3_contrib:RecurrentPPO", "MlpLstmPolicy",
               summary="sb3-contrib's RecurrentPPO (PPO with an LSTM)"),
-    Algorithm("sac", "online", _ONLINE, "stable_baselines3:SAC", "MlpPolicy",
+    Algorithm("sac", "online", "stable_baselines3:SAC", "MlpPolicy",
               summary="SAC (off-policy, entropy-regularised)"),
-    Algorithm("td3", "online", _ONLINE, "stable_baselines3:TD3", "MlpPolicy",
+    Algorithm("td3", "online", "stable_baselines3:TD3", "MlpPolicy",
               summary="TD3 (off-policy, deterministic)"),
-    Algorithm("bc", "offline", "agents.offline.learn:train_offline",
-              summary="behaviour cloning of a dataset's actions"),
-    Algorithm("iql", "offline", "agents.offline.learn:train_offline",
-              summary="implicit Q-learning (TorchRL's loss)"),
-    Algorithm("dagger", "distill", "agents.imitation.dagger:train_dagger",
-              summary="DAgger: a teacher labels the student's states"),
+    Algorithm("bc", "offline", summary="behaviour cloning of a dataset's actions"),
+    Algorithm("iql", "offline", summary="implicit Q-learning (TorchRL's loss)"),
+    Algorithm("dagger", "distill", summary="DAgger: a teacher labels the student's states"),
 ):  # fmt: skip
     register(_algo)
 

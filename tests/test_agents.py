@@ -11,10 +11,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import agents
 import alkyl_gym
 from agents import load_policy, shipped_agents
+from agents.cli import main
 from agents.env.designs import Design
 from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.policy import AgentPolicy
-from agents.online.training import ALGOS, main
+from agents.registry import ALGOS
 from alkyl_gym.evaluation import rollout
 
 # tiny budgets: one validation at the end, on two episodes

@@ -12,10 +12,10 @@ import torch
 pytest.importorskip("casadi")
 
 from agents import load_policy
+from agents.cli import main
 from agents.env.designs import make_design
 from agents.files.policy import read_run_config
 from agents.imitation.dagger import DEFAULTS, _fit, _Part, _rollout, _student_model
-from agents.online.training import main
 from tests.test_features import assert_acts_without_privileged_info
 
 

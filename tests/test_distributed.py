@@ -261,7 +261,8 @@ def _killer(marker: str):
 
 @needs_ray
 def test_tiny_sweep_writes_its_table_resumes_a_killed_trial_and_reproduces(cluster, tmp_path):
-    from agents import sweep, training
+    from agents import cli as training
+    from agents.sweep import tune as sweep
 
     space = sweep.load_space(_write_space(tmp_path))
     marker = tmp_path / "died"
@@ -450,7 +451,8 @@ def test_bad_search_spaces_are_refused_naming_the_key(tmp_path, change, message)
 
 
 def test_the_shipped_space_loads_and_a_trial_is_a_train_py_command(tmp_path):
-    from agents import sweep, training
+    from agents import cli as training
+    from agents.sweep import tune as sweep
 
     space = sweep.load_space()
     assert space["samples"] >= 8

@@ -11,9 +11,9 @@ import pytest
 import torch
 
 from agents import load_policy
+from agents.cli import main
 from agents.files.policy import read_run_config
 from agents.imitation.finetune import ACTOR_PREFIXES, FrozenRunningMeanStd
-from agents.online.training import main
 
 #: Two families, so the mixture paths are exercised; cheap teacher and design.
 SCENARIO = "nominal,load"

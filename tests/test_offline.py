@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-from agents import datasets as D
 from agents import load_policy
 from agents.env.designs import make_design
+from agents.offline import datasets as D
 from agents.offline.learn import OfflineError, episode_features, train_offline
 from agents.offline.policy import ACTOR_FILE, read_actor
 from alkyl_gym.env import AlkylationEnv, PlantBatch
@@ -132,8 +132,8 @@ def test_no_env_steps_in_training(
 
 
 def test_train_py_end_to_end(root: Path, tmp_path: Path) -> None:
+    from agents.cli import main
     from agents.files.export import ship
-    from agents.online.training import main
 
     out = tmp_path / "runs"
     rc = main([

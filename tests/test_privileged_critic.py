@@ -12,6 +12,7 @@ import torch as th
 from stable_baselines3 import PPO
 
 from agents import load_policy
+from agents.cli import main
 from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.policy import read_run_config
 from agents.files.safe_io import ObsNormalizer, read_spec
@@ -22,7 +23,6 @@ from agents.imitation.privileged import (
     PrivilegedSignals,
     actor_only,
 )
-from agents.online.training import main
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.physics.params import DEFAULT_PARAMS
 from tests.test_features import assert_acts_without_privileged_info

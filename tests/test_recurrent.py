@@ -12,10 +12,10 @@ import pytest
 from stable_baselines3.common.vec_env import VecNormalize
 
 from agents import load_policy
+from agents.cli import main
 from agents.env.callbacks import episode_costs, validation_seeds
 from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.policy import read_run_config
-from agents.online.training import main
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.evaluation import rollout
 from tests.test_features import assert_acts_without_privileged_info
