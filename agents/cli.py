@@ -17,6 +17,7 @@ from agents.online.hyperparams import (
     SCRIPT_KEYS,
     SEED_STRIDE,
     TrainingError,
+    check_scenario,
     parse_overrides,
 )
 from alkyl_gym import ENV_ID, yaml_io
@@ -134,6 +135,9 @@ def _main(argv: Sequence[str] | None = None) -> int:
         kind = registry.get(args.algo).kind if args.algo in registry.ALGORITHMS else "online"
         if args.dataset:
             kind = "offline"
+        if kind in ("online", "distill"):
+            # the mixture is parsed once, here, and passed down as a typed value
+            args.scenario = check_scenario(args.scenario)
         if kind != "online":
             return TRAINERS[kind](args, command)
         if args.teacher is not None or args.labels is not None:

@@ -303,7 +303,7 @@ def test_help_shows_the_defaults(capsys):
 
 
 def test_hyperparameters_read_yaml_1_2_floats():
-    from agents.online.training import parse_overrides
+    from agents.online.hyperparams import parse_overrides
 
     hp = parse_overrides(["learning_rate=8e-4", "gamma=9.8e-1", "batch_size=64", "lr2=lin_1e-3"])
     assert hp == {"learning_rate": 8e-4, "gamma": 0.98, "batch_size": 64, "lr2": "lin_1e-3"}

@@ -323,3 +323,77 @@ def test_the_library_tests_load_no_application(tmp_path: Path) -> None:
     loaded = json.loads(record.read_text())
     assert not sorted(m for m in loaded if m.split(".")[0] in _NOT_LIBRARY)
     assert "alkyl_gym.physics.model" in loaded  # the probe saw the tests' own imports
+
+
+def _documented_agents_tree(text: str) -> set[str]:
+    """The module paths of docs/architecture.md's block of the agents' tree."""
+    block = re.search(r"<!-- the agents' modules;[^>]*-->\s*```text\n(.*?)```", text, re.S)
+    assert block, "docs/architecture.md has lost the agents' tree"
+    paths, folders = set(), ["agents"]
+    for line in block.group(1).splitlines()[1:]:
+        depth = (len(line) - len(line.lstrip())) // 2
+        name = line.split()[0]
+        folders = folders[:depth]
+        if name.endswith("/"):
+            folders.append(name.rstrip("/"))
+        else:
+            paths.add("/".join([*folders, name]))
+    return paths
+
+
+def test_the_agents_tree_in_the_docs_is_the_files() -> None:
+    """Every module of agents/ is drawn in docs/architecture.md, where it is, and nothing else."""
+    documented = _documented_agents_tree((ROOT / "docs" / "architecture.md").read_text())
+    on_disk = {p.relative_to(ROOT).as_posix() for p in (ROOT / "agents").rglob("*.py")}
+    on_disk -= {p for p in on_disk if p.endswith("__init__.py") and p != "agents/__init__.py"}
+    assert documented == on_disk, (
+        f"not drawn: {sorted(on_disk - documented)}; drawn but gone: {sorted(documented - on_disk)}"
+    )
+
+
+#: The longest module this repository allows itself (tests/ aside).
+MAX_MODULE_LINES = 500
+
+
+def test_no_module_is_over_the_line_limit() -> None:
+    long = {
+        f"{path.relative_to(ROOT)}: {n} lines"
+        for path in _modules().values()
+        if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES
+    }
+    assert not long, f"over {MAX_MODULE_LINES} lines: {sorted(long)}"
+
+
+def _private_imports(path: Path, name: str) -> list[str]:
+    """``from x import _name`` from another module, and a private module (``a._b``) imported
+    from outside its own top-level package."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if not isinstance(node, ast.ImportFrom) or node.level or not node.module:
+            continue
+        if node.module.split(".")[0] not in (LIBRARY, *APPLICATIONS, *TOOLS, "evaluate", "train"):
+            continue
+        own = node.module.split(".")[0] == name.split(".")[0]
+        private_module = any(
+            p.startswith("_") and not p.startswith("__") for p in node.module.split(".")
+        )
+        if private_module and not own:
+            found.append(f"{name}:{node.lineno}: imports the private module {node.module}")
+        for alias in node.names:
+            if alias.name.startswith("_") and not alias.name.startswith("__"):
+                found.append(f"{name}:{node.lineno}: from {node.module} import {alias.name}")
+    return found
+
+
+def test_no_private_name_is_imported_across_modules() -> None:
+    found = [f for name, path in _modules().items() for f in _private_imports(path, name)]
+    assert not found, "\n".join(found)
+
+
+def test_the_private_import_check_can_fail(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.py"
+    bad.write_text("from agents.files.runs import _secret\nfrom alkyl_gym._util import x\n")
+    assert len(_private_imports(bad, "agents.bad")) == 2
+    assert _private_imports(bad, "alkyl_gym.bad") == [
+        "alkyl_gym.bad:1: from agents.files.runs import _secret"
+    ]

@@ -18,7 +18,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.env.designs import Design, make_design
-from agents.env.vec_env import split_scenarios
+from agents.env.mixture import Mixture, split_scenarios
 from agents.files.policy import BEST_DIR, MODEL_FILE, VECNORMALIZE_FILE, AgentPolicy
 from agents.files.safe_io import ObsNormalizer, write_safe
 from agents.imitation.privileged import deployable, deployable_model
@@ -81,7 +81,7 @@ class ValidationCallback(BaseCallback):
     def __init__(
         self,
         run: Path,
-        scenario: str,
+        scenario: Mixture | str,
         hp: dict[str, Any],
         best: float = np.inf,
         design: Design | None = None,

@@ -29,17 +29,9 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from agents.env.designs import Design, make_design
+from agents.env.mixture import split_scenarios
 from agents.imitation.privileged import SIGNALS, PrivilegedSignals
 from alkyl_gym.env import AlkylationVectorEnv
-
-
-def split_scenarios(scenario: Any) -> list[Any]:
-    """``"nominal,load"`` or a list -> the scenarios of a mixture; anything else -> ``[scenario]``."""
-    if isinstance(scenario, str) and "," in scenario:
-        return [s.strip() for s in scenario.split(",") if s.strip()]
-    if isinstance(scenario, (list, tuple)):
-        return list(scenario)
-    return [scenario]
 
 
 class AlkylationSB3VecEnv(VecEnv):

@@ -44,7 +44,8 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.env.callbacks import ValidationCallback, save_model
 from agents.env.designs import Design, make_design
-from agents.env.vec_env import AlkylationSB3VecEnv, split_scenarios
+from agents.env.mixture import split_scenarios
+from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.runs import append_command, new_run_folder, run_config, write_config
 from agents.offline.learn import design_action
 from agents.online.hyperparams import (

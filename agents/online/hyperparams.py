@@ -17,7 +17,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 from agents import registry
 from agents.env.designs import DESIGNS
-from agents.env.vec_env import split_scenarios
+from agents.env.mixture import Mixture
 from agents.registry import check_algo as _check_algo
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.scenarios import RUN_SEED_STRIDE, RUN_SEEDS, resolve_scenario, seed_block
@@ -224,15 +224,23 @@ def check_run_seed(seed: Any) -> None:
         )
 
 
-def check_scenario(scenario: str) -> None:
-    parts = split_scenarios(scenario)
-    if not parts:
-        raise TrainingError(f"no scenario in {scenario!r}")
-    for part in parts:
+def check_scenario(scenario: Any) -> Mixture:
+    """``scenario`` parsed into a :class:`~agents.env.mixture.Mixture` whose every part the
+    train split resolves (a family, a scenario file, a Scenario).
+
+    Raises:
+        TrainingError: an empty mixture, or the part that does not resolve, as one line.
+    """
+    try:
+        mixture = Mixture.parse(scenario)
+    except ValueError as exc:
+        raise TrainingError(str(exc)) from exc
+    for part in mixture:
         try:
             resolve_scenario(part, "train")
         except (ValueError, FileNotFoundError, TypeError) as exc:
             raise TrainingError(str(exc)) from exc
+    return mixture
 
 
 def _schedule(value: Any) -> Any:

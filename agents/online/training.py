@@ -35,7 +35,8 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from agents import registry
 from agents.env.callbacks import ValidationCallback, save_model
 from agents.env.designs import Design
-from agents.env.vec_env import AlkylationSB3VecEnv, split_scenarios
+from agents.env.mixture import Mixture, split_scenarios
+from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
 from agents.files.runs import (
     REPLAY_BUFFER_FILE,
@@ -81,7 +82,7 @@ __all__ = [
 BALANCE_SEED_START, BALANCE_EPISODES = seed_block("reward_balance").start, 16
 
 
-def reward_scales(scenario: str, hp: dict[str, Any]) -> list[float] | None:
+def reward_scales(scenario: Mixture, hp: dict[str, Any]) -> list[float] | None:
     """One ``reward_scale`` per family of the mixture when ``hp["reward_balance"]`` is set.
 
     Each family's reward is divided by the tuned observer-PI's mean episode ISEC on that family
@@ -102,7 +103,7 @@ def reward_scales(scenario: str, hp: dict[str, Any]) -> list[float] | None:
     return [base * c / float(np.mean(costs)) for c in costs]
 
 
-def make_vec_env(scenario: str, hp: dict[str, Any]) -> VecNormalize | VecMonitor:
+def make_vec_env(scenario: Mixture, hp: dict[str, Any]) -> VecNormalize | VecMonitor:
     env: Any = VecMonitor(
         AlkylationSB3VecEnv(
             int(hp["n_envs"]), scenario, split="train", design=design_spec(hp),
@@ -122,7 +123,7 @@ def make_vec_env(scenario: str, hp: dict[str, Any]) -> VecNormalize | VecMonitor
 
 def train(
     algo: str,
-    scenario: str = "nominal",
+    scenario: str | Mixture = "nominal",
     seed: int = 0,
     timesteps: int | None = None,
     out: str | Path = "runs",
@@ -148,7 +149,7 @@ def train(
     ``design`` hyperparameter, with its settings in ``design_kwargs``).
     """
     check_algo(algo)
-    check_scenario(scenario)
+    scenario = check_scenario(scenario)  # a Mixture: parsed once, here or at the CLI
     overrides = dict(hyperparams or {})
     for key, value in (
         ("n_timesteps", timesteps), ("n_envs", n_envs), ("history", history), ("design", design),
@@ -160,7 +161,7 @@ def train(
     check_hyperparams(hp)
     check_privileged_critic(algo, hp)
     check_run_seed(seed)
-    label = "-".join(Path(str(sc)).stem for sc in split_scenarios(scenario))
+    label = scenario.label
     run_name = name or f"{algo}_{label}_s{seed}"
     if Path(run_name).name != run_name or run_name in ("", ".", ".."):
         raise TrainingError(f"`--name` must be a folder name without '/', got {run_name!r}")
@@ -180,7 +181,7 @@ def train(
             raise
     run = new_run_folder(Path(out), run_name)
     config = run_config(
-        run, algo, scenario, seed, int(hp["eval_episodes"]), command,
+        run, algo, str(scenario), seed, int(hp["eval_episodes"]), command,
         training_seeds=f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + int(hp['n_envs']) - 1} (one per sub-env)",
         history=int(hp["history"]),
         design=_design_record(env),
@@ -254,14 +255,14 @@ def resume(
     hp["n_timesteps"] = timesteps
     check_hyperparams(hp)
     algo, seed = config["algo"], int(config["seed"])
-    env, model = _setup(algo, seed, config["scenario"], hp, run)
+    env, model = _setup(algo, seed, check_scenario(config["scenario"]), hp, run)
     append_command(run, command)
     config.setdefault("resumes", []).append({"command": command or "", "timesteps": int(timesteps)})
     return _learn(run, config, hp, env, model, False, progress_bar, verbose, callbacks)
 
 
 def _setup(
-    algo: str, seed: int, scenario: str, hp: dict[str, Any], resume: Path | None = None
+    algo: str, seed: int, scenario: Mixture, hp: dict[str, Any], resume: Path | None = None
 ) -> tuple[VecNormalize | VecMonitor, BaseAlgorithm]:
     """The training env and the model (new, or loaded from the run ``resume``); writes nothing.
 
@@ -321,7 +322,7 @@ def _learn(
     verbose: int,
     extra_callbacks: Sequence[BaseCallback] | None = None,
 ) -> Path:
-    scenario = config["scenario"]
+    scenario = check_scenario(config["scenario"])
     formats = ["csv", "tensorboard"] if _has_tensorboard() else ["csv"]
     if verbose >= 2:
         formats.append("stdout")
