@@ -92,7 +92,7 @@ def validation_seeds_record(episodes: int) -> str:
 def run_config(
     run: Path,
     algo: str,
-    scenario: str,
+    scenario: Any,
     seed: int,
     validation_episodes: int,
     command: str | None,
@@ -106,7 +106,7 @@ def run_config(
         "name": run.name,
         "algo": algo,
         "env_id": ENV_ID,
-        "scenario": scenario,
+        "scenario": str(scenario),  # a Mixture as its text (nominal,load)
         "split": "train",
         "seed": int(seed),
     }
