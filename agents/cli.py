@@ -151,14 +151,11 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
             resume(args.resume, args.timesteps, not args.no_progress, args.verbose, command)
         else:
+            from agents.online.request import TrainRequest
             from agents.online.training import train
 
-            train(
-                args.algo, args.scenario, args.seed, args.timesteps, args.out, args.n_envs,
-                args.history, parse_overrides(args.hyperparams), args.name,
-                not args.no_progress, args.verbose, command, design=args.design,
-                init=args.init,
-            )  # fmt: skip
+            request = TrainRequest.from_args(args, parse_overrides(args.hyperparams), command)
+            train(request, progress_bar=not args.no_progress, verbose=args.verbose)
     except TrainingError as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
         return 2

@@ -91,15 +91,16 @@ RUNS["ppo_residual"] = {
 def fingerprint(algo: str, out: Path, seed: int = SEED) -> dict[str, Any]:
     """Train ``algo``'s tiny run (seed ``seed``) in ``out`` and return its numbers."""
     from agents.files.policy import load_policy
-    from agents.online.training import train
+    from agents.online.training import TrainRequest, train
     from alkyl_gym.evaluation import rollout
 
     spec = RUNS[algo]
     hp = {**spec["hyperparams"], "torch_threads": 1, "numba_threads": 1}
-    run = train(
+    request = TrainRequest(
         spec.get("algo", algo), SCENARIO, seed=seed, timesteps=spec["n_timesteps"], out=out,
-        hyperparams=hp, progress_bar=False, verbose=0,
+        hyperparams=hp,
     )  # fmt: skip
+    run = train(request, progress_bar=False, verbose=0)
     rows = list(csv.DictReader((run / "logs" / "validation.csv").open()))
     policy = load_policy(run)
     coolant = rollout(policy, SCENARIO, "train", [ROLLOUT_SEED]).traces["coolant"][0, :N_ACTIONS]

@@ -61,12 +61,14 @@ from agents.online.hyperparams import (
     design_spec,
     load_hyperparams,
 )
+from agents.online.request import LEGACY_ARGS, RUN_OPTIONS, TrainRequest
 from agents.registry import ALGOS
 from alkyl_gym.scenarios import seed_block
 from alkyl_gym.util import jsonable, pin_threads
 
 __all__ = [
     "ALGOS",
+    "TrainRequest",
     "TrainingError",
     "ValidationCallback",
     "export",
@@ -122,40 +124,36 @@ def make_vec_env(scenario: Mixture, hp: dict[str, Any]) -> VecNormalize | VecMon
 
 
 def train(
-    algo: str,
-    scenario: str | Mixture = "nominal",
-    seed: int = 0,
-    timesteps: int | None = None,
-    out: str | Path = "runs",
-    n_envs: int | None = None,
-    history: int | None = None,
-    hyperparams: dict[str, Any] | None = None,
-    name: str | None = None,
+    request: TrainRequest | str,
+    *legacy: Any,
     progress_bar: bool = True,
     verbose: int = 1,
-    command: str | None = None,
     callbacks: Sequence[BaseCallback] | None = None,
-    design: str | None = None,
-    init: str | Path | None = None,
+    **legacy_kw: Any,
 ) -> Path:
-    """Train ``algo`` on ``scenario`` (train split) and write a run folder; returns its path.
+    """Train the run that ``request`` describes (train split) and write its folder; returns it.
 
-    ``init`` names a run whose policy the model starts from (PPO only: a DAgger student or a
+    ``request.init`` names a run whose policy the model starts from (PPO: a DAgger student or a
     PPO run, :mod:`agents.imitation.finetune`); its design and history are the run's.
 
     ``callbacks`` are further SB3 callbacks, run after the validation callback (which is
     ``callbacks[0]`` of the list SB3 sees: its ``last_score`` and ``n_validations`` say how
-    validation stands). ``design`` names the agent's design (:mod:`agents.env.designs`; also the
-    ``design`` hyperparameter, with its settings in ``design_kwargs``).
+    validation stands). The design (``request.design``, :mod:`agents.env.designs`) is also the
+    ``design`` hyperparameter, with its settings in ``design_kwargs``.
+
+    The former call ``train(algo, scenario, seed, ...)`` still works, with a warning.
     """
+    if isinstance(request, str):
+        request, options = _legacy_request(request, legacy, legacy_kw)
+        progress_bar = options.get("progress_bar", progress_bar)
+        verbose = options.get("verbose", verbose)
+        callbacks = options.get("callbacks", callbacks)
+    algo, seed, out, name, init, command = (
+        request.algo, request.seed, request.out, request.name, request.init, request.command,
+    )  # fmt: skip
     check_algo(algo)
-    scenario = check_scenario(scenario)  # a Mixture: parsed once, here or at the CLI
-    overrides = dict(hyperparams or {})
-    for key, value in (
-        ("n_timesteps", timesteps), ("n_envs", n_envs), ("history", history), ("design", design),
-    ):  # fmt: skip
-        if value is not None:
-            overrides[key] = value
+    scenario = check_scenario(request.scenario)  # a Mixture: parsed once, here or at the CLI
+    overrides = request.overrides()
     student = _init_overrides(algo, init, overrides)
     hp = load_hyperparams(algo, overrides)
     check_hyperparams(hp)
@@ -196,6 +194,29 @@ def train(
     write_config(run, config)
     append_command(run, command)
     return _learn(run, config, hp, env, model, True, progress_bar, verbose, callbacks)
+
+
+def _legacy_request(
+    algo: str, args: tuple[Any, ...], kwargs: dict[str, Any]
+) -> tuple[TrainRequest, dict[str, Any]]:
+    """``train(algo, scenario, seed, ...)`` of the flat layout as a request and run options."""
+    import warnings
+
+    warnings.warn(
+        "train(algo, scenario, ...) takes one TrainRequest now: "
+        "train(TrainRequest(algo, scenario, ...), progress_bar=..., verbose=...)",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    if len(args) > len(LEGACY_ARGS):
+        raise TypeError(f"train() takes at most {len(LEGACY_ARGS) + 1} positional arguments")
+    values = {**dict(zip(LEGACY_ARGS, args)), **kwargs}
+    unknown = set(values) - set(LEGACY_ARGS)
+    if unknown:
+        raise TypeError(f"train() got unexpected arguments {sorted(unknown)}")
+    options = {k: values.pop(k) for k in RUN_OPTIONS if k in values}
+    values["hyperparams"] = dict(values.get("hyperparams") or {})
+    return TrainRequest(algo, **values), options
 
 
 def _init_overrides(algo: str, init: str | Path | None, overrides: dict[str, Any]) -> dict | None:

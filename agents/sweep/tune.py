@@ -56,6 +56,7 @@ from agents.online.hyperparams import (
     best_key,
     parse_overrides,
 )
+from agents.online.request import TrainRequest
 from agents.online.training import resume, train
 from agents.sweep.report import (
     COLUMNS,
@@ -188,11 +189,12 @@ def run_trial(
         if run.exists():  # an attempt of this trial that died before its first checkpoint
             shutil.rmtree(run)
         args = build_parser().parse_args(argv)
+        request = TrainRequest.from_args(
+            args, parse_overrides(args.hyperparams), command_line(argv)
+        )
         train(
-            args.algo, args.scenario, args.seed, args.timesteps, args.out, args.n_envs,
-            args.history, parse_overrides(args.hyperparams), args.name,
-            not args.no_progress, args.verbose, command_line(argv),
-            callbacks=[TuneReport(run), *extra], design=args.design,
+            request, progress_bar=not args.no_progress, verbose=args.verbose,
+            callbacks=[TuneReport(run), *extra],
         )  # fmt: skip
         return
     with checkpoint.as_directory() as folder:
