@@ -3,16 +3,16 @@
 A profile adds an *offset* to one target. Temperatures take offsets in kelvin; feeds, flow and acid
 take relative offsets (0.1 means +10 % of the scenario's base value):
 
-=========== ============================ =========================
-target      what                         offset
-=========== ============================ =========================
-``T_in``    feed temperature             additive [K]
-``x12_in``  propylene feed               relative [-]
-``x_h``     isobutane (hydrocarbon)      relative [-]
-``theta``   inverse residence time       relative [-]
-``HX``      acid strength [HX]           relative [-]
-``setpoint`` T_ref                       additive [K]
-=========== ============================ =========================
+============ ============================ =========================
+target       what                         offset
+============ ============================ =========================
+``T_in``     feed temperature             additive [K]
+``x12_in``   propylene feed               relative [-]
+``x_h``      isobutane (hydrocarbon)      relative [-]
+``theta``    inverse residence time       relative [-]
+``HX``       acid strength [HX]           relative [-]
+``setpoint`` T_ref                        additive [K]
+============ ============================ =========================
 
 Several profiles on one target add their offsets. Time is discretised by zero-order hold on the
 control grid: interval ``k`` covers ``[k dt, (k+1) dt)`` and holds the value at its start,
