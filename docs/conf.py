@@ -29,7 +29,7 @@ import alkyl_gym  # noqa: E402
 
 project = "alkyl_gym"
 author = "the alkyl_gym authors"
-copyright = "the alkyl_gym authors"  # noqa: A001  (Sphinx's name)
+copyright = "the alkyl_gym authors"
 release = alkyl_gym.__version__
 version = release
 
@@ -80,11 +80,9 @@ html_theme = "furo"
 html_title = f"alkyl_gym {release}"
 html_static_path = ["_static"]
 html_css_files = ["custom.css"]
-pygments_style = "sphinx"
-pygments_dark_style = "monokai"
 
 
-def _markdown_docstring(app, what, name, obj, options, lines) -> None:  # noqa: ANN001
+def _markdown_docstring(app, what, name, obj, options, lines) -> None:
     """A docstring written in Gymnasium's Markdown sections (the env's) is a page of its own,
     made from it (``env.md``); in the reST of the API reference it points there."""
     if any(line.startswith("## ") for line in lines):
@@ -96,12 +94,12 @@ def _markdown_docstring(app, what, name, obj, options, lines) -> None:  # noqa: 
 _ABSOLUTE = re.compile(r"(?<![\w`\\|])\|(?=[^\s|])([^|\n`]*?[^\s|\\])\|(?![\w`|])")
 
 
-def _absolute_values(app, what, name, obj, options, lines) -> None:  # noqa: ANN001
+def _absolute_values(app, what, name, obj, options, lines) -> None:
     for i, line in enumerate(lines):
         if not line.lstrip().startswith(("|", "+")):
             lines[i] = _ABSOLUTE.sub(r"\\|\1\\|", line)
 
 
-def setup(app) -> None:  # noqa: ANN001
+def setup(app) -> None:
     app.connect("autodoc-process-docstring", _markdown_docstring)
     app.connect("autodoc-process-docstring", _absolute_values)

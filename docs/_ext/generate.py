@@ -22,12 +22,10 @@ import dataclasses
 import inspect
 import io
 import json
-import math
 import re
 import sys
 import textwrap
 import tokenize
-import typing
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from types import ModuleType
@@ -184,7 +182,11 @@ _OPS = {"ge": "≥", "gt": ">", "le": "≤", "lt": "<"}
 def _loop_of(node: ast.AST, var: str, parents: dict[ast.AST, ast.AST]) -> ast.For | None:
     while node in parents:
         node = parents[node]
-        if isinstance(node, ast.For) and isinstance(node.target, ast.Name) and node.target.id == var:
+        if (
+            isinstance(node, ast.For)
+            and isinstance(node.target, ast.Name)
+            and node.target.id == var
+        ):
             return node
         if isinstance(node, ast.For) and isinstance(node.target, ast.Tuple):
             if any(isinstance(e, ast.Name) and e.id == var for e in node.target.elts):
@@ -194,7 +196,11 @@ def _loop_of(node: ast.AST, var: str, parents: dict[ast.AST, ast.AST]) -> ast.Fo
 
 def _checked_fields(arg: ast.AST, parents: dict[ast.AST, ast.AST], path: ast.AST) -> list[str]:
     """The field(s) a ``check_support(path, dist, ...)`` call checks, from its ``dist``."""
-    if isinstance(arg, ast.Attribute) and isinstance(arg.value, ast.Name) and arg.value.id == "self":
+    if (
+        isinstance(arg, ast.Attribute)
+        and isinstance(arg.value, ast.Name)
+        and arg.value.id == "self"
+    ):
         return [arg.attr]
     if isinstance(arg, ast.Call) and getattr(arg.func, "id", None) == "getattr":
         var = arg.args[1]
@@ -205,7 +211,9 @@ def _checked_fields(arg: ast.AST, parents: dict[ast.AST, ast.AST], path: ast.AST
         return [
             n.attr
             for n in ast.walk(loop.iter)
-            if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == "self"
+            if isinstance(n, ast.Attribute)
+            and isinstance(n.value, ast.Name)
+            and n.value.id == "self"
         ]
     if isinstance(path, ast.Constant) and isinstance(path.value, str):
         return [path.value]
@@ -225,7 +233,9 @@ def checked_limits(func: Callable[..., Any]) -> dict[str, list[str]]:
             continue
         bounds = []
         for kw in call.keywords:
-            value = eval(compile(ast.Expression(kw.value), "<limit>", "eval"), namespace)  # noqa: S307  (the code's own constant expressions)
+            # the bound as the validator writes it (a constant, an index of one, a negation),
+            # evaluated among the names of its own module: the code's value, never a copy
+            value = eval(compile(ast.Expression(kw.value), "<limit>", "eval"), namespace)
             if kw.arg == "integer":
                 if value:
                     bounds.append("integer")
@@ -309,10 +319,10 @@ def env_page() -> str:
 
     out.append("\n## The default env, as made\n")
     e = gym.make(alkyl_gym.ENV_ID)
-    obs, info = e.reset(seed=0)
+    _, info = e.reset(seed=0)
     _, _, _, _, step_info = e.step(e.action_space.sample())
     out.append(
-        "`gymnasium.make(\"Alkylation-v1\")` at this build:\n\n"
+        '`gymnasium.make("Alkylation-v1")` at this build:\n\n'
         f"- action space: `{e.action_space}`\n"
         f"- observation space: `{e.observation_space}`\n"
         f"- episode: {e.unwrapped.config.n_steps} steps of {e.unwrapped.config.dt:g} s\n"
@@ -334,9 +344,7 @@ def scenario_reference() -> str:
     attrs = _attributes(sc.__doc__)
     limits = checked_limits(sc.__post_init__)
     # the checks that are not distribution bounds, with the constants they use
-    limits.setdefault("name", []).append(
-        f"1–{spec.MAX_NAME_LENGTH} printable characters, no `/`"
-    )
+    limits.setdefault("name", []).append(f"1–{spec.MAX_NAME_LENGTH} printable characters, no `/`")
     limits.setdefault("description", []).append(
         f"at most {spec.MAX_DESCRIPTION_LENGTH} printable characters"
     )
@@ -367,9 +375,19 @@ def scenario_reference() -> str:
     out.append(_rst(distributions.__doc__, skip_summary=True) + "\n")
     rows = [["number", "`0.1`", inspect.cleandoc(distributions.Fixed.__doc__ or "")]]
     for kind, cls in distributions._KINDS.items():
-        rows.append([f"`{kind}`", f"`{{{kind}: [low, high]}}`", inspect.cleandoc(cls.__doc__ or "")])
-    rows.append(["`mixture`", "`{mixture: [dist, ...]}`", inspect.cleandoc(distributions.Mixture.__doc__ or "")])
-    out.append(_table(["form", "written", "meaning"], [[a, b, _roles_to_myst(c)] for a, b, c in rows]))
+        rows.append(
+            [f"`{kind}`", f"`{{{kind}: [low, high]}}`", inspect.cleandoc(cls.__doc__ or "")]
+        )
+    rows.append(
+        [
+            "`mixture`",
+            "`{mixture: [dist, ...]}`",
+            inspect.cleandoc(distributions.Mixture.__doc__ or ""),
+        ]
+    )
+    out.append(
+        _table(["form", "written", "meaning"], [[a, b, _roles_to_myst(c)] for a, b, c in rows])
+    )
 
     out.append("\n## Profiles\n\n")
     out.append(_rst(profiles.__doc__, skip_summary=True) + "\n")
@@ -386,7 +404,9 @@ def scenario_reference() -> str:
                 continue
             bounds = list(lim.get(f.name, []))
             if f.name in ("amplitude", "bound"):
-                bounds.append(f"on {relative}: > −1 (a relative offset keeps its parameter positive)")
+                bounds.append(
+                    f"on {relative}: > −1 (a relative offset keeps its parameter positive)"
+                )
             rows.append(
                 [f"`{f.name}`", _type(f), units.get(f.name, "–" if f.type == "bool" else "as the target"), "; ".join(bounds) or "–", _default(f)]
             )  # fmt: skip
@@ -432,14 +452,12 @@ def load_leaderboard() -> Any:
 
 def _drop_empty_columns(table: list[str]) -> list[str]:
     """A Markdown table without the columns that hold no value (``–``) in any row."""
-    cells = [line.strip().strip("|").split(" | ") for line in table]
+    cells = [[c.strip() for c in line.strip().strip("|").split("|")] for line in table]
     width = len(cells[0])
-    keep = [
-        j for j in range(width)
-        if any(len(r) == width and r[j].strip() not in ("–", "") for r in cells[2:])
-    ]  # fmt: skip
-    return ["| " + " | ".join(r[j] for j in keep) + " |" if len(r) == width else line
-            for r, line in zip(cells, table)]  # fmt: skip
+    if any(len(r) != width for r in cells):
+        return table  # a cell with a pipe of its own: leave the table as it is
+    keep = [j for j in range(width) if any(r[j] not in ("–", "") for r in cells[2:])]
+    return ["| " + " | ".join(r[j] for j in keep) + " |" for r in cells]
 
 
 def _sections(markdown: str) -> dict[str, str]:
@@ -475,6 +493,35 @@ def best_agent(lb: Any, family: str) -> str | None:
     """The agent with the lowest mean ISEC on ``family`` (the leaderboard's "best agent")."""
     agents = [r for r in lb.rows if r["scenario"] == family and r["kind"] == "agent"]
     return min(agents, key=lambda r: r["isec_mean"])["policy"] if agents else None
+
+
+def readme_table(lb: Any) -> str:
+    """The README's one summary table: per family the best agent against the observer-PI
+    (the "Who wins" verdict) and against ``nmpc@family`` on the NMPC's seeds (the head-to-head),
+    from the shipped leaderboard. ``tests/test_docs.py`` checks that the README holds it."""
+    from alkyl_gym.leaderboard.render import to_markdown
+
+    sections = _sections(to_markdown(lb))
+    who = [line for line in sections["Who wins"].splitlines() if line.startswith("|")][2:]
+    cells = {c[0]: c for c in ([x.strip() for x in line.strip("|").split("|")] for line in who)}
+    rival = {h["scenario"]: h for h in lb.head_to_head}
+    rows = []
+    for fam in lb.meta["scenarios"]:
+        if fam not in cells:
+            continue
+        c = cells[fam]
+        h = rival.get(fam)
+        versus = "–"
+        if h is not None:
+            r = h["ratio"]
+            versus = f"{r['value']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]: **{h['verdict']}**"
+        rows.append([fam, f"`{c[1]}`", c[3], c[4], versus, c[6]])
+    first = lb.head_to_head[0] if lb.head_to_head else {"rival": "nmpc@family", "episodes": "its"}
+    return _table(
+        ["family", "best agent", "× observer_pi", "verdict",
+         f"× {first['rival']} ({first['episodes']} seeds)", "headroom closed"],
+        rows,
+    )  # fmt: skip
 
 
 #: The sections of ``leaderboard.md`` that the leaderboard page shows, in order; the per-family
@@ -534,13 +581,21 @@ def family_page(name: str, lb: Any | None) -> str:
             "The family's rows of the [shipped leaderboard](../results.md) "
             "(how to read them: [The leaderboard](../leaderboard.md)):\n\n"
         )
-        out.append(leaderboard_pages(lb)[f"leaderboard_{name}.md"] + "\n")
+        table = leaderboard_pages(lb)[f"leaderboard_{name}.md"]
+        # the section opens with the family's description, which heads this page already
+        out.append(table[table.index("|") :] + "\n")
     for split in ("train", "test"):
-        text = yaml.safe_dump(splits[split].to_dict(), sort_keys=False, allow_unicode=True)
+        text = yaml.safe_dump(
+            splits[split].to_dict(),
+            sort_keys=False,
+            allow_unicode=True,
+            default_flow_style=None,
+            width=96,
+        )
         out.append(f"## The {split} split\n\n```yaml\n{text.rstrip()}\n```\n\n")
     out.append(
-        "Either split is `gymnasium.make(\"Alkylation-v1\", scenario="
-        f"\"{name}\", split=\"test\")` (or `split=\"train\"`); the fields are those of the "
+        'Either split is `gymnasium.make("Alkylation-v1", scenario='
+        f'"{name}", split="test")` (or `split="train"`); the fields are those of the '
         "[scenario-file reference](../scenario_reference.md).\n"
     )
     return "".join(out)
@@ -609,6 +664,11 @@ def generate_all() -> None:
         p.unlink()
 
 
+if __name__ == "__main__":  # python docs/_ext/generate.py: the README's table, to paste
+    sys.path.insert(0, str(ROOT))
+    print(readme_table(load_leaderboard()), end="")
+
+
 def _builder_inited(app: Any) -> None:
     generate_all()
 
@@ -616,4 +676,3 @@ def _builder_inited(app: Any) -> None:
 def setup(app: Any) -> dict[str, Any]:
     app.connect("builder-inited", _builder_inited)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
-
