@@ -70,6 +70,7 @@ nb_merge_streams = True
 # --- autodoc ----------------------------------------------------------------------------------
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
+autodoc_preserve_defaults = True  # ReactorParams(A=A_SI), not its 17 numbers
 autodoc_inherit_docstrings = False  # Gymnasium's own docstrings are not this site's to check
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
@@ -94,10 +95,15 @@ def _markdown_docstring(app, what, name, obj, options, lines) -> None:
 _ABSOLUTE = re.compile(r"(?<![\w`\\|])\|(?=[^\s|])([^|\n`]*?[^\s|\\])\|(?![\w`|])")
 
 
+_LITERAL = re.compile(r"(``.+?``)")
+
+
 def _absolute_values(app, what, name, obj, options, lines) -> None:
     for i, line in enumerate(lines):
         if not line.lstrip().startswith(("|", "+")):
-            lines[i] = _ABSOLUTE.sub(r"\\|\1\\|", line)
+            parts = _LITERAL.split(line)  # inline literals (the odd parts) keep their pipes
+            parts[::2] = [_ABSOLUTE.sub(r"\\|\1\\|", p) for p in parts[::2]]
+            lines[i] = "".join(parts)
 
 
 def setup(app) -> None:
