@@ -259,6 +259,10 @@ def _default(f: dataclasses.Field[Any]) -> str:
         value = value.to_dict()
     if value == () or value == {}:
         return "none"
+    if isinstance(value, (dict, list)):  # as a scenario file writes it
+        import yaml
+
+        return f"`{yaml.safe_dump(value, default_flow_style=True, width=1000).strip()}`"
     return _code(value)
 
 
