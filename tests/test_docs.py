@@ -98,6 +98,7 @@ def test_the_docs_extra_installs_what_conf_py_loads() -> None:
         ("scenarios.md#seeds", DOCS, DOCS / "families", "../scenarios.md#seeds"),
         # a file that is no page loses its link, keeps its text
         ("../baselines/tuned.json", DOCS, DOCS, None),
+        ("data/challenger/examples.md", DOCS, DOCS, None),
         # what does not exist is left for Sphinx to report
         ("no_such_page.md", DOCS, DOCS, "no_such_page.md"),
         ("https://docs.ray.io", DOCS, DOCS, "https://docs.ray.io"),

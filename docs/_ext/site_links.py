@@ -28,6 +28,9 @@ INCLUDED = {
     ROOT / "agents" / "README.md": DOCS / "agents.md",
 }
 
+#: Folders of ``docs/`` whose Markdown files are records, not pages (``exclude_patterns``).
+NOT_PAGES = {"data", "examples", "scripts", "_generated", "_build", "_ext", "_static"}
+
 _LINK = re.compile(r"(?P<text>!?\[(?:[^\[\]]|\[[^\[\]]*\])*\])\((?P<target>[^)\s]+)\)")
 _FENCE = re.compile(r"^(```|~~~)")
 
@@ -41,7 +44,10 @@ def _rewrite_target(target: str, source_dir: Path, page_dir: Path) -> str | None
     resolved = (source_dir / path).resolve()
     page = INCLUDED.get(resolved)
     if page is None and resolved.is_relative_to(DOCS) and resolved.suffix in (".md", ".png"):
-        page = resolved
+        # a figure anywhere under docs/; a Markdown file only where it is a page (conf.py leaves
+        # out the run records and examples, which are files of the repository, not pages)
+        if resolved.suffix == ".png" or resolved.relative_to(DOCS).parts[0] not in NOT_PAGES:
+            page = resolved
     if page is None:
         if resolved.is_relative_to(ROOT) and resolved.exists():
             return None  # a file of the repository that is no page of the site
