@@ -644,6 +644,29 @@ def baselines_table() -> str:
     return _table(["name", "what it is", "scored on the leaderboard"], rows)
 
 
+# ---------------------------------------------------------------------------------- agents
+
+
+def algorithms_table() -> str:
+    """Every algorithm of the registry (agents/registry.py), as ``train.py --algo`` takes it."""
+    from agents import registry
+
+    rows = [
+        (f"`{a.name}`", a.kind, a.summary, f"`{a.policy}`" if a.policy else "",
+         ", ".join(x for x, on in (("--init", a.finetune),
+                                   ("privileged_critic", a.privileged_critic)) if on))
+        for a in registry.ALGORITHMS.values()
+    ]  # fmt: skip
+    kinds = "\n".join(f"- **{k}**: {v}" for k, v in registry.KINDS.items())
+    return (
+        "The algorithms `train.py --algo` takes, from the registry (`agents/registry.py`):\n\n"
+        + _table(("algo", "kind", "what", "policy", "also takes"), rows)
+        + "\n"
+        + kinds
+        + "\n"
+    )
+
+
 # ---------------------------------------------------------------------------------- Sphinx
 
 
@@ -653,6 +676,7 @@ def generate_all() -> None:
     _write(GENERATED / "env.md", env_page())
     _write(GENERATED / "scenario_reference.md", scenario_reference())
     _write(GENERATED / "baselines.md", baselines_table())
+    _write(GENERATED / "algorithms.md", algorithms_table())
     lb = load_leaderboard() if LEADERBOARD_JSON.is_file() else None
     if lb is not None:
         for name, text in leaderboard_pages(lb).items():
