@@ -355,10 +355,21 @@ def test_the_agents_tree_in_the_docs_is_the_files() -> None:
 MAX_MODULE_LINES = 500
 
 
+def _python_files() -> list[Path]:
+    """Every Python file of the repository but the tests (the docs' extensions and scripts too)."""
+    skip = {"tests", ".git", "_build", "_generated", "runs", "results", "datasets"}
+    return [
+        p
+        for p in ROOT.rglob("*.py")
+        if not skip & set(p.relative_to(ROOT).parts)
+        and not p.relative_to(ROOT).parts[0].startswith(".")
+    ]
+
+
 def test_no_module_is_over_the_line_limit() -> None:
     long = {
         f"{path.relative_to(ROOT)}: {n} lines"
-        for path in _modules().values()
+        for path in _python_files()
         if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES
     }
     assert not long, f"over {MAX_MODULE_LINES} lines: {sorted(long)}"
