@@ -43,8 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--policies",
         nargs="+",
         metavar="NAME_OR_PATH",
-        help="baseline or shipped agent names, or model paths (default: all); "
-        f"{leaderboard.RATIO_BASE} is always added as the ratio base",
+        help="baseline or shipped agent names, or model paths (default: all); the ratio base "
+        "(observer_pi) and the bound (clairvoyant) are always added; a model folder named "
+        "like a registered policy is shown as NAME_agent",
     )
     p.add_argument(
         "--scenarios", nargs="+", metavar="FAMILY", help="scenario families (default: all)"

@@ -43,7 +43,9 @@ def register_shipped() -> None:
 
     register_agent_loader("agents:load_policy")
     for name, run in shipped_agents().items():
-        register_policy(name, "agents:load_policy", kind="agent", path=run)
+        # the challenger (agents/README.md) meets the rival NMPC on every family
+        role = "contender" if name == "challenger" else None
+        register_policy(name, "agents:load_policy", kind="agent", path=run, role=role)
 
 
 __all__ = [

@@ -175,8 +175,15 @@ def register_cached_rows() -> None:
     ``"baselines.cached_rows:register_cached_rows"``), read by :func:`leaderboard_episodes`."""
     from alkyl_gym.leaderboard import register_policy
 
+    # the bound takes every regret; the per-family NMPC is the agents' rival
+    roles = {bound.NAME: "bound", "nmpc@family": "rival"}
     for name in known_rows():
-        register_policy(name, "baselines.cached_rows:leaderboard_episodes", kind="cached")
+        register_policy(
+            name,
+            "baselines.cached_rows:leaderboard_episodes",
+            kind="cached",
+            role=roles.get(name),
+        )
 
 
 def leaderboard_episodes(name: str, scenario: str, seeds: Sequence[int]) -> CachedEpisodes:

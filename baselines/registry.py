@@ -191,9 +191,20 @@ def make_policy(name: str, env: Any = None, **overrides: Any) -> BaselinePolicy:
     return entry.factory(env, **overrides)
 
 
+#: The parts baselines play in the leaderboard (alkyl_gym.leaderboard.ROLES): every ratio is
+#: taken against the tuned observer-PI, a second column against the paper's tuning, and the
+#: agents meet the per-family NMPC head to head (its cached row: baselines/cached_rows.py).
+LEADERBOARD_ROLES = {
+    "observer_pi": "ratio_base",
+    "observer_pi_paper": "paper",
+    "nmpc@family": "rival",
+}
+
+
 def register_all() -> None:
     """Register every baseline with the leaderboard (the provider ``evaluate.py`` names:
-    ``"baselines.registry:register_all"``), each built by :func:`make_policy` in the worker."""
+    ``"baselines.registry:register_all"``), each built by :func:`make_policy` in the worker,
+    with its role (:data:`LEADERBOARD_ROLES`)."""
     from alkyl_gym.leaderboard import register_policy
 
     for name, entry in POLICIES.items():
@@ -204,4 +215,5 @@ def register_all() -> None:
             privileged=entry.privileged,
             expensive=entry.expensive,
             description=entry.description,
+            role=LEADERBOARD_ROLES.get(name),
         )

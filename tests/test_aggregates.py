@@ -16,6 +16,12 @@ from alkyl_gym.metrics import METRIC_NAMES
 A = np.array([0.1, 0.9, 0.5, 0.3])
 B = np.array([1.2, -0.4, 0.7])
 
+# the roles the application registers (baselines/, agents/)
+RATIO_BASE = "observer_pi"
+RIVAL = "nmpc@family"
+BOUND = "clairvoyant"
+CHALLENGER = "challenger"
+
 
 def test_normalized_score_places_the_ratio_base_at_0_and_the_bound_at_1():
     base = np.array([10.0, 200.0, 30.0])
@@ -130,23 +136,23 @@ def _board(challenger: bool = False):
     agent = {"nominal": [8.0, 17.5, 30.0, 70.0], "load": [100.0, 40.0, 20.0, 55.0]}
     rival = {"nominal": [9.0, 15.0, 25.0], "load": [90.0, 45.0, 25.0]}
     specs = (
-        lb.PolicySpec(lb.RATIO_BASE, "baseline"),
+        lb.PolicySpec(RATIO_BASE, "baseline", role="ratio_base"),
         lb.PolicySpec("agent_x", "agent", "x.zip"),
-        lb.PolicySpec(lb.RIVAL, "cached"),
-        lb.PolicySpec(lb.BOUND, "cached"),
+        lb.PolicySpec(RIVAL, "cached", role="rival"),
+        lb.PolicySpec(BOUND, "cached", role="bound"),
     )
     results = []
     for scen in ("nominal", "load"):
         results += [
-            _job(lb.RATIO_BASE, scen, base[scen], seeds),
+            _job(RATIO_BASE, scen, base[scen], seeds),
             _job("agent_x", scen, agent[scen], seeds, kind="agent"),
-            _job(lb.RIVAL, scen, rival[scen], seeds[:3], kind="cached"),
-            _job(lb.BOUND, scen, bound[scen], seeds[:3], kind="cached", privileged=True),
+            _job(RIVAL, scen, rival[scen], seeds[:3], kind="cached"),
+            _job(BOUND, scen, bound[scen], seeds[:3], kind="cached", privileged=True),
         ]
     if challenger:
-        specs += (lb.PolicySpec(lb.CHALLENGER, "agent", "c.pt"),)
+        specs += (lb.PolicySpec(CHALLENGER, "agent", "c.pt", role="contender"),)
         ch = {"nominal": [9.0, 18.0, 30.0, 90.0], "load": [80.0, 40.0, 20.0, 50.0]}
-        results += [_job(lb.CHALLENGER, s, ch[s], seeds, kind="agent") for s in ch]
+        results += [_job(CHALLENGER, s, ch[s], seeds, kind="agent") for s in ch]
     return lb.aggregate(lb.Plan(specs, ("nominal", "load"), seeds), results, wall_s=1.0)
 
 
@@ -155,10 +161,10 @@ def test_the_leaderboard_scores_each_episode_and_pools_the_families():
     r = board.row("agent_x", "nominal")
     assert r["score_mean"] == pytest.approx((0.5 + 0.25 + 0.5) / 3)
     assert r["score_ci_low"] <= r["score_mean"] <= r["score_ci_high"]
-    assert board.row(lb.RATIO_BASE, "load")["score_mean"] == 0.0
-    assert board.row(lb.BOUND, "load")["score_mean"] == 1.0
+    assert board.row(RATIO_BASE, "load")["score_mean"] == 0.0
+    assert board.row(BOUND, "load")["score_mean"] == 1.0
     agg = {p["policy"]: p for p in board.aggregates["policies"]}
-    assert lb.BOUND not in agg and board.aggregates["families"] == ["nominal", "load"]
+    assert BOUND not in agg and board.aggregates["families"] == ["nominal", "load"]
     x = agg["agent_x"]
     fam = [np.array([0.5, 0.25, 0.5]), np.array([0.0, 1.0, 0.5])]
     # six scores: the IQM trims one each side of 0, 0.25, 0.5, 0.5, 0.5, 1
@@ -167,7 +173,7 @@ def test_the_leaderboard_scores_each_episode_and_pools_the_families():
     assert x["optimality_gap"]["value"] == pytest.approx(1 - 0.4583333333333333)
     # every agent episode scores above the observer-PI's zeros but the tied one on load
     poi = x["probability_of_improvement"]
-    assert poi[lb.RATIO_BASE]["value"] == pytest.approx((1.0 + (2 + 0.5) / 3) / 2)
+    assert poi[RATIO_BASE]["value"] == pytest.approx((1.0 + (2 + 0.5) / 3) / 2)
     rival = {"nominal": [1 / 4, 5 / 10, 15 / 20], "load": [10 / 50, 5 / 10, 5 / 20]}
     by_hand = np.mean(
         [
@@ -175,7 +181,7 @@ def test_the_leaderboard_scores_each_episode_and_pools_the_families():
             for k, s in enumerate(("nominal", "load"))
         ]
     )
-    assert poi[lb.RIVAL]["value"] == pytest.approx(by_hand)
+    assert poi[RIVAL]["value"] == pytest.approx(by_hand)
 
 
 def test_head_to_head_pairs_the_best_agent_with_the_rival_on_its_seeds():
@@ -186,22 +192,22 @@ def test_head_to_head_pairs_the_best_agent_with_the_rival_on_its_seeds():
     assert h["load"]["ratio"]["value"] == pytest.approx(160 / 160)
     assert h["load"]["verdict"] == "tie"
     md = lb.to_markdown(board)
-    assert "## Across the families" in md and f"## RL against the NMPC ({lb.RIVAL})" in md
+    assert "## Across the families" in md and f"## RL against the NMPC ({RIVAL})" in md
 
 
 def test_the_challenger_meets_the_rival_on_every_family_even_where_it_is_not_best():
     board = _board(challenger=True)
     best = {x["scenario"]: x["agent"] for x in board.head_to_head}
-    assert best == {"nominal": "agent_x", "load": lb.CHALLENGER}
-    h = {x["scenario"]: x for x in board.challenger}
-    assert set(h) == {"nominal", "load"} and all(x["agent"] == lb.CHALLENGER for x in h.values())
+    assert best == {"nominal": "agent_x", "load": CHALLENGER}
+    h = {x["scenario"]: x for x in board.contender}
+    assert set(h) == {"nominal", "load"} and all(x["agent"] == CHALLENGER for x in h.values())
     assert h["nominal"]["ratio"]["value"] == pytest.approx((9 + 18 + 30) / (9 + 15 + 25))
     assert h["load"]["ratio"]["value"] == pytest.approx(140 / 160)
     md = lb.to_markdown(board)
-    assert "## The challenger against the NMPC" in md and "on 1 of 2 families" in md
-    assert json.loads(lb.to_json(board))["challenger"][0]["agent"] == lb.CHALLENGER
+    assert "## The contender against the NMPC" in md and "on 1 of 2 families" in md
+    assert json.loads(lb.to_json(board))["contender"][0]["agent"] == CHALLENGER
     # without a challenger the section is absent
-    assert _board().challenger == [] and "The challenger against" not in lb.to_markdown(_board())
+    assert _board().contender == [] and "The contender against" not in lb.to_markdown(_board())
 
 
 def test_the_json_carries_scores_and_aggregates_and_reruns_identically():

@@ -25,6 +25,10 @@ from baselines.cached_rows import bound_row  # noqa: E402
 pytestmark = pytest.mark.usefixtures("leaderboard_policies")
 SEED = 10_000_000
 
+# the roles the application registers (baselines/, agents/)
+RATIO_BASE = "observer_pi"
+BOUND = "clairvoyant"
+
 
 # ------------------------------------------------------------------------------ the model
 
@@ -198,19 +202,19 @@ def test_regret_is_paired_on_the_bound_seeds():
     ref = np.array([10.0, 100.0, 20.0, 50.0])
     b = np.array([5.0, 60.0])  # the bound on seeds 1 and 2 only
     specs = (
-        lb.PolicySpec(lb.RATIO_BASE, "baseline"),
+        lb.PolicySpec(RATIO_BASE, "baseline", role="ratio_base"),
         lb.PolicySpec("agent_x", "agent", "x.zip"),
-        lb.PolicySpec(lb.BOUND, "cached"),
+        lb.PolicySpec(BOUND, "cached", role="bound"),
     )
     agent = ref - np.array([4.0, 30.0, 1.0, 1.0])  # closes 4/5 and 30/40 of the headroom
     results = [
-        _job(lb.RATIO_BASE, ref, seeds),
+        _job(RATIO_BASE, ref, seeds),
         _job("agent_x", agent, seeds, kind="agent"),
-        _job(lb.BOUND, b, seeds[:2], kind="cached", privileged=True),
+        _job(BOUND, b, seeds[:2], kind="cached", privileged=True),
     ]
     board = lb.aggregate(lb.Plan(specs, ("load",), seeds), results, wall_s=1.0)
-    assert board.rows[0]["policy"] == lb.BOUND  # heads the family, unranked
-    r_ref, r_agent, r_b = (board.row(p, "load") for p in (lb.RATIO_BASE, "agent_x", lb.BOUND))
+    assert board.rows[0]["policy"] == BOUND  # heads the family, unranked
+    r_ref, r_agent, r_b = (board.row(p, "load") for p in (RATIO_BASE, "agent_x", BOUND))
     assert r_ref["regret_mean"] == pytest.approx((5.0 + 40.0) / 2)
     assert r_agent["regret_mean"] == pytest.approx((1.0 + 10.0) / 2)
     assert r_agent["headroom_closed"] == pytest.approx(1.0 - 11.0 / 45.0)

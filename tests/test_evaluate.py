@@ -24,6 +24,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import evaluate  # noqa: E402
 
+# the roles the application registers (baselines/, agents/)
+RATIO_BASE = "observer_pi"
+BOUND = "clairvoyant"
+
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
@@ -78,14 +82,14 @@ def test_privileged_controller_is_marked(quick):
     out, _ = quick
     rows = {r["policy"]: r for r in _rows(out / "leaderboard.csv") if r["scenario"] == "load"}
     assert rows["linearizing"]["privileged"] == "True"
-    assert rows[lb.RATIO_BASE]["privileged"] == "False"
+    assert rows[RATIO_BASE]["privileged"] == "False"
     assert "linearizing †" in (out / "leaderboard.md").read_text()
 
 
 def test_constant_coolant_loses_to_the_observer_pi_under_load(quick):
     out, _ = quick
     rows = {r["policy"]: r for r in _rows(out / "leaderboard.csv") if r["scenario"] == "load"}
-    const, ref = rows["constant"], rows[lb.RATIO_BASE]
+    const, ref = rows["constant"], rows[RATIO_BASE]
     assert float(const["isec_mean"]) > float(ref["isec_mean"])
     assert float(const["isec_ratio_ci_low"]) > 1.0
     assert float(ref["isec_ratio"]) == pytest.approx(1.0)
@@ -119,7 +123,7 @@ def test_bad_input_exits_nonzero_with_a_message(argv, message, capsys, tmp_path)
     assert message in err
     if "unknown" in message:  # the known names are listed
         assert "known:" in err
-        assert (lb.RATIO_BASE in err) if "policy" in message else ("load" in err)
+        assert (RATIO_BASE in err) if "policy" in message else ("load" in err)
     assert err.strip().count("\n") <= 4 and "Traceback" not in err  # usage, then one line
     assert not out.exists()
 
@@ -181,13 +185,13 @@ def _board(factor: float = 2.0) -> lb.Leaderboard:
     seeds = (1, 2, 3, 4)  # as _result numbers them
     ref = np.array([10.0, 100.0, 20.0, 50.0])
     specs = (
-        lb.PolicySpec(lb.RATIO_BASE, "baseline"),
+        lb.PolicySpec(RATIO_BASE, "baseline", role="ratio_base"),
         lb.PolicySpec("agent_x", "agent", "x.zip"),
         lb.PolicySpec("oracle", "baseline"),
     )
     p = lb.Plan(specs, ("load",), seeds)
     results = [
-        _result(lb.RATIO_BASE, "load", ref),
+        _result(RATIO_BASE, "load", ref),
         _result("agent_x", "load", factor * ref, kind="agent"),
         _result("oracle", "load", 0.1 * ref, privileged=True),
     ]
@@ -196,7 +200,7 @@ def _board(factor: float = 2.0) -> lb.Leaderboard:
 
 def test_aggregate_ranks_and_pairs_ratios():
     board = _board(2.0)
-    assert [r["policy"] for r in board.rows] == ["oracle", lb.RATIO_BASE, "agent_x"]
+    assert [r["policy"] for r in board.rows] == ["oracle", RATIO_BASE, "agent_x"]
     agent = board.row("agent_x", "load")
     assert agent["isec_mean"] == pytest.approx(90.0)
     # twice the reference on every seed: every paired resample gives exactly 2
@@ -356,7 +360,7 @@ def test_scenario_file_in_a_folder_is_named_by_its_scenario(tmp_path, capsys):
     assert {r["scenario"] for r in rows} == {"my_scenario"}
     # the cached rows (the bound) are filed under the same name, so every regret pairs
     by_policy = {r["policy"]: r for r in rows}
-    assert lb.BOUND in by_policy
+    assert BOUND in by_policy
     assert by_policy["constant"]["regret_mean"] not in ("", "nan")
     meta = json.loads((out / "leaderboard.json").read_text())["meta"]
     assert meta["scenarios"]["my_scenario"]["spec"]["initial_temperature"] == 284.0

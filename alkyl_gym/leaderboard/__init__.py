@@ -11,8 +11,8 @@ The library knows no policy: the application registers them by entry strings
 (:func:`register_policy`, :func:`use_providers`; see :mod:`~alkyl_gym.leaderboard.policies`).
 
 Every policy runs on the same test seeds (:func:`~alkyl_gym.scenarios.episode_seeds`), so
-ratios to the ratio base (:data:`RATIO_BASE`, the tuned observer-PI) are paired
-episode by episode (:mod:`alkyl_gym.metrics`).
+ratios to the ratio base (the policy the application registers with the role
+``ratio_base``, :data:`ROLES`) are paired episode by episode (:mod:`alkyl_gym.metrics`).
 
 Modules: ``policies`` (the registry and specs), ``planning`` (scenarios, seeds, the plan),
 ``runner`` (jobs, the process pool), ``record`` (aggregation, regret, normalised score,
@@ -36,20 +36,18 @@ from alkyl_gym.leaderboard.planning import (
     scenario_record,
 )
 from alkyl_gym.leaderboard.policies import (
-    BOUND,
-    CHALLENGER,
-    PAPER,
-    RATIO_BASE,
-    RIVAL,
+    ROLES,
     CachedEpisodes,
     PolicySpec,
     clear_registry,
     known_policies,
     load_entry,
     make_policy,
+    policy_label,
     register_agent_loader,
     register_policy,
     resolve_policies,
+    roles_of,
     use_providers,
 )
 from alkyl_gym.leaderboard.record import (
@@ -70,20 +68,16 @@ from alkyl_gym.leaderboard.runner import (
 )
 
 __all__ = [
-    "BOUND",
-    "CHALLENGER",
     "COLUMNS",
     "DEFAULT_EPISODES",
     "DEFAULT_WORKERS",
     "ENV_ID",
     "FILES",
     "ID_COLUMNS",
-    "PAPER",
     "QUICK_EPISODES",
     "QUICK_SCENARIOS",
-    "RATIO_BASE",
     "REGRET_COLUMNS",
-    "RIVAL",
+    "ROLES",
     "SCORE_COLUMNS",
     "SPLIT",
     "CachedEpisodes",
@@ -97,10 +91,12 @@ __all__ = [
     "load_entry",
     "make_policy",
     "plan",
+    "policy_label",
     "register_agent_loader",
     "register_policy",
     "resolve_policies",
     "resolve_scenarios",
+    "roles_of",
     "run",
     "run_job",
     "scenario_name",

@@ -3,8 +3,8 @@ best agent against the per-family NMPC head to head on each family.
 
 :func:`across_families` pools every policy's normalised scores (0 the tuned observer-PI, 1 the
 bound, per episode, on the bound's seeds) over the families of the run: IQM, mean, optimality
-gap, and the probability of improvement over :data:`~alkyl_gym.leaderboard.policies.RATIO_BASE`
-and over :data:`~alkyl_gym.leaderboard.policies.RIVAL`, each with a stratified-bootstrap 95 %
+gap, and the probability of improvement over the policies of the roles in
+:data:`IMPROVEMENT_OVER` (the ratio base, the rival), each with a stratified-bootstrap 95 %
 interval (:mod:`alkyl_gym.aggregates`). :func:`head_to_head` pairs, on one family, the agent with
 the least mean ISEC and the rival on the seeds both ran.
 """
@@ -23,23 +23,26 @@ from alkyl_gym.aggregates import (
     probability_of_improvement_ci,
     stratified_bootstrap,
 )
-from alkyl_gym.leaderboard.policies import BOUND, RATIO_BASE, RIVAL
 from alkyl_gym.metrics import BOOTSTRAP_SEED, CONFIDENCE, N_RESAMPLES, Estimate, paired_ratio
 
 #: ``(policy, scenario)``: (the seeds, the per-episode values on them)
 PerEpisode = Mapping[tuple[str, str], tuple[Sequence[int], np.ndarray]]
 
-#: The policies every other is compared with by the probability of improvement.
-IMPROVEMENT_OVER = (RATIO_BASE, RIVAL)
+#: The roles whose policies every other is compared with by the probability of improvement.
+IMPROVEMENT_OVER = ("ratio_base", "rival")
 
 
 def _est(e: Estimate) -> dict[str, float]:
     return {"value": e.value, "ci_low": e.ci_low, "ci_high": e.ci_high}
 
 
-def across_families(scores: PerEpisode, scenarios: Sequence[str]) -> dict[str, Any]:
-    """The aggregates of every policy scored on all ``scenarios`` (the bound left out: its
-    score is 1 by definition), best IQM first; ``{}`` where no family has a bound.
+def across_families(
+    scores: PerEpisode, scenarios: Sequence[str], roles: Mapping[str, str]
+) -> dict[str, Any]:
+    """The aggregates of every policy scored on all ``scenarios`` (the bound, ``roles``'s
+    ``bound``, left out: its score is 1 by definition), best IQM first; ``{}`` where no family
+    has a bound. The probability of improvement is taken over the policies of the roles of
+    :data:`IMPROVEMENT_OVER`, keyed by their names.
 
     Returns:
         ``{"families", "score", "method", "policies": [{"policy", "episodes", "iqm",
@@ -51,10 +54,12 @@ def across_families(scores: PerEpisode, scenarios: Sequence[str]) -> dict[str, A
     fams = {
         p: [np.asarray(scores[(p, s)][1]) for s in scenarios]
         for p in names
-        if p != BOUND and all((p, s) in scores for s in scenarios)
+        if p != roles.get("bound") and all((p, s) in scores for s in scenarios)
     }
     if not fams:
         return {}
+    over = [roles[r] for r in IMPROVEMENT_OVER if r in roles]
+    base, bound = roles.get("ratio_base", "the ratio base"), roles.get("bound", "the bound")
     out = []
     for p, f in fams.items():
         rec: dict[str, Any] = {"policy": p, "episodes": int(sum(a.size for a in f))}
@@ -63,15 +68,15 @@ def across_families(scores: PerEpisode, scenarios: Sequence[str]) -> dict[str, A
         rec["optimality_gap"] = _est(stratified_bootstrap(optimality_gap, f))
         rec["probability_of_improvement"] = {
             other: _est(probability_of_improvement_ci(f, fams[other]))
-            for other in IMPROVEMENT_OVER
+            for other in over
             if other in fams and other != p
         }
         out.append(rec)
     out.sort(key=lambda r: (-r["iqm"]["value"], r["policy"]))
     return {
         "families": scenarios,
-        "score": f"per episode (ISEC({RATIO_BASE}) - ISEC) / (ISEC({RATIO_BASE}) - "
-        f"ISEC({BOUND})) on the bound's seeds: 0 {RATIO_BASE}, 1 the bound",
+        "score": f"per episode (ISEC({base}) - ISEC) / (ISEC({base}) - "
+        f"ISEC({bound})) on the bound's seeds: 0 {base}, 1 the bound",
         "method": {
             "bootstrap": "stratified: episodes resampled within each family; for the "
             "probability of improvement both policies' episodes independently",
@@ -89,20 +94,24 @@ def across_families(scores: PerEpisode, scenarios: Sequence[str]) -> dict[str, A
 
 
 def head_to_head(
-    rows: Sequence[Mapping[str, Any]], isec: PerEpisode, scenario: str, agent: str | None = None
+    rows: Sequence[Mapping[str, Any]],
+    isec: PerEpisode,
+    scenario: str,
+    rival: str,
+    agent: str | None = None,
 ) -> dict[str, Any] | None:
     """The agent with the least mean ISEC on ``scenario`` (or the agent named ``agent``)
-    against :data:`RIVAL` on the seeds both ran: the paired ratio of mean ISEC (agent / rival)
+    against ``rival`` on the seeds both ran: the paired ratio of mean ISEC (agent / rival)
     with its bootstrap interval and the verdict (``"RL wins"`` when the interval lies below 1,
     ``"RL loses"`` above, else ``"tie"``); None without the agent or the rival."""
     agents = [r for r in rows if r["scenario"] == scenario and r["kind"] == "agent"]
     if agent is not None:
         agents = [r for r in agents if r["policy"] == agent]
-    if not agents or (RIVAL, scenario) not in isec:
+    if not agents or (rival, scenario) not in isec:
         return None
     agent = min(agents, key=lambda r: (r["isec_mean"], r["policy"]))["policy"]
     a_seeds, a_isec = isec[(agent, scenario)]
-    r_seeds, r_isec = isec[(RIVAL, scenario)]
+    r_seeds, r_isec = isec[(rival, scenario)]
     pos = {int(s): i for i, s in enumerate(a_seeds)}
     common = [int(s) for s in r_seeds if int(s) in pos]
     if not common:
@@ -115,7 +124,7 @@ def head_to_head(
     return {
         "scenario": scenario,
         "agent": agent,
-        "rival": RIVAL,
+        "rival": rival,
         "episodes": len(common),
         "agent_isec_mean": float(x.mean()),
         "rival_isec_mean": float(y.mean()),

@@ -8,9 +8,10 @@ import json
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
-from alkyl_gym.leaderboard.policies import PolicySpec, resolve_policies
+from alkyl_gym.leaderboard.policies import PolicySpec, resolve_policies, roles_of
 
 SPLIT = "test"
 #: Seeds per (policy, family) of the default run: about 70 s for the five baselines and two
@@ -46,11 +47,15 @@ def _scenario_sources(names: Sequence[str] | None) -> dict[str, str]:
     if names is None:
         return {name: name for name in SCENARIO_FAMILIES}
     out: dict[str, str] = {}
+    seen: set[str] = set()
     for source in names:
-        if source in out.values():
-            continue
-        scen = resolve_scenario(source, split=SPLIT)
         is_file = str(source).lower().endswith(FILE_SUFFIXES)
+        # one file under two spellings (./x.yaml, x.yaml, a link) is one scenario
+        key = str(Path(source).resolve()) if is_file else str(source)
+        if key in seen:
+            continue
+        seen.add(key)
+        scen = resolve_scenario(source, split=SPLIT)
         base = scenario_name(scen.name if is_file else str(source))
         label, k = base, 1
         while label in out or (label in SCENARIO_FAMILIES and label != source):
@@ -84,6 +89,11 @@ class Plan:
         """What the env is given for the scenario shown as ``scenario``: a family or a path."""
         return dict(self.files).get(scenario, scenario)
 
+    @property
+    def roles(self) -> dict[str, str]:
+        """``{role: policy name}`` of the plan's policies that play one (:data:`~.ROLES`)."""
+        return roles_of(self.policies)
+
 
 def plan(
     policies: Sequence[str] | None = None,
@@ -110,4 +120,5 @@ def plan(
     scen = _scenario_sources(scenarios)
     files = tuple((name, src) for name, src in scen.items() if name != src)
     specs = resolve_policies(policies, trust=trust)
+    roles_of(specs)  # two policies claiming one role are refused here, not after the run
     return Plan(tuple(specs), tuple(scen), tuple(episode_seeds(SPLIT, episodes)), files)

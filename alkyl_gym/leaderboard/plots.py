@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from alkyl_gym._util import require
-from alkyl_gym.leaderboard.policies import BOUND, PAPER, RATIO_BASE
 from alkyl_gym.physics.operating import COOLANT_BOUNDS
 
 if TYPE_CHECKING:
@@ -61,7 +60,8 @@ def _colors(lb: Leaderboard) -> dict[str, str]:
 
 def _traced_policies(lb: Leaderboard, scenario: str) -> list[str]:
     ranked = [r["policy"] for r in lb.rows if r["scenario"] == scenario]
-    keep = [p for p in (RATIO_BASE, PAPER) if p in ranked]
+    roles = lb.roles
+    keep = [roles[r] for r in ("ratio_base", "paper") if roles.get(r) in ranked]
     for p in ranked:
         if len(keep) >= MAX_TRACES:
             break
@@ -72,6 +72,7 @@ def _traced_policies(lb: Leaderboard, scenario: str) -> list[str]:
 
 def trajectory_figure(lb: Leaderboard, scenario: str) -> Figure:
     """T and coolant against time for several controllers on the first test seed of ``scenario``."""
+    base_name = lb.roles.get("ratio_base", "the ratio base")
     fig = _figure(7.5, 5.5)
     ax_t, ax_u = fig.subplots(2, 1, sharex=True)
     seed = None
@@ -87,9 +88,9 @@ def trajectory_figure(lb: Leaderboard, scenario: str) -> Figure:
         label = f"{pol} †" if privileged.get(pol) else pol
         style = {
             "color": colors.get(pol, "0.5"),
-            "lw": 1.8 if pol == RATIO_BASE else 1.2,
+            "lw": 1.8 if pol == base_name else 1.2,
             "ls": "--" if privileged.get(pol) else "-",
-            "zorder": 3 if pol == RATIO_BASE else 2,
+            "zorder": 3 if pol == base_name else 2,
         }
         ax_t.plot(t, ex["temperature"], label=label, **style)
         ax_u.step(t, ex["coolant"], where="post", **style)
@@ -112,10 +113,12 @@ def trajectory_figure(lb: Leaderboard, scenario: str) -> Figure:
 def isec_ratio_figure(lb: Leaderboard) -> Figure:
     """Mean ISEC / the observer-PI's with 95 % paired intervals, log scale: one panel per family,
     the policies in the same order in every panel."""
+    base_name = lb.roles.get("ratio_base", "the ratio base")
+    bound_name = lb.roles.get("bound")
     from matplotlib.ticker import FuncFormatter
 
     scenarios = list(lb.meta["scenarios"])
-    policies = [p for p in lb.meta["policies"] if p != RATIO_BASE]
+    policies = [p for p in lb.meta["policies"] if p != base_name]
     privileged = {r["policy"]: r["privileged"] for r in lb.rows}
     labels = [f"{p} †" if privileged.get(p) else p for p in policies]
     n_cols = 2 if len(scenarios) > 1 else 1
@@ -146,7 +149,7 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
                 color=colors.get(pol, "0.5"),
             )
             share = r.get("headroom_closed")
-            if pol != BOUND and share is not None and math.isfinite(share):
+            if pol != bound_name and share is not None and math.isfinite(share):
                 ax.annotate(
                     f"{100 * share:.0f} %" if share > -1.0 else "< −100 %",
                     (x + err[1][0], j),
@@ -165,16 +168,16 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
         ax.set_ylim(len(policies) - 0.5, -0.5)
     lim = axes.flat[0].get_xlim()  # shared by every panel
     for k, scen in enumerate(scenarios):
-        b = by_key.get((BOUND, scen))
+        b = by_key.get((bound_name, scen))
         if b is not None and _finite(b["isec_ratio"]):
             # below the bound no controller can go: the gap to it is the headroom
             axes.flat[k].axvspan(lim[0], b["isec_ratio"], color="0.9", lw=0, zorder=0)
     axes.flat[0].set_xlim(lim)
-    has_bound = any(r["policy"] == BOUND for r in lb.rows)
+    has_bound = any(r["policy"] == bound_name for r in lb.rows)
     fig.supxlabel(
-        f"mean ISEC / {RATIO_BASE}'s (1 = as good), 95 % paired bootstrap interval"
+        f"mean ISEC / {base_name}'s (1 = as good), 95 % paired bootstrap interval"
         + (
-            f"\ngrey: below the clairvoyant bound; labels: share of {RATIO_BASE}'s headroom "
+            f"\ngrey: below the bound; labels: share of {base_name}'s headroom "
             "to the bound that a controller closes"
             if has_bound
             else ""
@@ -186,7 +189,7 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
 
 
 def bound_trajectory_figure(
-    traces: dict[str, dict[str, np.ndarray]], title: str, bound_label: str = "clairvoyant †"
+    traces: dict[str, dict[str, np.ndarray]], title: str, bound_label: str = "bound †"
 ) -> Figure:
     """Controllers' T and coolant beside the optimum on one episode (docs/figures).
 
@@ -233,12 +236,13 @@ def performance_profile_figure(lb: Leaderboard) -> Figure:
     """The share of episodes whose normalised score exceeds τ, pooled over the families (each
     weighted equally), one curve per policy of the aggregates (Agarwal et al. 2021, Fig. 5);
     the best :data:`MAX_PROFILES` by IQM and the ratio base."""
+    base_name = lb.roles.get("ratio_base", "the ratio base")
     from alkyl_gym.aggregates import performance_profile
 
     agg = lb.aggregates
     fams = agg["families"]
     names = [r["policy"] for r in agg["policies"]]
-    shown = names[:MAX_PROFILES] + ([RATIO_BASE] if RATIO_BASE in names[MAX_PROFILES:] else [])
+    shown = names[:MAX_PROFILES] + ([base_name] if base_name in names[MAX_PROFILES:] else [])
     privileged = {r["policy"]: r["privileged"] for r in lb.rows}
     colors = _colors(lb)
     fig = _figure(7.0, 4.2)
@@ -259,7 +263,7 @@ def performance_profile_figure(lb: Leaderboard) -> Figure:
     ax.set_ylim(0.0, 1.02)
     ax.grid(color="0.9")
     ax.set_xlabel(
-        f"normalised score τ (0 = {RATIO_BASE}, 1 = the clairvoyant bound), per episode",
+        f"normalised score τ (0 = {base_name}, 1 = the bound), per episode",
         fontsize=8,
     )
     ax.set_ylabel("share of episodes scoring above τ", fontsize=8)

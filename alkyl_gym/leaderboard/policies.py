@@ -21,8 +21,10 @@ Three kinds of entry:
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import os
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,20 +34,19 @@ import numpy as np
 
 from alkyl_gym._util import close_match
 
-#: The ratio base: the controller every ratio (and the normalised score's 0) is taken against,
-#: the paper's observer-PI, tuned at dt = 10 s.
-RATIO_BASE = "observer_pi"
-#: The paper's controller with the paper's own tuning.
-PAPER = "observer_pi_paper"
-#: The clairvoyant bound (baselines/bound/): every row's regret is its ISEC above it, paired
-#: per episode on the bound's cached seed subset (baselines/cache.py).
-BOUND = "clairvoyant"
-#: The non-learning rival the agents meet head to head, on the rival's seeds: the NMPC with
-#: its setting tuned on each family's train split.
-RIVAL = "nmpc@family"
-#: The shipped agent trained to beat the rival (agents/README.md, "The challenger"): the
-#: leaderboard pairs it with the rival on every family, whether or not it is the best agent.
-CHALLENGER = "challenger"
+#: The roles a policy can play in a leaderboard, each given by the application when it
+#: registers the policy (:func:`register_policy`'s ``role``), never by a name the library knows:
+#:
+#: - ``ratio_base``: every ratio (and the normalised score's 0) is taken against it;
+#: - ``paper``: the ratio base with the paper's own tuning (a second ratio column);
+#: - ``bound``: every regret (and the normalised score's 1) is taken against it, paired per
+#:   episode on its own seeds;
+#: - ``rival``: the non-learning controller the agents meet head to head on its seeds;
+#: - ``contender``: an agent named in advance to meet the rival on every family, whether or
+#:   not it is the best agent.
+#:
+#: A policy given as a path (a user's model) never plays a role: only registration gives one.
+ROLES = ("ratio_base", "paper", "bound", "rival", "contender")
 KINDS = ("baseline", "agent", "cached")
 
 
@@ -65,6 +66,8 @@ class PolicySpec:
         expensive: too slow for a default run (seconds per episode): scored only when named,
             or from a cached row of the same name.
         description: one line for humans.
+        role: the part it plays in the leaderboard (:data:`ROLES`), given at registration;
+            ``None`` for every other policy and for any model given as a path.
     """
 
     name: str
@@ -75,6 +78,7 @@ class PolicySpec:
     privileged: bool = False
     expensive: bool = False
     description: str = ""
+    role: str | None = None
 
 
 @dataclass(frozen=True)
@@ -133,27 +137,82 @@ def register_policy(
     privileged: bool = False,
     expensive: bool = False,
     description: str = "",
+    role: str | None = None,
 ) -> PolicySpec:
     """Register a policy under ``name`` (replacing an entry of the same name and kind).
 
+    ``role`` (one of :data:`ROLES`) is the part the policy plays in every leaderboard: the
+    ratio base, the bound, the rival, ... (the last registration of a role holds it).
+
     Raises:
-        ValueError: an empty name, an unknown kind, an entry point that is not
-            ``"module:attr"``, an agent without a path.
+        ValueError: a name that is empty or not a plain label (:data:`NAME_CHARS`), an
+            unknown kind or role, an entry point that is not ``"module:attr"``, an agent
+            without a path, a name registered already as another kind (an agent named like
+            a baseline; a baseline and its cached row may share a name).
     """
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"`name` must be a non-empty string, got {name!r}")
+    if not isinstance(name, str) or not name or policy_label(name) != name:
+        raise ValueError(
+            f"`name` must be a non-empty label of {NAME_CHARS} (at most {MAX_NAME} "
+            f"characters), got {name!r}"
+        )
     if kind not in KINDS:
         raise ValueError(f"`kind` must be one of {', '.join(KINDS)}, got {kind!r}")
+    if role is not None and role not in ROLES:
+        raise ValueError(f"`role` must be one of {', '.join(ROLES)} or None, got {role!r}")
+    have = _POLICIES.get(name)
+    shared = kind == "cached" and have is not None and have.kind == "baseline"
+    if (have is not None and have.kind != kind and not shared) or (
+        kind == "agent" and name in _CACHED
+    ):
+        other = have.kind if have is not None and have.kind != kind else "cached"
+        raise ValueError(f"policy {name!r} is registered already as a {other}: pick another name")
     if not isinstance(entry_point, str) or entry_point.count(":") != 1:
         raise ValueError(f"`entry_point` must be 'module:attr', got {entry_point!r}")
     if kind == "agent" and path is None:
         raise ValueError(f"agent {name!r} needs the `path` of its model or run folder")
     spec = PolicySpec(
         name, kind, None if path is None else str(path), entry_point, dict(kwargs or {}),
-        bool(privileged), bool(expensive), description,
+        bool(privileged), bool(expensive), description, role,
     )  # fmt: skip
     (_CACHED if kind == "cached" else _POLICIES)[name] = spec
+    if role is not None:
+        # a role has one holder: an earlier one loses it
+        for table in (_POLICIES, _CACHED):
+            for other, held in list(table.items()):
+                if held.role == role and other != name:
+                    table[other] = dataclasses.replace(held, role=None)
     return spec
+
+
+#: The characters of a policy's name (a row label in every table): no separator of the
+#: markdown or CSV tables, no control or bidirectional character, no space.
+NAME_CHARS = "letters, digits and _ . - @ +"
+MAX_NAME = 64
+_NOT_NAME = re.compile(r"[^A-Za-z0-9_.@+-]+")
+
+
+def policy_label(name: str) -> str:
+    """``name`` as a row label: runs of other characters than :data:`NAME_CHARS` become one
+    ``_``, the ends are stripped of ``_ . -``, at most :data:`MAX_NAME` characters (a model's
+    folder name may hold a newline, ``|`` or U+202E: none reaches a table)."""
+    safe = _NOT_NAME.sub("_", str(name)).strip("._-")[:MAX_NAME].strip("._-")
+    return safe or "agent"
+
+
+def roles_of(specs: Iterable[PolicySpec]) -> dict[str, str]:
+    """``{role: policy name}`` of the specs that play one.
+
+    Raises:
+        ValueError: two policies claiming the same role.
+    """
+    out: dict[str, str] = {}
+    for spec in specs:
+        if spec.role is None:
+            continue
+        held = out.setdefault(spec.role, spec.name)
+        if held != spec.name:
+            raise ValueError(f"policies {held!r} and {spec.name!r} both claim the role {spec.role}")
+    return out
 
 
 def register_agent_loader(entry_point: str) -> None:
@@ -211,7 +270,7 @@ def _registered(spec: PolicySpec) -> PolicySpec:
         )
     return PolicySpec(
         spec.name, spec.kind, spec.path or found.path, found.entry_point, found.kwargs,
-        found.privileged, found.expensive, found.description,
+        found.privileged, found.expensive, found.description, spec.role or found.role,
     )  # fmt: skip
 
 
@@ -245,15 +304,28 @@ def _check_agent(spec: PolicySpec) -> None:
 def _agent_label(path: Path) -> str:
     """A run's name from its folder or model file: ``runs/sac_load_s0/best/model.zip`` is
     ``sac_load_s0_best``; any other file is its own stem (``downloads/x.zip`` is ``x``, not
-    ``downloads``)."""
+    ``downloads``); as a row label (:func:`policy_label`)."""
     folder = path.resolve()
     if folder.is_file():
         if folder.stem != "model":
-            return folder.stem
+            return policy_label(folder.stem)
         folder = folder.parent
     if folder.name == "best":
-        return f"{folder.parent.name}_best"
-    return folder.name
+        return policy_label(f"{folder.parent.name}_best")
+    return policy_label(folder.name)
+
+
+def _unique_label(label: str, taken: set[str]) -> str:
+    """``label``, or one that no registered policy and no other row holds: a model's folder
+    named like a baseline (``some/dir/observer_pi``) is shown as ``observer_pi_agent``, the
+    second of two folders of the same name as ``..._2``; a path never takes a registered
+    policy's row (nor its role)."""
+    base = label if label not in taken else policy_label(f"{label}_agent")
+    out, k = base, 1
+    while out in taken:
+        k += 1
+        out = f"{base}_{k}"
+    return out
 
 
 def resolve_policies(names: Sequence[str] | None = None, trust: bool = False) -> list[PolicySpec]:
@@ -261,9 +333,11 @@ def resolve_policies(names: Sequence[str] | None = None, trust: bool = False) ->
 
     A name is a registered policy (:func:`known_policies`) or a path to a saved model or run
     folder (loaded by the registered agent loader; ``trust``: passed to it as ``trust=True``,
-    allowing pickled model files, which run any code they hold). The ratio base
-    :data:`RATIO_BASE` is always
-    included, since every ratio needs it, and the bound :data:`BOUND`, which every regret
+    allowing pickled model files, which run any code they hold). A path's row is labelled by
+    its folder (:func:`policy_label`), made unique against every registered name and every
+    other row (:func:`_unique_label`); the same folder given twice (two spellings of one path)
+    is one row. The policy registered as the ratio base (role ``ratio_base``) is always
+    included, since every ratio needs it, and the bound (role ``bound``), which every regret
     needs. Agents are loaded once here to check them.
 
     Raises:
@@ -271,11 +345,13 @@ def resolve_policies(names: Sequence[str] | None = None, trust: bool = False) ->
         FileNotFoundError: a path that does not exist.
     """
     known = known_policies()
+    roles = {s.role: n for n, s in known.items() if s.role is not None}
     if names is None:
         # expensive baselines (NMPC: seconds per episode) are scored only when named
         cheap = set(_cheap_baselines())
         names = [n for n, s in known.items() if s.kind != "baseline" or n in cheap]
     specs: list[PolicySpec] = []
+    paths: set[Path] = set()
     for name in names:
         if name in known:
             spec = known[name]
@@ -285,9 +361,15 @@ def resolve_policies(names: Sequence[str] | None = None, trust: bool = False) ->
                 "model.zip (or a name: see --help)"
             )
         elif Path(name).exists():
+            where = Path(name).resolve()
+            if where in paths:
+                continue
+            paths.add(where)
             loader = _AGENT_LOADER[0] if _AGENT_LOADER else None
             kwargs = {"trust": True} if trust else {}
-            spec = PolicySpec(_agent_label(Path(name)), "agent", str(name), loader, kwargs)
+            taken = set(known) | {s.name for s in specs}
+            label = _unique_label(_agent_label(Path(name)), taken)
+            spec = PolicySpec(label, "agent", str(name), loader, kwargs)
         elif os.sep in name or name.endswith((".zip", ".pt", ".pkl")):
             raise FileNotFoundError(f"no model file or run folder at {name!r}")
         else:
@@ -300,11 +382,12 @@ def resolve_policies(names: Sequence[str] | None = None, trust: bool = False) ->
         if spec.name in {s.name for s in specs}:
             continue
         specs.append(spec)
-    if RATIO_BASE in known and RATIO_BASE not in {s.name for s in specs}:
-        specs.insert(0, known[RATIO_BASE])
-    if BOUND in known and BOUND not in {s.name for s in specs}:
-        specs.append(known[BOUND])  # every regret needs it
-    specs.sort(key=lambda s: s.name != RATIO_BASE)
+    base, bound = roles.get("ratio_base"), roles.get("bound")
+    if base is not None and base not in {s.name for s in specs}:
+        specs.insert(0, known[base])
+    if bound is not None and bound not in {s.name for s in specs}:
+        specs.append(known[bound])  # every regret needs it
+    specs.sort(key=lambda s: s.role != "ratio_base")
     for spec in specs:
         if spec.kind == "agent":
             _check_agent(spec)

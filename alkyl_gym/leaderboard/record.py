@@ -21,7 +21,6 @@ from alkyl_gym._util import ENV_ID
 from alkyl_gym.aggregates import iqm, normalized_score
 from alkyl_gym.leaderboard.across import across_families, head_to_head
 from alkyl_gym.leaderboard.planning import SPLIT, Plan, scenario_record
-from alkyl_gym.leaderboard.policies import BOUND, CHALLENGER, RATIO_BASE
 from alkyl_gym.metrics import (
     BOOTSTRAP_SEED,
     CONFIDENCE,
@@ -37,7 +36,7 @@ from alkyl_gym.provenance import git_commit, modified_files, versions
 #: Columns of ``leaderboard.csv`` and of the rows of ``leaderboard.json``, in order.
 ID_COLUMNS = ("policy", "scenario", "kind", "privileged", "episodes")
 #: Regret (ISEC − the bound, paired per episode on the bound's seeds) and the share of the
-#: observer-PI's headroom closed, 1 − regret / regret(observer_pi), with bootstrap intervals.
+#: ratio base's headroom closed, 1 − regret / regret(ratio base), with bootstrap intervals.
 REGRET_COLUMNS = (
     "regret_mean",
     "regret_ci_low",
@@ -47,8 +46,8 @@ REGRET_COLUMNS = (
     "headroom_closed_ci_high",
     "regret_episodes",
 )
-#: The normalised score per episode, (ISEC(observer_pi) − ISEC) / (ISEC(observer_pi) − bound):
-#: 0 the tuned observer-PI, 1 the bound (:func:`alkyl_gym.aggregates.normalized_score`); its
+#: The normalised score per episode, (ISEC(ratio base) − ISEC) / (ISEC(ratio base) − bound):
+#: 0 the ratio base, 1 the bound (:func:`alkyl_gym.aggregates.normalized_score`); its
 #: mean over the bound's seeds with a bootstrap interval, and its interquartile mean.
 SCORE_COLUMNS = ("score_mean", "score_ci_low", "score_ci_high", "score_iqm")
 COLUMNS = (*ID_COLUMNS, *summary_columns(), *REGRET_COLUMNS, *SCORE_COLUMNS)
@@ -151,8 +150,13 @@ class Leaderboard:
     aggregates: dict[str, Any] = field(default_factory=dict)
     #: per family, the best agent against the rival NMPC (:func:`~.across.head_to_head`)
     head_to_head: list[dict[str, Any]] = field(default_factory=list)
-    #: per family, the shipped :data:`~.policies.CHALLENGER` against the rival NMPC (if scored)
-    challenger: list[dict[str, Any]] = field(default_factory=list)
+    #: per family, the agent registered as the contender against the rival (if scored)
+    contender: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def roles(self) -> dict[str, str]:
+        """``{role: policy name}`` of the run (:data:`~.policies.ROLES`)."""
+        return dict(self.meta.get("roles") or {})
 
     def row(self, policy: str, scenario: str) -> dict[str, Any]:
         for r in self.rows:
@@ -169,14 +173,18 @@ def aggregate(
     started: datetime | None = None,
     cwd: str | Path | None = None,
 ) -> Leaderboard:
-    """Rows of mean, interval and paired ratio to :data:`RATIO_BASE`, regret and normalised score,
-    ranked by ISEC per scenario; the aggregates across the families and the head-to-head."""
+    """Rows of mean, interval and paired ratio to the ratio base, regret and normalised score,
+    ranked by ISEC per scenario; the aggregates across the families and the head-to-head.
+    Which policy is the ratio base, the bound, the rival and the contender is what the plan's
+    specs say (their registered ``role``)."""
+    roles = p.roles
+    base, bound_name = roles.get("ratio_base"), roles.get("bound")
     by_key = {(r.policy, r.scenario): r for r in results}
     rows: list[dict[str, Any]] = []
     scores: dict[tuple[str, str], tuple[list[int], np.ndarray]] = {}
     for scen in p.scenarios:
-        ref = by_key.get((RATIO_BASE, scen))
-        bound = by_key.get((BOUND, scen))
+        ref = by_key.get((str(base), scen)) if base is not None else None
+        bound = by_key.get((str(bound_name), scen)) if bound_name is not None else None
         scen_rows = []
         for spec in p.policies:
             res = by_key.get((spec.name, scen))
@@ -188,7 +196,7 @@ def aggregate(
                 ref_metrics = {m: _paired(ref, res.seeds, m) for m in ref.metrics}
             elif ref is not None and ref.seeds != res.seeds:
                 raise ValueError(
-                    f"{res.policy} and {RATIO_BASE} on {scen} ran different seeds: cannot pair them"
+                    f"{res.policy} and {base} on {scen} ran different seeds: cannot pair them"
                 )
             row: dict[str, Any] = {
                 "policy": res.policy,
@@ -215,12 +223,19 @@ def aggregate(
     lb = Leaderboard(
         rows=rows, examples=examples, meta=meta, per_episode=per_episode, root=root, scores=scores
     )
-    lb.aggregates = across_families(scores, p.scenarios)
+    lb.aggregates = across_families(scores, p.scenarios, roles)
     isec = {k: (r.seeds, r.metrics["isec"]) for k, r in by_key.items()}
-    lb.head_to_head = [h for s in p.scenarios if (h := head_to_head(rows, isec, s)) is not None]
-    lb.challenger = [
-        h for s in p.scenarios if (h := head_to_head(rows, isec, s, CHALLENGER)) is not None
-    ]
+    rival, contender = roles.get("rival"), roles.get("contender")
+    if rival is not None:
+        lb.head_to_head = [
+            h for s in p.scenarios if (h := head_to_head(rows, isec, s, rival)) is not None
+        ]
+    if rival is not None and contender is not None:
+        lb.contender = [
+            h
+            for s in p.scenarios
+            if (h := head_to_head(rows, isec, s, rival, contender)) is not None
+        ]
     return lb
 
 
@@ -266,7 +281,8 @@ def _meta(
         "seeds": list(p.seeds),
         "scenarios": {s: scenario_record(p.source(s)) for s in p.scenarios},
         "policies": policies,
-        "ratio_base": RATIO_BASE,
+        "ratio_base": p.roles.get("ratio_base"),
+        "roles": p.roles,
         "metrics": {m.name: {"unit": m.unit, "description": m.description} for m in METRICS},
         "bootstrap": {
             "resamples": N_RESAMPLES,

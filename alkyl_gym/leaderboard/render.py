@@ -7,16 +7,39 @@ import csv
 import io
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from alkyl_gym._util import jsonable
 from alkyl_gym.leaderboard.across import IMPROVEMENT_OVER
-from alkyl_gym.leaderboard.policies import BOUND, CHALLENGER, PAPER, RATIO_BASE, RIVAL
 from alkyl_gym.leaderboard.record import COLUMNS, Leaderboard
 from alkyl_gym.metrics import paired_ratio
 
 # ------------------------------------------------------------------------------ rendering
+
+
+@dataclass(frozen=True)
+class _Names:
+    """The names of the policies that play a role in a run (``lb.roles``), each with a word
+    for a run without it, so that no text names a policy the library was not told of."""
+
+    base: str
+    paper: str
+    bound: str
+    rival: str
+    contender: str
+
+
+def _names(lb: Leaderboard | dict[str, str]) -> _Names:
+    roles = lb if isinstance(lb, dict) else lb.roles
+    return _Names(
+        roles.get("ratio_base", "the ratio base"),
+        roles.get("paper", "the paper's tuning"),
+        roles.get("bound", "the bound"),
+        roles.get("rival", "the rival"),
+        roles.get("contender", "the contender"),
+    )
 
 
 def _fmt(x: float, ratio: bool = False, like: float | None = None) -> str:
@@ -71,19 +94,19 @@ def _regret_ci(row: dict[str, Any]) -> str:
     )
 
 
-def _headroom(row: dict[str, Any]) -> str:
+def _headroom(row: dict[str, Any], n: _Names) -> str:
     """The share of the ratio base's headroom a row closes, in percent with its interval."""
     v = row.get("headroom_closed", float("nan"))
-    if v is None or not math.isfinite(v) or row["policy"] == RATIO_BASE or row["kind"] == "cached":
+    if v is None or not math.isfinite(v) or row["policy"] == n.base or row["kind"] == "cached":
         return "–"
     lo, hi = row["headroom_closed_ci_low"], row["headroom_closed_ci_high"]
     return f"{100 * v:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
 
 
-def _score(row: dict[str, Any]) -> str:
+def _score(row: dict[str, Any], n: _Names) -> str:
     """The mean normalised score of a row with its interval, ``–`` without a bound."""
     v = row.get("score_mean", float("nan"))
-    if v is None or not math.isfinite(v) or row["policy"] in (RATIO_BASE, BOUND):
+    if v is None or not math.isfinite(v) or row["policy"] in (n.base, n.bound):
         return "–"
     return f"{_fmt(v, True)} [{_fmt(row['score_ci_low'], True, v)}, {_fmt(row['score_ci_high'], True, v)}]"
 
@@ -98,6 +121,8 @@ def _interval(e: dict[str, float] | None, percent: bool = False) -> str:
 
 def _across(lb: Leaderboard) -> list[str]:
     """The section on the aggregates across families (empty without them)."""
+    n = _names(lb)
+    over = [lb.roles[r] for r in IMPROVEMENT_OVER if r in lb.roles]
     agg = lb.aggregates
     if not agg:
         return []
@@ -105,8 +130,8 @@ def _across(lb: Leaderboard) -> list[str]:
     lines = [
         "## Across the families",
         "",
-        f"The **normalised score** of an episode is (ISEC({RATIO_BASE}) − ISEC) / "
-        f"(ISEC({RATIO_BASE}) − ISEC({BOUND})): 0 is the tuned observer-PI, 1 the bound, on "
+        f"The **normalised score** of an episode is (ISEC({n.base}) − ISEC) / "
+        f"(ISEC({n.base}) − ISEC({n.bound})): 0 is the tuned observer-PI, 1 the bound, on "
         f"the bound's seeds of each family. Pooled over the {len(fams)} families "
         f"({', '.join(fams)}), as Agarwal et al. (NeurIPS 2021) report RL benchmarks: the "
         "interquartile mean (IQM, robust to the episodes where the headroom is tiny), the "
@@ -116,9 +141,9 @@ def _across(lb: Leaderboard) -> list[str]:
         "resampled within each family). `alkyl_gym/aggregates.py`.",
         "",
         "| policy | episodes | IQM | mean | optimality gap | "
-        + " | ".join(f"P(> {o})" for o in IMPROVEMENT_OVER)
+        + " | ".join(f"P(> {o})" for o in over)
         + " |",
-        "|---|---|---|---|---|" + "---|" * len(IMPROVEMENT_OVER),
+        "|---|---|---|---|---|" + "---|" * len(over),
     ]
     priv = {r["policy"]: r["privileged"] for r in lb.rows}
     for rec in agg["policies"]:
@@ -127,7 +152,7 @@ def _across(lb: Leaderboard) -> list[str]:
         lines.append(
             f"| {name} | {rec['episodes']} | {_interval(rec['iqm'])} | "
             f"{_interval(rec['mean'])} | {_interval(rec['optimality_gap'])} | "
-            + " | ".join(_interval(poi.get(o), percent=True) for o in IMPROVEMENT_OVER)
+            + " | ".join(_interval(poi.get(o), percent=True) for o in over)
             + " |"
         )
     return [*lines, ""]
@@ -135,18 +160,19 @@ def _across(lb: Leaderboard) -> list[str]:
 
 def _versus_rival(lb: Leaderboard) -> list[str]:
     """The section on the best agent against the NMPC per family (empty without it)."""
+    n = _names(lb)
     if not lb.head_to_head:
         return []
     lines = [
-        f"## RL against the NMPC ({RIVAL})",
+        f"## RL against the NMPC ({n.rival})",
         "",
         f"Per family, the agent with the least mean ISEC (on the full test seeds) against "
-        f"`{RIVAL}` on the seeds both ran (the NMPC's cached seeds): the paired ratio of mean "
+        f"`{n.rival}` on the seeds both ran (the NMPC's cached seeds): the paired ratio of mean "
         "ISEC (agent / NMPC, below 1 the agent is better) with its 95 % paired bootstrap "
         "interval. RL wins when the whole interval lies below 1, loses when it lies above. "
         "Picking the best agent on the test seeds flatters RL slightly.",
         "",
-        f"| family | best agent | episodes | its ISEC | {RIVAL}'s ISEC | ratio | verdict |",
+        f"| family | best agent | episodes | its ISEC | {n.rival}'s ISEC | ratio | verdict |",
         "|---|---|---|---|---|---|---|",
     ]
     lines += [_pairing_row(h, with_agent=True) for h in lb.head_to_head]
@@ -166,42 +192,45 @@ def _pairing_row(h: dict[str, Any], with_agent: bool) -> str:
     )
 
 
-def _challenger(lb: Leaderboard) -> list[str]:
-    """The section on the challenger against the NMPC per family (empty without it)."""
-    if not lb.challenger:
+def _contender(lb: Leaderboard) -> list[str]:
+    """The section on the contender (the agent registered to meet the rival on every family)
+    against the rival per family (empty without it)."""
+    n = _names(lb)
+    if not lb.contender:
         return []
-    wins = sum(h["ratio"]["value"] <= 1.0 for h in lb.challenger)
+    wins = sum(h["ratio"]["value"] <= 1.0 for h in lb.contender)
     lines = [
-        f"## The challenger against the NMPC ({CHALLENGER} / {RIVAL})",
+        f"## The contender against the NMPC ({n.contender} / {n.rival})",
         "",
-        f"`{CHALLENGER}` (agents/README.md) against `{RIVAL}` on every family, on the seeds both "
+        f"`{n.contender}` (agents/README.md) against `{n.rival}` on every family, on the seeds both "
         "ran, as above; it is named in advance, not picked on the test seeds. Its mean ISEC is "
-        f"at or below the NMPC's on {wins} of {len(lb.challenger)} families.",
+        f"at or below the NMPC's on {wins} of {len(lb.contender)} families.",
         "",
-        f"| family | episodes | {CHALLENGER}'s ISEC | {RIVAL}'s ISEC | ratio | verdict |",
+        f"| family | episodes | {n.contender}'s ISEC | {n.rival}'s ISEC | ratio | verdict |",
         "|---|---|---|---|---|---|",
     ]
-    lines += [_pairing_row(h, with_agent=False) for h in lb.challenger]
+    lines += [_pairing_row(h, with_agent=False) for h in lb.contender]
     return [*lines, ""]
 
 
 def _bound_note(lb: Leaderboard) -> list[str]:
     """The paragraph on the bound and regret (empty without a bound row)."""
-    rows = [r for r in lb.rows if r["policy"] == BOUND]
+    n = _names(lb)
+    rows = [r for r in lb.rows if r["policy"] == n.bound]
     if not rows:
         return []
-    n = max(int(r["episodes"]) for r in rows)
+    n_ep = max(int(r["episodes"]) for r in rows)
     # a family with fewer episodes: seeds the solver did not converge on (in the cache's record)
-    gaps = ", ".join(f"{r['scenario']} ({r['episodes']})" for r in rows if r["episodes"] < n)
+    gaps = ", ".join(f"{r['scenario']} ({r['episodes']})" for r in rows if r["episodes"] < n_ep)
     return [
-        f"`{BOUND} †` is the least ISEC each episode admits: the coolant sequence optimised "
+        f"`{n.bound} †` is the least ISEC each episode admits: the coolant sequence optimised "
         "knowing the true plant and every disturbance in advance (direct collocation + IPOPT, "
         "`baselines/bound/`), computed once for the first "
-        f"{n} test seeds of each family and cached (`baselines/data/`). **Regret** is a "
+        f"{n_ep} test seeds of each family and cached (`baselines/data/`). **Regret** is a "
         "controller's ISEC minus the bound, paired episode by episode on those seeds (95 % "
-        f"bootstrap interval); **headroom closed** is 1 − regret / {RATIO_BASE}'s regret (paired "
+        f"bootstrap interval); **headroom closed** is 1 − regret / {n.base}'s regret (paired "
         "interval): 0 % is the tuned observer-PI, 100 % the optimum. The **score** is the "
-        f"same share per episode, (ISEC({RATIO_BASE}) − ISEC) / (ISEC({RATIO_BASE}) − bound), "
+        f"same share per episode, (ISEC({n.base}) − ISEC) / (ISEC({n.base}) − bound), "
         "averaged over the episodes (bootstrap interval): each episode weighs the same, where "
         "the headroom closed weighs them by their headroom."
         + (f" Fewer solved episodes in the cache for: {gaps}." if gaps else ""),
@@ -223,6 +252,7 @@ def _label(row: dict[str, Any]) -> str:
 def _verdict(lb: Leaderboard, scen: str) -> dict[str, Any]:
     """The best agent on ``scen`` against the observer-PI: wins when the whole interval of the
     paired ISEC ratio lies below 1, loses when it lies above, a tie otherwise."""
+    n = _names(lb)
     rows = [r for r in lb.rows if r["scenario"] == scen]
     agents = [r for r in rows if r["kind"] == "agent"]
     fair = [r for r in rows if not r["privileged"]]
@@ -237,14 +267,14 @@ def _verdict(lb: Leaderboard, scen: str) -> dict[str, Any]:
     out["agent"] = agent
     lo, hi = agent["isec_ratio_ci_low"], agent["isec_ratio_ci_high"]
     if not (math.isfinite(lo) and math.isfinite(hi)):
-        out["verdict"] = f"no {RATIO_BASE}"
+        out["verdict"] = f"no {n.base}"
     elif hi < 1.0:
         out["verdict"] = "RL wins"
     elif lo > 1.0:
         out["verdict"] = "RL loses"
     else:
         out["verdict"] = "tie"
-    paper = lb.per_episode.get((PAPER, scen))
+    paper = lb.per_episode.get((n.paper, scen))
     if paper is not None:
         est = paired_ratio(lb.per_episode[(agent["policy"], scen)]["isec"], paper["isec"])
         out["vs_paper"] = est
@@ -253,6 +283,7 @@ def _verdict(lb: Leaderboard, scen: str) -> dict[str, Any]:
 
 def to_markdown(lb: Leaderboard) -> str:
     """``leaderboard.md``: who wins per family, the ISEC ratio matrix and a table per family."""
+    n = _names(lb)
     m = lb.meta
     scenarios = list(m["scenarios"])
     seeds = m["seeds"]
@@ -266,7 +297,7 @@ def to_markdown(lb: Leaderboard) -> str:
         "",
         "ISEC is the paper's index (∫ (T − T_ref)² dt + ρ Σ Δu² dt, plus the termination "
         "penalty), lower is better. Intervals are 95 % bootstrap intervals over episodes; "
-        f"`× {RATIO_BASE}` is the ratio of mean ISEC to the tuned observer-PI on the same seeds "
+        f"`× {n.base}` is the ratio of mean ISEC to the tuned observer-PI on the same seeds "
         "(paired bootstrap). † marks a privileged controller that reads the true state and heat "
         "generation: a bound on what is reachable, not a competitor.",
         "",
@@ -277,14 +308,14 @@ def to_markdown(lb: Leaderboard) -> str:
     has_agents = any(r["kind"] == "agent" for r in lb.rows)
     if has_agents:
         lines += [
-            f"| family | best RL agent | its ISEC | × {RATIO_BASE} | × {PAPER} | verdict | "
-            f"its regret | headroom closed | {RATIO_BASE}'s regret | best non-privileged |",
+            f"| family | best RL agent | its ISEC | × {n.base} | × {n.paper} | verdict | "
+            f"its regret | headroom closed | {n.base}'s regret | best non-privileged |",
             "|---|---|---|---|---|---|---|---|---|---|",
         ]
     else:
         lines += [
-            f"| family | best non-privileged | its ISEC | × {RATIO_BASE} | its regret | "
-            f"headroom closed | {RATIO_BASE}'s regret |",
+            f"| family | best non-privileged | its ISEC | × {n.base} | its regret | "
+            f"headroom closed | {n.base}'s regret |",
             "|---|---|---|---|---|---|---|",
         ]
     sentences = []
@@ -293,14 +324,14 @@ def to_markdown(lb: Leaderboard) -> str:
         best = v["best"]
         best_txt = "–" if best is None else f"{best['policy']} ({_fmt(best['isec_ratio'], True)}×)"
         ref_row = next(
-            (r for r in lb.rows if r["scenario"] == scen and r["policy"] == RATIO_BASE), None
+            (r for r in lb.rows if r["scenario"] == scen and r["policy"] == n.base), None
         )
         ref_regret = "–" if ref_row is None else _regret_ci(ref_row)
         if not has_agents:
             if best is not None:
                 lines.append(
                     f"| {scen} | {best['policy']} | {_ci(best, 'isec')} | "
-                    f"{_ci(best, 'isec', True)} | {_regret_ci(best)} | {_headroom(best)} | "
+                    f"{_ci(best, 'isec', True)} | {_regret_ci(best)} | {_headroom(best, n)} | "
                     f"{ref_regret} |"
                 )
             continue
@@ -319,13 +350,13 @@ def to_markdown(lb: Leaderboard) -> str:
         )
         lines.append(
             f"| {scen} | {a['policy']} | {_ci(a, 'isec')} | {_ci(a, 'isec', True)} | "
-            f"{vp_txt} | **{v['verdict']}** | {_regret_ci(a)} | {_headroom(a)} | {ref_regret} | "
+            f"{vp_txt} | **{v['verdict']}** | {_regret_ci(a)} | {_headroom(a, n)} | {ref_regret} | "
             f"{best_txt} |"
         )
         ref = next(
-            (r for r in lb.rows if r["scenario"] == scen and r["policy"] == RATIO_BASE), None
+            (r for r in lb.rows if r["scenario"] == scen and r["policy"] == n.base), None
         )
-        ref_txt = "" if ref is None else f" against {_fmt(ref['isec_mean'])} for {RATIO_BASE}"
+        ref_txt = "" if ref is None else f" against {_fmt(ref['isec_mean'])} for {n.base}"
         how = {
             "RL wins": "RL wins",
             "RL loses": "RL loses",
@@ -334,7 +365,7 @@ def to_markdown(lb: Leaderboard) -> str:
         paper_txt = (
             ""
             if vp is None
-            else f" Against the paper's own tuning ({PAPER}) it scores {_fmt(vp.value, True)}× "
+            else f" Against the paper's own tuning ({n.paper}) it scores {_fmt(vp.value, True)}× "
             f"({_fmt(vp.ci_low, True, vp.value)}–{_fmt(vp.ci_high, True, vp.value)})."
         )
         sentences.append(
@@ -359,7 +390,7 @@ def to_markdown(lb: Leaderboard) -> str:
         "",
         note,
         "",
-        f"## ISEC relative to {RATIO_BASE} (lower is better)",
+        f"## ISEC relative to {n.base} (lower is better)",
         "",
         "| policy | " + " | ".join(scenarios) + " |",
         "|---|" + "---|" * len(scenarios),
@@ -377,7 +408,7 @@ def to_markdown(lb: Leaderboard) -> str:
             label = _label(r)
             cells.append(_ci(r, "isec", True))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    lines += ["", *_across(lb), *_versus_rival(lb), *_challenger(lb), "## Per family"]
+    lines += ["", *_across(lb), *_versus_rival(lb), *_contender(lb), "## Per family"]
     for scen in scenarios:
         rec = m["scenarios"][scen]
         desc = rec["spec"].get("description", "")
@@ -386,7 +417,7 @@ def to_markdown(lb: Leaderboard) -> str:
             f"### {scen}",
             "",
             *([desc, ""] if desc else []),
-            f"| # | policy | ISEC [K² s] | × {RATIO_BASE} | score | regret [K² s] | "
+            f"| # | policy | ISEC [K² s] | × {n.base} | score | regret [K² s] | "
             "headroom closed | IAE [K s] | max abs error [K] | time in ±1 K | violated | "
             "settling [s] | saturated | terminated |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
@@ -399,8 +430,8 @@ def to_markdown(lb: Leaderboard) -> str:
                 rank += 1
                 shown = f"{rank} | {_label(r)}"
             lines.append(
-                f"| {shown} | {_ci(r, 'isec')} | {_ci(r, 'isec', True)} | {_score(r)} | "
-                f"{_regret_ci(r)} | {_headroom(r)} | "
+                f"| {shown} | {_ci(r, 'isec')} | {_ci(r, 'isec', True)} | {_score(r, n)} | "
+                f"{_regret_ci(r)} | {_headroom(r, n)} | "
                 f"{_fmt(r['iae_mean'])} | {_fmt(r['max_abs_error_mean'])} | "
                 f"{100 * r['time_in_band_mean']:.0f} % | {_violated(r)} | "
                 f"{_fmt(r['settling_time_mean'])} | "
@@ -444,7 +475,7 @@ def to_json(lb: Leaderboard) -> str:
         "rows": lb.rows,
         "aggregates": lb.aggregates,
         "head_to_head": lb.head_to_head,
-        "challenger": lb.challenger,
+        "contender": lb.contender,
     }
     return json.dumps(jsonable(doc), indent=1, allow_nan=False) + "\n"
 
