@@ -171,6 +171,11 @@ def _main(argv: list[str] | None) -> int:
     try:
         with lock:
             rc = _run(parser, args)
+    except KeyboardInterrupt:
+        # Ctrl-C or SIGTERM while the policies register or the agents load (a rollout's
+        # interrupt is caught in _run): one line, as there
+        print(f"evaluate.py: interrupted; nothing in {args.out}/ was changed", file=sys.stderr)
+        rc = 130
     finally:
         # a refused, interrupted or failed run leaves no folder it made (empty ones only)
         for folder in created if rc != 0 else ():

@@ -1,7 +1,7 @@
 """Scores across scenario families: the normalised score and its aggregates, as RL reports them.
 
 The **normalised score** of an episode places a controller's ISEC ``J`` between the tuned
-observer-PI's ``J_pi`` (score 0) and the clairvoyant bound's ``J_b`` (score 1) on the same
+observer-PI's ``J_pi`` (score 0) and the bound's ``J_b`` (score 1, the least ISEC) on the same
 episode: ``(J_pi − J) / (J_pi − J_b)``, the share of that episode's headroom the controller
 closes. It reads the same on every family, whatever its ISEC scale, so the families can be
 pooled.

@@ -3,9 +3,10 @@
 The library names no policy package. An application registers its policies, each with an
 ``entry_point`` ``"module:attr"`` resolved only when the policy is built (in the worker that
 runs it), either directly with :func:`register_policy` or through *providers*: entry strings of
-callables that register policies when called (:func:`use_providers`)::
+callables that register policies when called (:func:`use_providers`), each with the role it
+plays (:data:`ROLES`: the ratio base, the bound, the rival, ...)::
 
-    register_policy("observer_pi", "baselines.registry:make_policy", kwargs={"name": "observer_pi"})
+    register_policy("pi", "control.registry:make_policy", kwargs={"name": "pi"}, role="ratio_base")
     use_providers(["baselines.registry:register_all", "agents:register_shipped"])
 
 Three kinds of entry:
@@ -14,7 +15,7 @@ Three kinds of entry:
 - ``"agent"``: ``entry_point(Path(path), **kwargs)`` loads a saved model;
   :func:`register_agent_loader` names the loader used for a model path given on the command
   line (with ``trust=True`` in ``kwargs`` when the user allowed pickled files: ``--trust``).
-- ``"cached"``: a cached row, per-episode results computed once (the clairvoyant bound, the NMPC):
+- ``"cached"``: a cached row, per-episode results computed once (a bound, an optimiser):
   ``entry_point(name, scenario, seeds)`` returns its :class:`CachedEpisodes`, which the
   runner plays back through the same rollout as every policy.
 """
@@ -246,8 +247,8 @@ def _cheap_baselines() -> list[str]:
 
 def known_policies() -> dict[str, PolicySpec]:
     """Every policy the leaderboard knows by name: the registered baselines and agents, then
-    the cached rows (the clairvoyant bound); an expensive baseline (NMPC) that has a cached
-    row of its name is scored from it."""
+    the cached rows (a bound); an expensive baseline (an optimiser) that has a cached row of
+    its name is scored from it."""
     known = dict(_POLICIES)
     cheap = set(_cheap_baselines())
     for name, spec in _CACHED.items():
@@ -315,14 +316,14 @@ def _agent_label(path: Path) -> str:
     return policy_label(folder.name)
 
 
-def _unique_label(label: str, taken: set[str]) -> str:
+def _unique_label(label: str, registered: set[str], rows: set[str]) -> str:
     """``label``, or one that no registered policy and no other row holds: a model's folder
-    named like a baseline (``some/dir/observer_pi``) is shown as ``observer_pi_agent``, the
+    named like a baseline (``some/dir/pi``) is shown as ``pi_agent``, the
     second of two folders of the same name as ``..._2``; a path never takes a registered
     policy's row (nor its role)."""
-    base = label if label not in taken else policy_label(f"{label}_agent")
+    base = label if label not in registered else policy_label(f"{label}_agent")
     out, k = base, 1
-    while out in taken:
+    while out in registered or out in rows:
         k += 1
         out = f"{base}_{k}"
     return out
@@ -367,8 +368,7 @@ def resolve_policies(names: Sequence[str] | None = None, trust: bool = False) ->
             paths.add(where)
             loader = _AGENT_LOADER[0] if _AGENT_LOADER else None
             kwargs = {"trust": True} if trust else {}
-            taken = set(known) | {s.name for s in specs}
-            label = _unique_label(_agent_label(Path(name)), taken)
+            label = _unique_label(_agent_label(Path(name)), set(known), {s.name for s in specs})
             spec = PolicySpec(label, "agent", str(name), loader, kwargs)
         elif os.sep in name or name.endswith((".zip", ".pt", ".pkl")):
             raise FileNotFoundError(f"no model file or run folder at {name!r}")

@@ -1,0 +1,177 @@
+"""Regression tests for the faults a fourth round of hostile input found (agent folders named
+like baselines, hostile agent and dataset files, scenario files without a steady state, scores
+that one episode could decide): each fails on the code before its fix.
+
+docs/bad_input.md lists every case with what it now gets.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import evaluate
+from alkyl_gym import leaderboard as lb
+
+pytestmark = pytest.mark.usefixtures("leaderboard_policies")
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "agents" / "trained"
+
+
+def _agent_folder(where: Path, source: str = "ppo_mixed") -> Path:
+    """A copy of a shipped agent at ``where`` (any folder name)."""
+    where.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copytree(SHIPPED / source, where)
+    return where
+
+
+def _result(policy: str, isec, kind: str = "baseline", scenario: str = "load") -> lb.JobResult:
+    """A job's result on seeds 1.. with the given ISEC per episode (other metrics zero)."""
+    from alkyl_gym.metrics import METRIC_NAMES
+
+    isec = np.asarray(isec, dtype=float)
+    metrics = {m: np.zeros_like(isec) for m in METRIC_NAMES}
+    metrics.update(isec=isec, ise=isec)
+    t = np.linspace(0.0, 3600.0, 5)
+    example = {"time": t, "temperature": 283 + 0 * t, "setpoint": 283 + 0 * t, "coolant": t}
+    seeds = list(range(1, len(isec) + 1))
+    return lb.JobResult(policy, kind, scenario, False, seeds, metrics, example, [], {}, 0.1)
+
+
+def _roles() -> dict[str, str]:
+    return {s.role: n for n, s in lb.known_policies().items() if s.role is not None}
+
+
+# --- 1. a policy folder named like a baseline replaces it -----------------------------------
+@pytest.mark.parametrize("role", ["ratio_base", "bound", "rival"])
+def test_a_model_folder_named_like_a_role_never_takes_its_row(role, tmp_path):
+    name = _roles().get(role)
+    if name is None:
+        pytest.skip(f"no policy registered as the {role} here (an extra is missing)")
+    folder = _agent_folder(tmp_path / "some" / "dir" / name)
+    specs = {s.name: s for s in lb.resolve_policies([name, str(folder)])}
+    real = specs[name]
+    assert real.kind != "agent" and real.role == role and real.path is None
+    impostor = specs[f"{name}_agent"]
+    assert impostor.kind == "agent" and impostor.role is None and impostor.path == str(folder)
+    plan = lb.Plan(tuple(specs.values()), ("load",), (1,))
+    assert plan.roles[role] == name
+
+
+def test_an_agent_registered_under_a_baseline_name_is_refused():
+    name = _roles()["ratio_base"]
+    with pytest.raises(ValueError, match="registered already as a baseline"):
+        lb.register_policy(name, "agents:load_policy", kind="agent", path="x")
+    assert lb.known_policies()[name].kind == "baseline"
+
+
+# --- 2. two agents with the same folder name ------------------------------------------------
+def test_two_model_folders_of_one_name_get_two_rows_and_one_folder_twice_one(tmp_path):
+    a = _agent_folder(tmp_path / "a" / "mine")
+    b = _agent_folder(tmp_path / "b" / "mine", "sac_mixed")
+    spelled_again = tmp_path / "a" / ".." / "a" / "mine"
+    specs = lb.resolve_policies([str(a), str(b), str(spelled_again)])
+    agents = [(s.name, s.path) for s in specs if s.kind == "agent"]
+    assert agents == [("mine", str(a)), ("mine_2", str(b))]
+
+
+def test_a_model_folder_named_like_a_shipped_agent_gets_its_own_row(tmp_path):
+    folder = _agent_folder(tmp_path / "x" / "ppo_mixed", "sac_mixed")
+    specs = {s.name: s for s in lb.resolve_policies(["ppo_mixed", str(folder)])}
+    assert specs["ppo_mixed"].path != str(folder) and specs["ppo_mixed_agent"].path == str(folder)
+
+
+# --- 3. policy names go raw into leaderboard.md and .csv ------------------------------------
+@pytest.mark.parametrize(
+    "name",
+    ["fake\n| 1 | best | 0.0 |", "a|b|c", "safe\u202eexe", "tab\there", "x" * 500, "|||"],
+    ids=["newline-row", "pipes", "bidi", "tab", "long", "only-pipes"],
+)
+def test_policy_names_from_folders_are_plain_labels(name, tmp_path):
+    label = lb.policy_label(name)
+    assert re.fullmatch(r"[A-Za-z0-9_.@+-]{1,64}", label), label
+    folder = _agent_folder(tmp_path / name[:200])
+    specs = lb.resolve_policies([str(folder)])
+    agent = next(s for s in specs if s.kind == "agent")
+    assert agent.name == label
+
+
+@pytest.mark.parametrize("name", ["a|b", "a\nb", "a b", "\u202eab", ""])
+def test_a_registered_name_that_is_not_a_plain_label_is_refused(name):
+    with pytest.raises(ValueError, match="must be a non-empty label"):
+        lb.register_policy(name, "x:y")
+
+
+def test_a_hostile_folder_name_adds_no_row_to_the_tables(tmp_path):
+    hostile = lb.policy_label("evil\n| 1 | observer_pi | 0.00 |\u202e")
+    specs = (
+        lb.PolicySpec("observer_pi", "baseline", role="ratio_base"),
+        lb.PolicySpec(hostile, "agent", "x.pt"),
+    )
+    ref = np.array([10.0, 100.0, 20.0, 50.0])
+    results = [_result("observer_pi", ref), _result(hostile, ref, kind="agent")]
+    board = lb.aggregate(lb.Plan(specs, ("load",), (1, 2, 3, 4)), results, wall_s=1.0)
+    md, csv = lb.to_markdown(board), lb.to_csv(board)
+    assert "\u202e" not in md + csv
+    assert len(csv.strip().splitlines()) == 3  # the header and two rows
+    family = md.split("### load")[1].split("## Controllers")[0]
+    ranked = [line for line in family.splitlines() if re.match(r"\| \d+ \| ", line)]
+    assert len(ranked) == 2 and all(line.count("|") == ranked[0].count("|") for line in ranked)
+
+
+# --- issue 29, item 6: roles by registration ------------------------------------------------
+def test_the_library_names_no_application():
+    """Which policy is the ratio base, the bound, the rival and the contender comes from what
+    baselines/ and agents/ register: alkyl_gym/ names none of them."""
+    names = re.compile(r"observer_pi|clairvoyant|nmpc@family|challenger", re.IGNORECASE)
+    found = [
+        f"{p.relative_to(ROOT)}:{k}"
+        for p in sorted((ROOT / "alkyl_gym").rglob("*.py"))
+        for k, line in enumerate(p.read_text().splitlines(), 1)
+        if names.search(line)
+    ]
+    assert not found, found
+
+
+def test_the_roles_come_from_the_registrations():
+    roles = _roles()
+    assert roles["ratio_base"] == "observer_pi" and roles["paper"] == "observer_pi_paper"
+    assert roles["bound"] == "clairvoyant"
+    assert roles.get("contender", "challenger") == "challenger"
+
+
+def test_two_policies_claiming_one_role_are_refused():
+    specs = (
+        lb.PolicySpec("a", "baseline", role="ratio_base"),
+        lb.PolicySpec("b", "baseline", role="ratio_base"),
+    )
+    with pytest.raises(ValueError, match="both claim the role ratio_base"):
+        lb.Plan(specs, ("load",), (1,)).roles
+
+
+# --- 11. SIGINT or SIGTERM while agents load ------------------------------------------------
+def test_an_interrupt_while_the_agents_load_is_one_line_and_130(tmp_path, monkeypatch, capsys):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(lb, "plan", interrupted)
+    out = tmp_path / "out"
+    assert evaluate.main(["--quick", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+# --- also: one scenario file under two spellings --------------------------------------------
+def test_one_scenario_file_under_two_spellings_is_one_scenario(tmp_path, monkeypatch):
+    src = ROOT / "docs" / "examples" / "throughput_push.yaml"
+    (tmp_path / "d").mkdir()
+    shutil.copy(src, tmp_path / "d" / "push.yaml")
+    monkeypatch.chdir(tmp_path)
+    names = lb.resolve_scenarios(["d/push.yaml", "./d/push.yaml", str(tmp_path / "d/push.yaml")])
+    assert len(names) == 1
