@@ -103,13 +103,24 @@ def read_actor(folder: Path) -> Actor:
     Raises:
         ValueError: a missing or corrupt file, or weights that do not fit the layout.
     """
+    from agents.safe_io import check_finite_weights, check_network_size, check_spec_file
+
     try:
+        # the size first, from the file system: a 200 MB policy.json is not read
+        check_spec_file(folder / POLICY_FILE)
         doc = json.loads((folder / POLICY_FILE).read_text())
+        if not isinstance(doc, dict):
+            raise ValueError(f"a {type(doc).__name__}, not a mapping")
         mean = np.asarray(doc["obs_mean"], dtype=np.float32)
         std = np.asarray(doc["obs_std"], dtype=np.float32)
-        actor = Actor(int(doc["n_in"]), list(doc["hidden"]), mean, std)
+        n_in = doc["n_in"]
+        if not isinstance(n_in, int) or not 1 <= n_in <= 100_000 or mean.shape != (n_in,):
+            raise ValueError(f"`n_in` must be the length of `obs_mean`, got {n_in!r}")
+        check_network_size({"net_arch": doc["hidden"], "n_critics": 1}, n_in, 1, POLICY_FILE)
+        actor = Actor(n_in, list(doc["hidden"]), mean, std)
         state = torch.load(folder / ACTOR_FILE, weights_only=True, map_location="cpu")
         actor.net.load_state_dict(state)
+        check_finite_weights(state, ACTOR_FILE)
     except FileNotFoundError as exc:
         raise ValueError(
             f"{str(folder)!r} has no offline model file {Path(exc.filename).name!r}"

@@ -338,6 +338,13 @@ def load_policy(path: str | Path, best: bool = False, trust: bool = False) -> Ag
             raise ValueError(
                 f"{str(run)!r} was trained with VecNormalize but {SPEC_FILE} has no statistics"
             )
+        if not norm_obs and normalizer is not None and normalizer.norm_obs:
+            # ignoring them would feed the network raw observations it never saw
+            raise ValueError(
+                f"{str(run / CONFIG_FILE)!r} says `normalize.norm_obs: false` but "
+                f"{str(folder / SPEC_FILE)!r} holds normalisation statistics: one of the two "
+                "is wrong"
+            )
         loaded = _Loaded(algo, model, normalizer)
     elif not model_path.is_file():
         raise ValueError(

@@ -33,6 +33,12 @@ SPEC_FILE = "policy.json"
 FORMAT = "alkyl_gym-agent/1"
 #: The largest policy.json read (a description of a few kilobytes; a bigger file is not one).
 MAX_SPEC_BYTES = 1_000_000
+#: The largest network an agent file may describe, checked from the declared shapes before
+#: anything is allocated: the widest layer, the most layers of one network, and the
+#: parameters of all networks together (the shipped agents have 128 x 2 and about 40,000).
+MAX_LAYER_WIDTH = 4096
+MAX_LAYERS = 16
+MAX_PARAMETERS = 20_000_000
 
 
 def _allowed_classes() -> dict[str, type]:
@@ -281,8 +287,7 @@ def read_spec(folder: str | Path) -> dict[str, Any]:
     """``folder/policy.json``, checked to be one (ValueError naming the file otherwise)."""
     path = Path(folder) / SPEC_FILE
     where = str(path)
-    if path.stat().st_size > MAX_SPEC_BYTES:
-        raise ValueError(f"{where}: larger than {MAX_SPEC_BYTES} bytes: not an agent description")
+    check_spec_file(path)
     try:
         spec = json.loads(path.read_bytes().decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError) as err:
@@ -318,6 +323,7 @@ def load_safe(folder: str | Path) -> tuple[str, Any, ObsNormalizer | None]:
     }
     norm = spec.get("normalize")
     normalizer = None if norm is None else ObsNormalizer.from_json(norm, obs_space.shape[0], where)
+    check_network_size(kwargs, obs_space.shape[0], act_space.shape[0], where)
     try:
         policy = policy_class(obs_space, act_space, lambda _: 0.0, **kwargs)
     except (TypeError, ValueError) as err:
@@ -336,5 +342,92 @@ def load_safe(folder: str | Path) -> tuple[str, Any, ObsNormalizer | None]:
     except (RuntimeError, TypeError, KeyError) as err:
         msg = " ".join(str(err).split())[:200]
         raise ValueError(f"{weights}: does not fit {where}: {msg}") from None
+    check_finite_weights(state, weights)
     policy.set_training_mode(False)
     return algo, policy, normalizer
+
+
+def check_finite_weights(state: dict[str, Any], weights: str | Path) -> None:
+    """ValueError naming ``weights`` and the first tensor that holds NaN or inf (a policy with
+    one would fail at its first step, in torch, far from the file)."""
+    import torch
+
+    for key, value in state.items():
+        if isinstance(value, torch.Tensor) and value.is_floating_point():
+            if not bool(torch.isfinite(value).all()):
+                raise ValueError(f"{weights}: tensor {key!r} holds NaN or inf")
+
+
+def _layers(arch: object, where: str) -> list[int]:
+    if not isinstance(arch, list) or not all(
+        isinstance(h, int) and not isinstance(h, bool) for h in arch
+    ):
+        raise ValueError(f"{where} must be a list of layer widths (integers)")
+    if len(arch) > MAX_LAYERS:
+        raise ValueError(f"{where}: {len(arch)} layers, at most {MAX_LAYERS}")
+    for h in arch:
+        if not 1 <= h <= MAX_LAYER_WIDTH:
+            raise ValueError(
+                f"{where}: a layer of width {h}, widths must be in 1..{MAX_LAYER_WIDTH}"
+            )
+    return arch
+
+
+def _mlp_parameters(n_in: int, hidden: list[int], n_out: int) -> int:
+    from itertools import pairwise
+
+    return sum((a + 1) * b for a, b in pairwise([n_in, *hidden, n_out]))
+
+
+def check_spec_file(path: Path) -> None:
+    """ValueError naming ``path`` if it is larger than :data:`MAX_SPEC_BYTES` (the one limit
+    of every agent description, online and offline)."""
+    if path.stat().st_size > MAX_SPEC_BYTES:
+        raise ValueError(f"{path}: larger than {MAX_SPEC_BYTES} bytes: not an agent description")
+
+
+def check_network_size(kwargs: dict[str, Any], n_obs: int, n_act: int, where: str) -> None:
+    """Refuse, from the declared shapes alone, a network wider, deeper or larger than
+    :data:`MAX_LAYER_WIDTH`, :data:`MAX_LAYERS` and :data:`MAX_PARAMETERS` (``net_arch`` as a
+    list or a ``pi``/``vf``/``qf`` mapping, SAC's and TD3's critics, an LSTM's hidden units and
+    layers): a 2 KB policy.json cannot make torch allocate gigabytes.
+
+    Raises:
+        ValueError: naming ``where`` and the field.
+    """
+    arch = kwargs.get("net_arch")
+    nets: list[list[int]] = []
+    if isinstance(arch, dict):
+        for key, value in arch.items():
+            nets.append(_layers(value, f"{where}: `kwargs.net_arch.{key}`"))
+    elif arch is not None:
+        nets.append(_layers(arch, f"{where}: `kwargs.net_arch`"))
+    n_in = n_obs
+    hidden = kwargs.get("lstm_hidden_size")
+    layers = kwargs.get("n_lstm_layers", 1)
+    total = 0
+    if hidden is not None:
+        for key, v in (("lstm_hidden_size", hidden), ("n_lstm_layers", layers)):
+            if not isinstance(v, int) or isinstance(v, bool):
+                raise ValueError(f"{where}: `kwargs.{key}` must be an integer")
+        if not 1 <= hidden <= MAX_LAYER_WIDTH or not 1 <= layers <= MAX_LAYERS:
+            raise ValueError(
+                f"{where}: an LSTM of {layers} x {hidden}; at most {MAX_LAYERS} layers of "
+                f"{MAX_LAYER_WIDTH} units"
+            )
+        # actor and critic LSTMs: 4 gates of (input + hidden + 2 biases) x hidden per layer
+        total += 2 * sum(
+            4 * hidden * ((n_obs if k == 0 else hidden) + hidden + 2) for k in range(layers)
+        )
+        n_in = hidden
+    critics = kwargs.get("n_critics", 2)
+    if not isinstance(critics, int) or isinstance(critics, bool) or not 1 <= critics <= MAX_LAYERS:
+        raise ValueError(f"{where}: `kwargs.n_critics` must be an integer in 1..{MAX_LAYERS}")
+    for net in nets or [[64, 64]]:
+        # the actor, the critic (SAC, TD3: n_critics Q-networks on obs + action) and targets
+        total += (2 + 2 * critics) * _mlp_parameters(n_in + n_act, net, 2 * n_act + 1)
+    if total > MAX_PARAMETERS:
+        raise ValueError(
+            f"{where}: `kwargs.net_arch` describes about {total:,} parameters, at most "
+            f"{MAX_PARAMETERS:,}"
+        )

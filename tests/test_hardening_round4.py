@@ -7,6 +7,7 @@ docs/bad_input.md lists every case with what it now gets.
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 from pathlib import Path
@@ -175,3 +176,118 @@ def test_one_scenario_file_under_two_spellings_is_one_scenario(tmp_path, monkeyp
     monkeypatch.chdir(tmp_path)
     names = lb.resolve_scenarios(["d/push.yaml", "./d/push.yaml", str(tmp_path / "d/push.yaml")])
     assert len(names) == 1
+
+
+# --- 4. a 2 KB policy.json can cost minutes and gigabytes -----------------------------------
+def _spec_with(folder: Path, **kwargs) -> None:
+    spec = json.loads((folder / "policy.json").read_text())
+    spec["kwargs"].update(kwargs)
+    (folder / "policy.json").write_text(json.dumps(spec))
+
+
+@pytest.mark.parametrize(
+    ("net_arch", "message"),
+    [
+        ([20000, 20000], "widths must be in 1..4096"),
+        ([64] * 20000, "20000 layers, at most 16"),
+        ([1e6, 1e6], "must be a list of layer widths"),
+        ({"pi": [4096] * 16, "vf": [64]}, "parameters, at most"),
+        ([0], "widths must be in"),
+    ],
+    ids=["wide", "deep", "floats", "many-parameters", "zero"],
+)
+def test_a_network_too_large_is_refused_from_its_shapes(net_arch, message, tmp_path):
+    import time
+
+    from agents import load_policy
+
+    folder = _agent_folder(tmp_path / "big")
+    _spec_with(folder, net_arch=net_arch)
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=re.escape(message)):
+        load_policy(folder)
+    assert time.perf_counter() - start < 5.0  # refused before torch allocates (32 s before)
+
+
+def test_an_lstm_too_large_is_refused(tmp_path):
+    from agents.safe_io import check_network_size
+
+    with pytest.raises(ValueError, match="an LSTM of 1 x 100000"):
+        check_network_size({"lstm_hidden_size": 100_000}, 3, 1, "policy.json")
+    check_network_size({"net_arch": [128, 128]}, 3, 1, "policy.json")  # the shipped size
+
+
+# --- 5. NaN or inf weights pass the load check ----------------------------------------------
+@pytest.mark.parametrize("value", [float("nan"), float("inf")], ids=["nan", "inf"])
+def test_non_finite_weights_are_refused_at_load_naming_the_file(value, tmp_path, capsys):
+    import torch
+
+    folder = _agent_folder(tmp_path / "nan_agent")
+    state = torch.load(folder / "policy.pt", weights_only=True)
+    key = next(k for k, v in state.items() if v.is_floating_point() and v.numel() > 1)
+    state[key].view(-1)[1] = value
+    torch.save(state, folder / "policy.pt")
+    with pytest.raises(SystemExit) as exc:
+        evaluate.main(["--policies", str(folder), "--quick", "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "policy.pt" in err and "NaN or inf" in err and "Traceback" not in err
+
+
+def test_non_finite_weights_of_an_offline_actor_are_refused(tmp_path):
+    import torch
+
+    from agents import load_policy
+
+    folder = _agent_folder(tmp_path / "iql", "iql_historian")
+    state = torch.load(folder / "actor.pt", weights_only=True)
+    key = next(iter(state))
+    state[key].view(-1)[0] = float("nan")
+    torch.save(state, folder / "actor.pt")
+    with pytest.raises(ValueError, match=r"actor.pt: tensor .* holds NaN or inf"):
+        load_policy(folder)
+
+
+# --- 10. an offline agent's policy.json has no size limit -----------------------------------
+def test_an_offline_policy_json_over_the_limit_is_refused_unread(tmp_path, monkeypatch):
+    from agents import load_policy
+    from agents.safe_io import MAX_SPEC_BYTES
+
+    folder = _agent_folder(tmp_path / "iql", "iql_historian")
+    doc = json.loads((folder / "policy.json").read_text())
+    doc["padding"] = "x" * MAX_SPEC_BYTES
+    (folder / "policy.json").write_text(json.dumps(doc))
+    reads: list[Path] = []
+    real = Path.read_text
+    monkeypatch.setattr(Path, "read_text", lambda p, *a, **k: reads.append(p) or real(p, *a, **k))
+    with pytest.raises(ValueError, match=f"larger than {MAX_SPEC_BYTES} bytes"):
+        load_policy(folder)
+    assert folder / "policy.json" not in reads
+
+
+@pytest.mark.parametrize(
+    ("doc", "message"),
+    [([], "not a mapping"), ({"hidden": [20000] * 3}, "widths must be in")],
+    ids=["list", "wide"],
+)
+def test_an_offline_policy_json_that_is_not_one_is_a_value_error(doc, message, tmp_path):
+    from agents import load_policy
+
+    folder = _agent_folder(tmp_path / "iql", "iql_historian")
+    if isinstance(doc, dict):
+        doc = {**json.loads((folder / "policy.json").read_text()), **doc}
+    (folder / "policy.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=message):
+        load_policy(folder)
+
+
+# --- also: norm_obs: false beside normalisation statistics ----------------------------------
+def test_norm_obs_false_beside_normalisation_statistics_is_refused(tmp_path):
+    from agents import load_policy
+
+    folder = _agent_folder(tmp_path / "contradiction")
+    config = (folder / "config.yml").read_text()
+    assert "norm_obs: true" in config
+    (folder / "config.yml").write_text(config.replace("norm_obs: true", "norm_obs: false"))
+    with pytest.raises(ValueError, match=r"norm_obs: false` but .* holds normalisation statistics"):
+        load_policy(folder)
