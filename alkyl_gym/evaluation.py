@@ -9,8 +9,9 @@ the leaderboard.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol, cast
 
 import numpy as np
@@ -79,6 +80,16 @@ class Rollout:
     initial_coolant: np.ndarray
     scenario: str
     scenario_values: list[dict[str, Any]]
+    #: (steps run,) wall time of each batched ``predict`` call [s] (the policy's compute)
+    predict_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def ms_per_step(self) -> float:
+        """The policy's compute per plant and control interval [ms]: the median over the steps
+        of a batched ``predict`` call's wall time divided by the batch size."""
+        if self.predict_s.size == 0:
+            return float("nan")
+        return float(1000.0 * np.median(self.predict_s) / len(self.seeds))
 
     @property
     def time(self) -> np.ndarray:
@@ -124,7 +135,9 @@ def rollout(
     scenario_name = str(info["scenario"][0])
     state = None
     episode_start = np.ones(n, dtype=bool)
+    predict_s = []
     for t in range(n_steps):
+        tick = time.perf_counter()
         if uses_info:
             action, state = cast(_InfoPolicy, policy).predict(
                 obs, state, episode_start, True, info=info
@@ -134,6 +147,7 @@ def rollout(
                 obs, state=state, episode_start=episode_start, deterministic=True
             )
         action = np.asarray(action, dtype=np.float32).reshape(n, -1)
+        predict_s.append(time.perf_counter() - tick)
         if not np.all(np.isfinite(action)):
             bad = np.nonzero(~np.all(np.isfinite(action), axis=1))[0].tolist()
             raise ValueError(f"policy returned a non-finite action for episodes {bad} at step {t}")
@@ -164,6 +178,7 @@ def rollout(
         initial_coolant=initial_coolant,
         scenario=scenario_name,
         scenario_values=scenario_values,
+        predict_s=np.asarray(predict_s),
     )
 
 

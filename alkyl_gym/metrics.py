@@ -21,6 +21,11 @@ metric               unit    definition
 ``violation``        –       1 if any of the N samples is outside ±1 K (counted as for
                              ``time_in_band``), else 0: the episode broke the constraint that
                              ``info["cost"]`` signals; its mean is the episode violation rate
+``violation_after_startup``
+                     –       fraction of the samples after the first :data:`STARTUP_WINDOW`
+                             seconds (a start-up transient is over by then) with |e_k| > 1 K,
+                             counted as for ``time_in_band``: the share of time outside ±1 K in
+                             operation, beside ``time_in_band``, which counts the start-up
 ``settling_time``    s       the time of the last sample outside ±0.5 K (0 if every sample is
                              inside): from then on the error stays within 0.5 K. An episode that
                              ends outside the band, terminates or fails never settled and scores the
@@ -52,6 +57,10 @@ if TYPE_CHECKING:
     from alkyl_gym.evaluation import Rollout
 
 SETTLING_BAND = 0.5  # [K] the band of the settling time
+#: [s] the start-up window that ``violation_after_startup`` leaves out: a controller started
+#: off its setpoint (the start-up family's 5 K, the first estimates of an observer) is inside
+#: ±1 K well within it on every family for the tuned observer-PI
+STARTUP_WINDOW = 900.0
 N_RESAMPLES = 2000
 CONFIDENCE = 0.95
 BOOTSTRAP_SEED = 0
@@ -76,6 +85,12 @@ METRICS: tuple[Metric, ...] = (
     Metric("max_abs_error", "K", "max |T − T_ref| over the samples", True),
     Metric("time_in_band", "–", "fraction of time with |T − T_ref| ≤ 1 K", False),
     Metric("violation", "–", "fraction of episodes with a sample outside ±1 K", False),
+    Metric(
+        "violation_after_startup",
+        "–",
+        f"fraction of time with |T − T_ref| > 1 K after the first {STARTUP_WINDOW:.0f} s",
+        False,
+    ),
     Metric("settling_time", "s", "time after which |T − T_ref| stays ≤ 0.5 K", True),
     Metric("saturated", "–", "fraction of intervals with a saturated coolant request", False),
     Metric("terminated", "–", "fraction of episodes that left the safe band", False),
@@ -120,6 +135,10 @@ def episode_metrics(rollout: Rollout) -> dict[str, np.ndarray]:
     never = cut | (last_err > SETTLING_BAND)
     settling = np.where(never, n_steps * dt, settling)
     saturated = np.where(ran, tr["saturated"], 0.0).sum(axis=1) / length
+    # samples t_k = (k + 1) dt from the end of the start-up window on (at least the last one)
+    first = min(max(int(np.ceil(STARTUP_WINDOW / dt - 1 - 1e-9)), 0), n_steps - 1)
+    inside = np.where(ran, err, np.inf)[:, first:] <= BAND
+    after_startup = 1.0 - inside.mean(axis=1)
     return {
         "isec": total("isec") + total("penalty"),
         "ise": total("ise"),
@@ -128,6 +147,7 @@ def episode_metrics(rollout: Rollout) -> dict[str, np.ndarray]:
         "max_abs_error": np.nanmax(err, axis=1),
         "time_in_band": in_band,
         "violation": (n_in_band < n_steps).astype(np.float64),
+        "violation_after_startup": after_startup,
         "settling_time": settling,
         "saturated": saturated,
         "terminated": terminated.astype(np.float64),

@@ -175,7 +175,8 @@ def register_cached_rows() -> None:
     ``"baselines.cached_rows:register_cached_rows"``), read by :func:`leaderboard_episodes`."""
     from alkyl_gym.leaderboard import register_policy
 
-    # the bound takes every regret; the per-family NMPC is the agents' rival
+    # the bound takes every regret; the per-family NMPC is the agents' rival, and on a
+    # scenario file (no family tuning) the NMPC itself
     roles = {bound.NAME: "bound", "nmpc@family": "rival"}
     for name in known_rows():
         register_policy(
@@ -183,16 +184,20 @@ def register_cached_rows() -> None:
             "baselines.cached_rows:leaderboard_episodes",
             kind="cached",
             role=roles.get(name),
+            same_on_files=NMPC if name == "nmpc@family" else None,
         )
 
 
-def leaderboard_episodes(name: str, scenario: str, seeds: Sequence[int]) -> CachedEpisodes:
+def leaderboard_episodes(
+    name: str, scenario: str, seeds: Sequence[int], progress: bool = True
+) -> CachedEpisodes:
     """Cached row ``name`` on the ``seeds`` of ``scenario``'s test split that the cache covers
     (the first :data:`CACHE_EPISODES`), as the leaderboard replays it.
 
     A built-in family is read from the shipped data only (its cache is built by this module's
     command, hours of CPU, never by a leaderboard run): seeds it does not hold yet are reported
-    as ``uncached``. A scenario file's episodes are computed where the user cache lacks them.
+    as ``uncached``. A scenario file's episodes are computed where the user cache lacks them
+    (``progress``: with a bar).
 
     Raises:
         ValueError: an unknown row, or none of ``seeds`` in the cache.
@@ -214,7 +219,7 @@ def leaderboard_episodes(name: str, scenario: str, seeds: Sequence[int]) -> Cach
                     f"it: python -m baselines.cached_rows --row {name} --shipped)"
                 )
         else:
-            results = lookup(row, scenario, subset)
+            results = lookup(row, scenario, subset, progress=progress)
     except ImportError as err:  # computing needs the optional extra; reading the cache does not
         raise RuntimeError(
             f"{name} on {scenario}: not in the shipped cache, and computing it needs "
@@ -230,7 +235,11 @@ def leaderboard_episodes(name: str, scenario: str, seeds: Sequence[int]) -> Cach
         isec={s: float(results[s]["isec"]) for s in solved},
         unsolved=unsolved_,
         uncached=[s for s in subset if s not in results],
-    )
+        # measured when the episode was cached (the bound's results record none)
+        ms_per_step=float(np.median(times)) if (times := [
+            float(results[s]["ms_per_step"]) for s in solved if "ms_per_step" in results[s]
+        ]) else float("nan"),
+    )  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:

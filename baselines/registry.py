@@ -216,4 +216,6 @@ def register_all() -> None:
             expensive=entry.expensive,
             description=entry.description,
             role=LEADERBOARD_ROLES.get(name),
+            # tuned per built-in family: on a scenario file, the base's settings
+            same_on_files=name.removesuffix("@family") if name.endswith("@family") else None,
         )

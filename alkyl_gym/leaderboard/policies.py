@@ -16,7 +16,7 @@ Three kinds of entry:
   :func:`register_agent_loader` names the loader used for a model path given on the command
   line (with ``trust=True`` in ``kwargs`` when the user allowed pickled files: ``--trust``).
 - ``"cached"``: a cached row, per-episode results computed once (a bound, an optimiser):
-  ``entry_point(name, scenario, seeds)`` returns its :class:`CachedEpisodes`, which the
+  ``entry_point(name, scenario, seeds, progress=bool)`` returns its :class:`CachedEpisodes`, which the
   runner plays back through the same rollout as every policy.
 """
 
@@ -69,6 +69,9 @@ class PolicySpec:
         description: one line for humans.
         role: the part it plays in the leaderboard (:data:`ROLES`), given at registration;
             ``None`` for every other policy and for any model given as a path.
+        same_on_files: the policy this one equals on a scenario read from a file (a setting
+            tuned per built-in family falls back there to the base's): its row is reused,
+            labelled so, when that policy runs too.
     """
 
     name: str
@@ -80,6 +83,7 @@ class PolicySpec:
     expensive: bool = False
     description: str = ""
     role: str | None = None
+    same_on_files: str | None = None
 
 
 @dataclass(frozen=True)
@@ -95,6 +99,8 @@ class CachedEpisodes:
         unsolved: ``{seed: why}`` of the covered seeds without a result.
         uncached: the covered seeds the shipped cache does not hold yet (not computed by a
             leaderboard run: the cache is built by its own command).
+        ms_per_step: the controller's compute per control interval when its episodes were
+            computed [ms] (median), NaN where the cache records none.
     """
 
     settings: Mapping[str, Any]
@@ -104,6 +110,7 @@ class CachedEpisodes:
     isec: Mapping[int, float]
     unsolved: Mapping[int, str] = field(default_factory=dict)
     uncached: Sequence[int] = ()
+    ms_per_step: float = float("nan")
 
 
 _POLICIES: dict[str, PolicySpec] = {}
@@ -139,11 +146,13 @@ def register_policy(
     expensive: bool = False,
     description: str = "",
     role: str | None = None,
+    same_on_files: str | None = None,
 ) -> PolicySpec:
     """Register a policy under ``name`` (replacing an entry of the same name and kind).
 
     ``role`` (one of :data:`ROLES`) is the part the policy plays in every leaderboard: the
     ratio base, the bound, the rival, ... (the last registration of a role holds it).
+    ``same_on_files``: the policy this one equals on a scenario file (:class:`PolicySpec`).
 
     Raises:
         ValueError: a name that is empty or not a plain label (:data:`NAME_CHARS`), an
@@ -173,7 +182,7 @@ def register_policy(
         raise ValueError(f"agent {name!r} needs the `path` of its model or run folder")
     spec = PolicySpec(
         name, kind, None if path is None else str(path), entry_point, dict(kwargs or {}),
-        bool(privileged), bool(expensive), description, role,
+        bool(privileged), bool(expensive), description, role, same_on_files,
     )  # fmt: skip
     (_CACHED if kind == "cached" else _POLICIES)[name] = spec
     if role is not None:
@@ -272,6 +281,7 @@ def _registered(spec: PolicySpec) -> PolicySpec:
     return PolicySpec(
         spec.name, spec.kind, spec.path or found.path, found.entry_point, found.kwargs,
         found.privileged, found.expensive, found.description, spec.role or found.role,
+        spec.same_on_files or found.same_on_files,
     )  # fmt: skip
 
 
@@ -405,7 +415,10 @@ def make_policy(spec: PolicySpec, env: Any) -> Any:
     return load_entry(str(spec.entry_point))(env=env, **spec.kwargs)
 
 
-def cached_episodes(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> CachedEpisodes:
-    """The episodes of cached row ``spec`` on the ``seeds`` of ``scenario`` that it covers."""
+def cached_episodes(
+    spec: PolicySpec, scenario: str, seeds: Sequence[int], progress: bool = True
+) -> CachedEpisodes:
+    """The episodes of cached row ``spec`` on the ``seeds`` of ``scenario`` that it covers
+    (``progress``: passed on, for the bar of episodes the entry computes)."""
     spec = _registered(spec)
-    return load_entry(str(spec.entry_point))(spec.name, scenario, list(seeds))
+    return load_entry(str(spec.entry_point))(spec.name, scenario, list(seeds), progress=progress)

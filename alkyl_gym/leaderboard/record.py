@@ -73,6 +73,9 @@ class JobResult:
     describe: dict[str, Any]
     wall_s: float
     skipped: dict[int, str] = field(default_factory=dict)
+    #: the policy's compute per plant and control interval, measured in the run [ms]
+    #: (:attr:`~alkyl_gym.evaluation.Rollout.ms_per_step`); NaN for a cached row's playback
+    ms_per_step: float = float("nan")
 
 
 def _paired(res: JobResult, seeds: Sequence[int], metric: str = "isec") -> np.ndarray:
@@ -205,6 +208,8 @@ def aggregate(
                 "privileged": res.privileged,
                 "episodes": len(res.seeds),
             }
+            if "same_as" in res.describe:  # another policy's row, reused (runner.reused)
+                row["same_as"] = res.describe["same_as"]
             stats = summarize(res.metrics, ref_metrics)
             row.update({c: stats.get(c, float("nan")) for c in summary_columns()})
             row.update(_regret(res, bound, ref))
@@ -267,6 +272,10 @@ def _meta(
         if spec.name in first
     }
     failures = {f"{r.policy} on {r.scenario}": r.failures for r in results if r.failures}
+    compute: dict[str, dict[str, float]] = {}
+    for r in results:
+        if math.isfinite(r.ms_per_step) and "same_as" not in r.describe:
+            compute.setdefault(r.policy, {})[r.scenario] = round(r.ms_per_step, 4)
     skipped: dict[str, dict[str, str]] = {}
     for r in results:
         for seed, why in r.skipped.items():
@@ -297,6 +306,8 @@ def _meta(
         "started_utc": None if started is None else started.isoformat(timespec="seconds"),
         "wall_time_s": round(wall_s, 2) if math.isfinite(wall_s) else None,
         "job_time_s": round(sum(r.wall_s for r in results), 2),
+        # measured, so it differs between runs: with the provenance, not the rows
+        "ms_per_step": compute,
         "command": " ".join(sys.argv),
         "platform": platform.platform(),
         "cpu_count": os.cpu_count(),

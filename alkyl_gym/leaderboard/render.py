@@ -14,7 +14,7 @@ from typing import Any
 from alkyl_gym._util import jsonable
 from alkyl_gym.leaderboard.across import IMPROVEMENT_OVER
 from alkyl_gym.leaderboard.record import COLUMNS, Leaderboard
-from alkyl_gym.metrics import paired_ratio
+from alkyl_gym.metrics import STARTUP_WINDOW, paired_ratio
 
 # ------------------------------------------------------------------------------ rendering
 
@@ -246,7 +246,26 @@ def _violated(r: dict[str, Any]) -> str:
 
 
 def _label(row: dict[str, Any]) -> str:
-    return f"{row['policy']} †" if row["privileged"] else row["policy"]
+    label = f"{row['policy']} †" if row["privileged"] else row["policy"]
+    same = row.get("same_as")
+    return f"{label} (= {same})" if same else label
+
+
+def _after_startup(r: dict[str, Any]) -> str:
+    """The share of time outside ±1 K after the start-up window; "–" for an older record."""
+    v = r.get("violation_after_startup_mean")
+    return "–" if v is None or not math.isfinite(v) else f"{100 * v:.1f} %"
+
+
+def _ms(lb: Leaderboard, r: dict[str, Any]) -> str:
+    """The policy's compute per control interval on this family [ms], measured in the run
+    (a cached row: when its episodes were computed); "–" where none was measured."""
+    name = r.get("same_as") or r["policy"]
+    v = (lb.meta.get("ms_per_step") or {}).get(name, {}).get(r["scenario"])
+    if v is None or not math.isfinite(v):
+        return "–"
+    text = f"{v:.3g}" if v < 100 else f"{v:,.0f}"
+    return f"{text} (cached)" if r["kind"] == "cached" else text
 
 
 def _verdict(lb: Leaderboard, scen: str) -> dict[str, Any]:
@@ -353,9 +372,7 @@ def to_markdown(lb: Leaderboard) -> str:
             f"{vp_txt} | **{v['verdict']}** | {_regret_ci(a)} | {_headroom(a, n)} | {ref_regret} | "
             f"{best_txt} |"
         )
-        ref = next(
-            (r for r in lb.rows if r["scenario"] == scen and r["policy"] == n.base), None
-        )
+        ref = next((r for r in lb.rows if r["scenario"] == scen and r["policy"] == n.base), None)
         ref_txt = "" if ref is None else f" against {_fmt(ref['isec_mean'])} for {n.base}"
         how = {
             "RL wins": "RL wins",
@@ -419,8 +436,9 @@ def to_markdown(lb: Leaderboard) -> str:
             *([desc, ""] if desc else []),
             f"| # | policy | ISEC [K² s] | × {n.base} | score | regret [K² s] | "
             "headroom closed | IAE [K s] | max abs error [K] | time in ±1 K | violated | "
-            "settling [s] | saturated | terminated |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            f"outside ±1 K after {STARTUP_WINDOW:.0f} s | settling [s] | saturated | "
+            "terminated | ms / step |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         rank = 0
         for r in (r for r in lb.rows if r["scenario"] == scen):
@@ -434,8 +452,9 @@ def to_markdown(lb: Leaderboard) -> str:
                 f"{_regret_ci(r)} | {_headroom(r, n)} | "
                 f"{_fmt(r['iae_mean'])} | {_fmt(r['max_abs_error_mean'])} | "
                 f"{100 * r['time_in_band_mean']:.0f} % | {_violated(r)} | "
-                f"{_fmt(r['settling_time_mean'])} | "
-                f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % |"
+                f"{_after_startup(r)} | {_fmt(r['settling_time_mean'])} | "
+                f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % | "
+                f"{_ms(lb, r)} |"
             )
     lines += ["", "## Controllers", "", "| policy | kind | settings |", "|---|---|---|"]
     for name, rec in m["policies"].items():
@@ -458,7 +477,13 @@ def to_markdown(lb: Leaderboard) -> str:
     lines += [
         "",
         "Columns other than ISEC are episode means. Settling: the time after which |T − T_ref| "
-        "stays within 0.5 K (the episode length if it never does). Definitions: "
+        "stays within 0.5 K (the episode length if it never does). Outside ±1 K after "
+        f"{STARTUP_WINDOW:.0f} s: the share of the samples after the start-up window outside "
+        "the operating spec (the time in ±1 K counts the start-up). ms / step: the policy's "
+        "median compute per plant and control interval, measured in this run on this machine "
+        "(a batched call's time over the batch; a cached row's when it was computed). "
+        "A row marked (= other) is the other's, reused: on a scenario file a setting tuned "
+        "per family is the base's. Definitions: "
         "`alkyl_gym/metrics.py`; the full record (seeds, scenario specs, controller settings, versions, commit): "
         "`leaderboard.json`.",
         "",

@@ -7,6 +7,7 @@ backend (:mod:`alkyl_gym.backends`: a process pool by default, or Ray), then
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from datetime import datetime, timezone
@@ -22,9 +23,9 @@ from alkyl_gym.leaderboard.policies import PolicySpec, cached_episodes, make_pol
 from alkyl_gym.leaderboard.record import JobResult, Leaderboard, aggregate
 
 DEFAULT_WORKERS = 2
-#: A job: a policy, the scenario the env is given (a family or a path), the seeds and the
-#: scenario's shown name.
-Job = tuple[PolicySpec, str, tuple[int, ...], str]
+#: A job: a policy, the scenario the env is given (a family or a path), the seeds, the
+#: scenario's shown name and whether bars are shown (a cached row computing episodes).
+Job = tuple[PolicySpec, str, tuple[int, ...], str, bool]
 
 
 def _rollout(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> tuple[Any, Any]:
@@ -80,12 +81,17 @@ def _example(result: Any, seed: int) -> dict[str, np.ndarray]:
 
 
 def run_job(
-    spec: PolicySpec, scenario: str, seeds: Sequence[int], name: str | None = None
+    spec: PolicySpec,
+    scenario: str,
+    seeds: Sequence[int],
+    name: str | None = None,
+    progress: bool = True,
 ) -> JobResult:
     """Run ``spec`` on all ``seeds`` of ``scenario``'s test split in one batched rollout.
 
     ``name`` is the scenario's name in the result (default ``scenario``, which may be a path).
     Seeds the env cannot start are found (only when a reset fails), skipped and reported.
+    ``progress``: a cached row that computes episodes shows its bar.
     """
     from alkyl_gym.metrics import episode_metrics
     from alkyl_gym.physics.model import SteadyStateError
@@ -95,7 +101,7 @@ def run_job(
     skipped: dict[int, str] = {}
     try:
         if spec.kind == "cached":
-            return _cached_job(spec, scenario, seeds, start, name)
+            return _cached_job(spec, scenario, seeds, start, name, progress)
         try:
             policy, result = _rollout(spec, scenario, seeds)
         except SteadyStateError:
@@ -121,11 +127,17 @@ def run_job(
         describe=_describe(policy),
         wall_s=time.perf_counter() - start,
         skipped=skipped,
+        ms_per_step=result.ms_per_step,
     )
 
 
 def _cached_job(
-    spec: PolicySpec, scenario: str, seeds: list[int], start: float, name: str | None = None
+    spec: PolicySpec,
+    scenario: str,
+    seeds: list[int],
+    start: float,
+    name: str | None = None,
+    progress: bool = True,
 ) -> JobResult:
     """A cached row on the seeds of ``seeds`` that its cache covers: the stored coolant
     sequences played back through the same rollout as every policy (all metrics), with the
@@ -134,7 +146,7 @@ def _cached_job(
     from alkyl_gym.evaluation import rollout
     from alkyl_gym.metrics import episode_metrics
 
-    ref = cached_episodes(spec, scenario, seeds)
+    ref = cached_episodes(spec, scenario, seeds, progress)
     unsolved = dict(ref.unsolved)
     kept = [s for s in seeds if s in ref.coolant]
     if not kept:
@@ -162,17 +174,42 @@ def _cached_job(
         },
         wall_s=time.perf_counter() - start,
         skipped={},  # the cached row's own gaps, not the family's: the other rows keep them
+        ms_per_step=ref.ms_per_step,
     )
 
 
-def jobs_of(p: Plan) -> list[Job]:
-    """The jobs of ``p``, the longest first so that the last ones are short."""
+def reused(p: Plan) -> dict[tuple[str, str], str]:
+    """``{(policy, scenario): the policy whose row it takes}``: on a scenario read from a file,
+    a policy registered ``same_on_files`` as another policy of the plan (a setting tuned per
+    built-in family, which falls back to the base's there) is not run again."""
+    names = {s.name for s in p.policies}
+    files = {name for name, _ in p.files}
+    return {
+        (spec.name, scen): spec.same_on_files
+        for spec in p.policies
+        if spec.same_on_files in names and spec.same_on_files != spec.name
+        for scen in p.scenarios
+        if scen in files
+    }
+
+
+def _reuse(res: JobResult, spec: PolicySpec) -> JobResult:
+    """``res`` (the base's row) as the row of ``spec``, labelled so in its settings."""
+    return dataclasses.replace(
+        res, policy=spec.name, kind=spec.kind, describe={"same_as": res.policy, **res.describe}
+    )
+
+
+def jobs_of(p: Plan, progress: bool = True) -> list[Job]:
+    """The jobs of ``p`` (less those :func:`reused`), the longest first so that the last
+    ones are short."""
     # agents (torch per step) and hard families first, so the last jobs are short ones
     order = {"stress": 0, "cascade": 1, "delayed": 2, "startup": 3, "uncertain": 4, "load": 5}
-    jobs = [(spec, s) for spec in p.policies for s in p.scenarios]
+    skip = reused(p)
+    jobs = [(spec, s) for spec in p.policies for s in p.scenarios if (spec.name, s) not in skip]
     # cached rows last: they read the cache (and compute only for a scenario it has not seen)
     jobs.sort(key=lambda j: (j[0].kind == "cached", j[0].kind != "agent", order.get(j[1], 9)))
-    return [(spec, p.source(s), tuple(p.seeds), s) for spec, s in jobs]
+    return [(spec, p.source(s), tuple(p.seeds), s, progress) for spec, s in jobs]
 
 
 def run(
@@ -199,7 +236,7 @@ def run(
 
     started = datetime.now(timezone.utc)
     t0 = time.perf_counter()
-    jobs = jobs_of(p)
+    jobs = jobs_of(p, progress)
     results: list[JobResult] = []
     # no ETA: jobs differ by 100× in cost (agents and hard families first), so the rate of the
     # first jobs predicted 54:39 for an 80 s run
@@ -225,5 +262,10 @@ def run(
                 done(res)
     finally:
         bar.close()
+    specs = {s.name: s for s in p.policies}
+    by_key = {(r.policy, r.scenario): r for r in results}
+    for (name, scen), base in reused(p).items():
+        if (base, scen) in by_key:
+            results.append(_reuse(by_key[(base, scen)], specs[name]))
     wall = time.perf_counter() - t0
     return aggregate(p, results, wall_s=wall, started=started, cwd=cwd)
