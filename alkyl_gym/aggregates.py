@@ -21,6 +21,15 @@ Statistical Precipice" (NeurIPS 2021), and their library ``rliable`` (its ``metr
   ``StratifiedIndependentBootstrap`` do;
 - :func:`performance_profile`: the share of scores above each threshold τ.
 
+Per episode, the score's denominator is that episode's headroom, which can be tiny (an episode
+the observer-PI already runs within a hair of the bound): one such episode scored −5,000 and
+decided a mean over 600. The **family score** (:func:`family_score`) normalises as D4RL and
+NeoRL do, per task: ``(mean J_pi − mean J) / (mean J_pi − mean J_b)`` from the family's means
+on the bound's seeds, so an episode weighs by its headroom and none can decide it alone. The
+mean and the optimality gap across families are taken over family scores
+(:func:`family_bootstrap`); the IQM and ``P(X > Y)``, robust to a few extreme episodes, over
+the episode scores.
+
 A few lines of NumPy give the same numbers as ``rliable`` 1.2.0 without its dependencies
 (``arch``, ``statsmodels``, ``seaborn``, ``pandas``): the point estimates to 1e-12
 (``tests/test_aggregates.py``), the 95 % intervals to their Monte Carlo error (on a 50 × 3
@@ -66,6 +75,64 @@ def normalized_score(isec: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.
             f"{head[bad].tolist()}): the normalised score is undefined there"
         )
     return (hi - x) / head
+
+
+#: One family's paired ISEC on the bound's seeds: (the controller's, the bound's, the ratio
+#: base's), each (n_episodes,).
+Triple = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def family_score(isec: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
+    """``(mean(high) − mean(isec)) / (mean(high) − mean(low))``: 0 at the ratio base's mean
+    ISEC ``high``, 1 at the bound's ``low``, from the family's means (the share of the family's
+    total headroom closed).
+
+    Raises:
+        ValueError: arrays that do not pair up, or an episode without headroom (as
+            :func:`normalized_score`).
+    """
+    normalized_score(isec, low, high)  # the same checks
+    x, lo, hi = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (isec, low, high))
+    return float((hi.mean() - x.mean()) / (hi.mean() - lo.mean()))
+
+
+def family_mean(scores: Sequence[float]) -> float:
+    """The mean over families of the family scores."""
+    return float(np.mean(scores))
+
+
+def family_optimality_gap(scores: Sequence[float], gamma: float = 1.0) -> float:
+    """``gamma − mean(min(family score, gamma))`` over the families."""
+    return float(gamma - np.mean(np.minimum(np.asarray(scores, dtype=np.float64), gamma)))
+
+
+def family_bootstrap(
+    statistic: Callable[[Sequence[float]], float],
+    families: Sequence[Triple],
+    *,
+    n_resamples: int = N_RESAMPLES,
+    confidence: float = CONFIDENCE,
+    seed: int = BOOTSTRAP_SEED,
+) -> Estimate:
+    """``statistic`` of the :func:`family_score` of each family, with a percentile interval
+    over resamples of the episodes within each family (the three ISECs of an episode drawn
+    together, as the paired ratios are)."""
+    if not families:
+        raise ValueError("need at least one family")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"`confidence` must be in (0, 1), got {confidence!r}")
+    fam = [tuple(np.asarray(a, dtype=np.float64).reshape(-1) for a in t) for t in families]
+    value = statistic([family_score(*t) for t in fam])
+    rng = np.random.default_rng(seed)
+    per_family = []
+    for x, lo, hi in fam:
+        idx = rng.integers(0, x.size, size=(n_resamples, x.size))
+        hm = hi[idx].mean(axis=1)
+        per_family.append((hm - x[idx].mean(axis=1)) / (hm - lo[idx].mean(axis=1)))
+    table = np.stack(per_family, axis=1)  # (n_resamples, families)
+    stats = np.array([statistic(row) for row in table])
+    lo_q, hi_q = np.quantile(stats, [(1 - confidence) / 2, (1 + confidence) / 2])
+    return Estimate(float(value), float(lo_q), float(hi_q))
 
 
 def _families(scores: Scores) -> list[np.ndarray]:

@@ -169,8 +169,12 @@ def test_the_leaderboard_scores_each_episode_and_pools_the_families():
     fam = [np.array([0.5, 0.25, 0.5]), np.array([0.0, 1.0, 0.5])]
     # six scores: the IQM trims one each side of 0, 0.25, 0.5, 0.5, 0.5, 1
     assert x["iqm"]["value"] == pytest.approx(0.4375)
-    assert x["mean"]["value"] == pytest.approx((np.mean(fam[0]) + np.mean(fam[1])) / 2)
-    assert x["optimality_gap"]["value"] == pytest.approx(1 - 0.4583333333333333)
+    # the mean and the gap over the family scores, from each family's mean ISEC
+    family = ((70 - 55.5) / (70 - 36), (180 - 160) / (180 - 100))
+    assert x["mean"]["value"] == pytest.approx(np.mean(family))
+    assert x["optimality_gap"]["value"] == pytest.approx(1 - np.mean(family))
+    episodes = (np.mean(fam[0]) + np.mean(fam[1])) / 2
+    assert x["mean_of_episode_scores"]["value"] == pytest.approx(episodes)
     # every agent episode scores above the observer-PI's zeros but the tied one on load
     poi = x["probability_of_improvement"]
     assert poi[RATIO_BASE]["value"] == pytest.approx((1.0 + (2 + 0.5) / 3) / 2)

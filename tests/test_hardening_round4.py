@@ -17,6 +17,7 @@ import pytest
 
 import evaluate
 from alkyl_gym import leaderboard as lb
+from alkyl_gym.leaderboard.runner import jobs_of
 
 pytestmark = pytest.mark.usefixtures("leaderboard_policies")
 
@@ -291,3 +292,86 @@ def test_norm_obs_false_beside_normalisation_statistics_is_refused(tmp_path):
     (folder / "config.yml").write_text(config.replace("norm_obs: true", "norm_obs: false"))
     with pytest.raises(ValueError, match=r"norm_obs: false` but .* holds normalisation statistics"):
         load_policy(folder)
+
+
+# --- scores: one low-headroom episode cannot decide the aggregate ---------------------------
+def test_one_episode_without_headroom_cannot_decide_the_family_mean():
+    from alkyl_gym import aggregates as ag
+
+    base = np.array([100.0, 80.0, 60.0, 50.001])
+    bound = np.array([50.0, 40.0, 30.0, 50.0])  # the last episode: 0.001 of headroom
+    agent = np.array([75.0, 60.0, 45.0, 55.0])  # half the headroom, then 5 worse than the base
+    episode = ag.normalized_score(agent, bound, base)
+    assert episode[-1] < -4000 and episode.mean() < -1000  # what the pooled mean showed
+    family = ag.family_score(agent, bound, base)
+    assert family == pytest.approx((290.001 - 235.0) / (290.001 - 170.0))
+    est = ag.family_bootstrap(ag.family_mean, [(agent, bound, base)] * 2)
+    assert est.value == pytest.approx(family) and est.ci_low <= est.value <= est.ci_high
+    assert est.ci_low > -1.0  # no resample is decided by the tiny-headroom episode either
+
+
+# --- scores: the share of time outside ±1 K after start-up ----------------------------------
+def test_violation_after_startup_leaves_out_the_start_up_window():
+    from alkyl_gym.evaluation import Rollout
+    from alkyl_gym.metrics import STARTUP_WINDOW, episode_metrics
+
+    dt, n = 10.0, 360
+    err = np.zeros((2, n))
+    start = int(STARTUP_WINDOW / dt)  # samples t_k = (k + 1) dt: index start - 1 is at the window
+    err[:, : start - 1] = 3.0  # a start-up transient, over by the end of the window
+    err[1, start + 9 : start + 45] = 1.5  # and 36 samples outside later on, in episode 1
+    traces = {k: np.zeros((2, n)) for k in ("isec", "ise", "isc", "penalty", "saturated")}
+    traces.update(temperature=283.0 + err, setpoint=np.full((2, n), 283.0))
+    ro = Rollout(
+        [0, 1], dt, traces, np.full(2, n), np.zeros(2, bool), np.zeros(2, bool), ["", ""],
+        np.zeros(2), np.zeros(2), "x", [{}, {}],
+    )  # fmt: skip
+    m = episode_metrics(ro)
+    assert m["violation_after_startup"] == pytest.approx([0.0, 36 / (n - start + 1)])
+    assert m["time_in_band"][0] == pytest.approx(1 - (start - 1) / n)
+
+
+# --- scores: compute cost per step, @family rows on a file, --no-progress -------------------
+def test_the_policy_compute_per_step_is_measured_in_the_run():
+    res = lb.run_job(lb.known_policies()["observer_pi"], "nominal", [1, 2])
+    assert 0 < res.ms_per_step < 1000
+    board = lb.aggregate(
+        lb.Plan((lb.known_policies()["observer_pi"],), ("nominal",), (1, 2)), [res]
+    )
+    assert board.meta["ms_per_step"]["observer_pi"]["nominal"] == pytest.approx(
+        res.ms_per_step, abs=1e-4
+    )
+    assert "ms / step" in lb.to_markdown(board)
+
+
+def _scenario_file(tmp_path: Path) -> Path:
+    path = tmp_path / "mine.yaml"
+    path.write_text("name: mine\ndescription: a nominal plant\nuncertainty: {}\n")
+    return path
+
+
+def test_family_tuned_rows_on_a_scenario_file_reuse_the_base_row(tmp_path):
+    path = _scenario_file(tmp_path)
+    p = lb.plan(["observer_pi", "observer_pi@family", "constant"], [str(path)], 2)
+    jobs = {spec.name for spec, *_ in jobs_of(p)}
+    assert "observer_pi@family" not in jobs and "observer_pi" in jobs
+    board = lb.run(p, workers=1, progress=False)
+    base, tuned = board.row("observer_pi", "mine"), board.row("observer_pi@family", "mine")
+    assert tuned["isec_mean"] == base["isec_mean"] and tuned["same_as"] == "observer_pi"
+    assert "observer_pi@family (= observer_pi)" in lb.to_markdown(board)
+    # on a built-in family it is run: its own tuning
+    p = lb.plan(["observer_pi", "observer_pi@family"], ["load"], 1)
+    assert {spec.name for spec, *_ in jobs_of(p)} >= {"observer_pi@family"}
+
+
+def test_no_progress_silences_the_cached_rows_bars(tmp_path, capsys):
+    pytest.importorskip("casadi")
+    path = _scenario_file(tmp_path)
+    out = tmp_path / "out"
+    argv = ["--policies", "constant", "--scenarios", str(path), "--episodes", "1"]
+    assert (
+        evaluate.main([*argv, "--workers", "1", "--no-progress", "--no-plots", "--out", str(out)])
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert "it/s" not in err and "episode/s" not in err and "%|" not in err, err

@@ -17,6 +17,10 @@ from typing import Any
 import numpy as np
 
 from alkyl_gym.aggregates import (
+    Triple,
+    family_bootstrap,
+    family_mean,
+    family_optimality_gap,
     iqm,
     mean_score,
     optimality_gap,
@@ -37,12 +41,18 @@ def _est(e: Estimate) -> dict[str, float]:
 
 
 def across_families(
-    scores: PerEpisode, scenarios: Sequence[str], roles: Mapping[str, str]
+    scores: PerEpisode,
+    scenarios: Sequence[str],
+    roles: Mapping[str, str],
+    paired: Mapping[tuple[str, str], Triple] | None = None,
 ) -> dict[str, Any]:
     """The aggregates of every policy scored on all ``scenarios`` (the bound, ``roles``'s
     ``bound``, left out: its score is 1 by definition), best IQM first; ``{}`` where no family
     has a bound. The probability of improvement is taken over the policies of the roles of
-    :data:`IMPROVEMENT_OVER`, keyed by their names.
+    :data:`IMPROVEMENT_OVER`, keyed by their names. ``paired``: ``(policy, scenario)``: the
+    ISEC triple of :func:`~alkyl_gym.aggregates.family_score` on the same seeds as
+    ``scores``, from which the mean and the optimality gap are taken (family scores); without
+    it they are taken over the episode scores.
 
     Returns:
         ``{"families", "score", "method", "policies": [{"policy", "episodes", "iqm",
@@ -64,8 +74,15 @@ def across_families(
     for p, f in fams.items():
         rec: dict[str, Any] = {"policy": p, "episodes": int(sum(a.size for a in f))}
         rec["iqm"] = _est(stratified_bootstrap(iqm, f))
-        rec["mean"] = _est(stratified_bootstrap(mean_score, f))
-        rec["optimality_gap"] = _est(stratified_bootstrap(optimality_gap, f))
+        triples = [paired[(p, s)] for s in scenarios] if paired is not None else None
+        if triples is not None:
+            rec["mean"] = _est(family_bootstrap(family_mean, triples))
+            rec["optimality_gap"] = _est(family_bootstrap(family_optimality_gap, triples))
+        else:
+            rec["mean"] = _est(stratified_bootstrap(mean_score, f))
+            rec["optimality_gap"] = _est(stratified_bootstrap(optimality_gap, f))
+        # kept for comparison: one episode with a tiny headroom can decide it
+        rec["mean_of_episode_scores"] = _est(stratified_bootstrap(mean_score, f))
         rec["probability_of_improvement"] = {
             other: _est(probability_of_improvement_ci(f, fams[other]))
             for other in over
@@ -83,9 +100,12 @@ def across_families(
             "resamples": N_RESAMPLES,
             "confidence": CONFIDENCE,
             "seed": BOOTSTRAP_SEED,
-            "iqm": "25 % trimmed mean of every score pooled",
-            "mean": "mean over families of the family means",
-            "optimality_gap": "1 - mean(min(score, 1)), families weighted equally",
+            "iqm": "25 % trimmed mean of every episode score pooled",
+            "mean": "mean over families of the family score (mean ISEC(base) - mean ISEC) / "
+            "(mean ISEC(base) - mean ISEC(bound)) on the bound's seeds",
+            "optimality_gap": "1 - mean(min(family score, 1)), families weighted equally",
+            "mean_of_episode_scores": "mean over families of the episode scores' means "
+            "(an episode with tiny headroom can decide it)",
             "probability_of_improvement": "P(X > Y) per family (Mann-Whitney U / (n_x n_y), "
             "ties half), averaged over families",
         },

@@ -185,6 +185,7 @@ def aggregate(
     by_key = {(r.policy, r.scenario): r for r in results}
     rows: list[dict[str, Any]] = []
     scores: dict[tuple[str, str], tuple[list[int], np.ndarray]] = {}
+    paired: dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     for scen in p.scenarios:
         ref = by_key.get((str(base), scen)) if base is not None else None
         bound = by_key.get((str(bound_name), scen)) if bound_name is not None else None
@@ -214,8 +215,11 @@ def aggregate(
             row.update({c: stats.get(c, float("nan")) for c in summary_columns()})
             row.update(_regret(res, bound, ref))
             sc = episode_scores(res, bound, ref)
-            if sc is not None:
+            if sc is not None and bound is not None and ref is not None:
                 scores[(res.policy, scen)] = sc
+                paired[(res.policy, scen)] = (
+                    _paired(res, sc[0]), _paired(bound, sc[0]), _paired(ref, sc[0])
+                )  # fmt: skip
             row.update(_score(sc))
             scen_rows.append(row)
         # the cached rows (on their own seed subset) head their family, unranked
@@ -228,7 +232,7 @@ def aggregate(
     lb = Leaderboard(
         rows=rows, examples=examples, meta=meta, per_episode=per_episode, root=root, scores=scores
     )
-    lb.aggregates = across_families(scores, p.scenarios, roles)
+    lb.aggregates = across_families(scores, p.scenarios, roles, paired)
     isec = {k: (r.seeds, r.metrics["isec"]) for k, r in by_key.items()}
     rival, contender = roles.get("rival"), roles.get("contender")
     if rival is not None:
