@@ -151,7 +151,78 @@ def load_dataset(ident: str, root: str | Path = DEFAULT_ROOT) -> Any:
                 f"no dataset {ident!r} under {str(path)!r}; build it with `python -m "
                 f"agents.datasets --kind {kind} --scenario {family} --out {root}`"
             )
+        check_metadata(ident, path / ident / "data")
         return minari.load_dataset(ident, download=False)
+
+
+#: The largest metadata.json read (a few kilobytes; a bigger file is not Minari's metadata).
+MAX_METADATA_BYTES = 1_000_000
+#: The spaces a dataset of this env holds: the observation without history and the action.
+OBSERVATION_SHAPE, ACTION_SHAPE = [3], [1]
+
+
+def _space(meta: dict[str, Any], key: str, shape: list[int], where: str) -> dict[str, Any]:
+    try:
+        space = json.loads(meta[key]) if isinstance(meta.get(key), str) else meta.get(key)
+    except ValueError:
+        space = None
+    if not isinstance(space, dict) or space.get("type") != "Box" or space.get("shape") != shape:
+        got = space.get("shape") if isinstance(space, dict) else space
+        raise ValueError(f"{where}: `{key}` must be a Box of shape {shape}, got {got!r}")
+    return space
+
+
+def check_metadata(ident: str, folder: Path) -> dict[str, Any]:
+    """``folder/metadata.json`` of dataset ``ident``, checked before Minari reads a byte of it:
+    a mapping, a sane episode count whose episode folders are all there, recorded on this env
+    (its id and the family's scenario), with its observation and action spaces.
+
+    Raises:
+        ValueError: one line naming the file and what is wrong.
+    """
+    family, _ = parse_dataset_id(ident)
+    path = Path(folder) / "metadata.json"
+    where = str(path)
+    if path.stat().st_size > MAX_METADATA_BYTES:
+        raise ValueError(
+            f"{where}: larger than {MAX_METADATA_BYTES} bytes: not a dataset's metadata"
+        )
+    try:
+        meta = json.loads(path.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise ValueError(f"{where}: not JSON ({type(err).__name__})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{where}: a {type(meta).__name__}, not a mapping of metadata")
+    if meta.get("dataset_id") != ident:
+        raise ValueError(f"{where}: `dataset_id` is {meta.get('dataset_id')!r}, read as {ident!r}")
+    n = meta.get("total_episodes")
+    if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= SEED_BLOCK:
+        raise ValueError(
+            f"{where}: `total_episodes` must be an integer in 1..{SEED_BLOCK}, got {n!r}"
+        )
+    try:
+        env_spec = json.loads(meta.get("env_spec") or "null")
+    except (TypeError, ValueError):
+        env_spec = None
+    env_id = env_spec.get("id") if isinstance(env_spec, dict) else None
+    if env_id != ENV_ID:
+        raise ValueError(f"{where}: recorded on {env_id!r}, not {ENV_ID}")
+    scenario = (env_spec.get("kwargs") or {}).get("scenario")
+    if scenario != family:
+        raise ValueError(f"{where}: recorded on scenario {scenario!r}, but the id names {family!r}")
+    _space(meta, "observation_space", OBSERVATION_SHAPE, where)
+    action = _space(meta, "action_space", ACTION_SHAPE, where)
+    if action.get("low") != [-1.0] or action.get("high") != [1.0]:
+        raise ValueError(
+            f"{where}: `action_space` must be [-1, 1], got {action.get('low')}..{action.get('high')}"
+        )
+    missing = [i for i in range(n) if not (Path(folder) / str(i)).is_dir()]
+    if missing:
+        raise ValueError(
+            f"{where}: {len(missing)} of {n} episode folders are missing (the first: "
+            f"{Path(folder) / str(missing[0])})"
+        )
+    return meta
 
 
 # --- behaviour policies ----------------------------------------------------------------------

@@ -176,7 +176,7 @@ def load_transitions(
         if env_space.shape[0] < 3:
             raise OfflineError(f"{ident}: observations of shape {env_space.shape}, expected (3,)")
         by_length: dict[int, list[Any]] = {}
-        for ep in ds.iterate_episodes():
+        for ep in _episodes(ds, ident):
             by_length.setdefault(len(ep.actions), []).append(ep)
         # the episodes of one length go through the design together (one batched call a step)
         for eps in by_length.values():
@@ -225,6 +225,35 @@ def load_transitions(
         ),
         record,
     )
+
+
+def _episodes(ds: Any, ident: str) -> list[Any]:
+    """Every episode of ``ds``, checked: finite observations, actions and rewards, actions
+    within the action space (a logged action of 1e30 is not clipped without a word).
+
+    Raises:
+        OfflineError: one line naming the dataset, the episode and what is wrong (also for a
+            file that Minari or Arrow cannot read).
+    """
+    try:
+        episodes = list(ds.iterate_episodes())
+    except Exception as exc:  # Arrow, HDF5 and file errors: the data on disk is not one
+        msg = " ".join(str(exc).split())[:200]
+        raise OfflineError(
+            f"{ident}: cannot read the episodes ({type(exc).__name__}: {msg})"
+        ) from None
+    for ep in episodes:
+        where = f"{ident}, episode {ep.id}"
+        for key in ("observations", "actions", "rewards"):
+            value = np.asarray(getattr(ep, key), dtype=np.float64)
+            if not np.all(np.isfinite(value)):
+                raise OfflineError(f"{where}: {key} hold NaN or inf")
+        act = np.asarray(ep.actions, dtype=np.float64)
+        if np.any(np.abs(act) > 1.0 + 1e-6):
+            raise OfflineError(
+                f"{where}: actions outside the action space [-1, 1] (up to {np.abs(act).max():.3g})"
+            )
+    return episodes
 
 
 # --- networks --------------------------------------------------------------------------------

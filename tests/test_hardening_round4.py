@@ -375,3 +375,114 @@ def test_no_progress_silences_the_cached_rows_bars(tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert "it/s" not in err and "episode/s" not in err and "%|" not in err, err
+
+
+# --- 6-8. hostile datasets ------------------------------------------------------------------
+DATASET = "alkyl_gym/load/historian-v0"
+
+
+@pytest.fixture(scope="module")
+def dataset_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One historian episode of ``load``, built once for the module."""
+    pytest.importorskip("minari")
+    pytest.importorskip("torchrl")
+    from agents import datasets as D
+
+    root = tmp_path_factory.mktemp("datasets")
+    D.build("historian", "load", 1, root)
+    return root
+
+
+def _corrupt(root: Path, tmp_path: Path, how) -> Path:
+    copy = tmp_path / "ds"
+    shutil.copytree(root, copy)
+    how(copy / DATASET / "data")
+    return copy
+
+
+def _edit_metadata(**changes):
+    def edit(data: Path) -> None:
+        meta = json.loads((data / "metadata.json").read_text())
+        meta.update(changes)
+        (data / "metadata.json").write_text(json.dumps(meta))
+
+    return edit
+
+
+def _edit_episode(column: str, value: float):
+    def edit(data: Path) -> None:
+        import pyarrow as pa
+        import pyarrow.ipc as ipc
+
+        path = data / "0" / "part-0.arrow"
+        table = ipc.open_file(pa.BufferReader(path.read_bytes())).read_all()
+        col = table.column(column).combine_chunks()
+        flat = np.array(col.flatten() if hasattr(col, "flatten") else col, dtype=np.float32)
+        flat = flat.copy()
+        flat[len(flat) // 2] = value
+        typ = col.type
+        arr = (
+            pa.FixedSizeListArray.from_arrays(pa.array(flat), typ.list_size)
+            if pa.types.is_fixed_size_list(typ)
+            else pa.array(flat, type=typ)
+        )
+        table = table.set_column(table.schema.get_field_index(column), column, arr)
+        with ipc.new_file(str(path), table.schema) as w:
+            w.write_table(table)
+
+    return edit
+
+
+def _spec_text(**changes) -> str:
+    spec = {
+        "id": "Alkylation-v1",
+        "entry_point": "alkyl_gym.env:AlkylationEnv",
+        "kwargs": {"scenario": "load", "split": "train"},
+    }
+    spec.update(changes)
+    return json.dumps(spec)
+
+
+@pytest.mark.parametrize(
+    ("how", "message"),
+    [
+        (lambda d: (d / "metadata.json").write_text("[]"), "a list, not a mapping"),
+        (_edit_metadata(total_episodes=10**12), "`total_episodes` must be an integer in"),
+        (lambda d: shutil.rmtree(d / "0"), "1 of 1 episode folders are missing"),
+        (
+            _edit_metadata(observation_space=json.dumps({"type": "Box", "shape": [5]})),
+            "`observation_space` must be a Box of shape [3]",
+        ),
+        (_edit_metadata(env_spec=_spec_text(id="CartPole-v1")), "recorded on 'CartPole-v1'"),
+        (_edit_metadata(dataset_id="alkyl_gym/stress/historian-v0"), "`dataset_id` is"),
+        (
+            _edit_metadata(env_spec=_spec_text(kwargs={"scenario": "stress"})),
+            "recorded on scenario 'stress'",
+        ),
+        (_edit_episode("rewards", float("nan")), "rewards hold NaN or inf"),
+        (_edit_episode("observations", float("inf")), "observations hold NaN or inf"),
+        (_edit_episode("actions", 1e30), "actions outside the action space"),
+        (lambda d: (d / "0" / "part-0.arrow").write_bytes(b"not arrow"), "cannot read the episodes"),
+    ],
+    ids=[
+        "list", "episodes-1e12", "missing-episode", "obs-width-5", "cartpole", "other-id",
+        "other-family", "nan-reward", "inf-obs", "action-1e30", "not-arrow",
+    ],
+)  # fmt: skip
+def test_a_hostile_dataset_is_one_line_exit_2_and_nothing_written(
+    how, message, dataset_root, tmp_path, capsys
+):
+    from agents.training import main
+
+    root = _corrupt(dataset_root, tmp_path, how)
+    out = tmp_path / "runs"
+    rc = main([
+        "--algo", "iql", "--scenario", "load", "--dataset", "historian", "--dataset-root",
+        str(root), "--out", str(out), "--name", "x", "--hyperparams", "n_updates=2",
+        "eval_freq=0",
+    ])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert err.startswith("train.py: error: ") and message in err and "Traceback" not in err
+    assert err.count("\n") == 1
+    assert not out.exists() or not any(out.iterdir())
