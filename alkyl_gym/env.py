@@ -35,6 +35,7 @@ from alkyl_gym.config import (
 )
 from alkyl_gym.episode import Episode
 from alkyl_gym.observation import ObservationView, decode_observation
+from alkyl_gym.physics.model import SteadyStateError
 from alkyl_gym.physics.params import ReactorParams
 from alkyl_gym.plant import R_FAILED, R_TERMINATED, PlantBatch, nominal_params
 from alkyl_gym.scenarios import Scenario, resolve_scenario
@@ -193,7 +194,16 @@ class AlkylationEnv(gym.Env):
         self.episode = episode
         self._ended = ""
         plant = self._plant
-        plant.reset_one(0, episode)
+        try:
+            plant.reset_one(0, episode)
+        except SteadyStateError as err:
+            # ranges that each pass their limit can together draw a plant without a steady
+            # state at the drawn temperature: name the scenario and the seed that drew it
+            raise SteadyStateError(
+                f"scenario {episode.scenario!r}, seed {seed}: the drawn plant has no steady "
+                f"state at the drawn initial temperature ({err}); its ranges admit such "
+                "plants: narrow them, or skip the seed (the leaderboard does)"
+            ) from None
         info = plant.info(0)
         info["scenario_values"] = dict(episode.values)
         self._trace = [(0.0, info["temperature"], info["setpoint"], info["coolant"])]

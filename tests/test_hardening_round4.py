@@ -486,3 +486,87 @@ def test_a_hostile_dataset_is_one_line_exit_2_and_nothing_written(
     assert err.startswith("train.py: error: ") and message in err and "Traceback" not in err
     assert err.count("\n") == 1
     assert not out.exists() or not any(out.iterdir())
+
+
+# --- 9. a scenario every limit accepts fails at reset() -------------------------------------
+def test_a_reset_without_a_steady_state_names_the_scenario_and_the_seed(monkeypatch):
+    from alkyl_gym import plant
+    from alkyl_gym.env import AlkylationEnv
+    from alkyl_gym.physics.model import SteadyStateError
+
+    def none(T, params):
+        raise SteadyStateError(f"no physical steady state holds T={T!r} K")
+
+    env = AlkylationEnv(scenario="load")
+    monkeypatch.setattr(plant, "coolant_for_temperature", none)
+    with pytest.raises(SteadyStateError, match=r"scenario 'load/test', seed 7: the drawn plant"):
+        env.reset(seed=7)
+
+
+# --- 12. docs/bad_input.md disagrees with the code ------------------------------------------
+def _limits() -> list[tuple[str, str]]:
+    """Every limit docs/bad_input.md states, from the constant that enforces it."""
+    from agents import datasets, safe_io
+    from alkyl_gym import config, yaml_io
+    from alkyl_gym.leaderboard import policies
+    from alkyl_gym.metrics import STARTUP_WINDOW
+    from alkyl_gym.physics.operating import SAFE_BAND
+    from alkyl_gym.scenarios import profiles, spec, uncertainty
+
+    return [
+        ("safe band: `initial_temperature`, `setpoint` and their profiles [K]", f"{SAFE_BAND[0]}..{SAFE_BAND[1]}"),
+        ("a scenario parameter, times its nominal value", f"{spec.MAX_PARAM_FACTOR:g}"),
+        ("an uncertainty factor", f"{uncertainty.MAX_UNCERTAINTY_FACTOR:g}"),
+        ("`E_shift` [J/mol]", f"±{uncertainty.MAX_E_SHIFT:g}"),
+        ("a profile time (`t0`, `duration`, `period`) [s]", f"{profiles.MAX_TIME:g}"),
+        ("a scenario file [bytes]", f"{spec.MAX_FILE_BYTES:,}"),
+        ("a scenario `name` [characters]", f"{spec.MAX_NAME_LENGTH}"),
+        ("a scenario `description` [characters]", f"{spec.MAX_DESCRIPTION_LENGTH:,}"),
+        ("YAML aliases: nodes, characters", f"{yaml_io.MAX_EXPANDED_NODES:,}, {yaml_io.MAX_EXPANDED_CHARS:,}"),
+        ("digits of a YAML integer", f"{yaml_io.MAX_INT_DIGITS}"),
+        ("`history`", f"{config.MAX_HISTORY}"),
+        ("intervals of an episode", f"{config.MAX_EPISODE_STEPS:,}"),
+        ("`num_envs`", f"{config.MAX_NUM_ENVS:,}"),
+        ("`num_envs` × intervals", f"{config.MAX_BATCH_STEPS:,}"),
+        ("`rho`", f"{config.MAX_RHO:g}"),
+        ("`reward_scale` [K² s]", f"{config.MIN_REWARD_SCALE:g}..{config.MAX_REWARD_SCALE:g}"),
+        ("a policy's row label [characters]", f"{policies.MAX_NAME}"),
+        ("an agent's `policy.json` (online or offline) [bytes]", f"{safe_io.MAX_SPEC_BYTES:,}"),
+        ("a layer's width", f"{safe_io.MAX_LAYER_WIDTH:,}"),
+        ("layers of one network", f"{safe_io.MAX_LAYERS}"),
+        ("parameters of an agent's networks", f"{safe_io.MAX_PARAMETERS:,}"),
+        ("a dataset's `metadata.json` [bytes]", f"{datasets.MAX_METADATA_BYTES:,}"),
+        ("a dataset's `total_episodes`", f"1..{datasets.SEED_BLOCK:,}"),
+        ("the start-up window of `violation_after_startup` [s]", f"{STARTUP_WINDOW:g}"),
+    ]  # fmt: skip
+
+
+def limits_table() -> str:
+    rows = ["| limit | value |", "|---|---|", *(f"| {k} | {v} |" for k, v in _limits())]
+    return "\n".join(rows)
+
+
+def test_the_limits_in_the_docs_are_the_codes():
+    doc = (ROOT / "docs" / "bad_input.md").read_text()
+    shown = doc.split("<!-- limits: checked against the code's constants -->\n")[1]
+    assert shown.split("\n<!-- /limits -->")[0] == limits_table()
+
+
+@pytest.mark.parametrize(
+    ("fields", "quoted"),
+    [
+        ({"initial_temperature": 400.0}, "`initial_temperature` must be <= 303.0, but its distribution reaches 400.0"),
+        (
+            {"profiles": [{"type": "step", "target": "setpoint", "t0": 100.0, "amplitude": 500.0}]},
+            "`setpoint` with profiles[0] reaches 283..783 K: it must stay within 263.0..303.0 K (the env's safe band)",
+        ),
+    ],
+    ids=["initial-temperature", "setpoint-profile"],
+)  # fmt: skip
+def test_the_messages_quoted_in_the_docs_are_the_codes(fields, quoted):
+    from alkyl_gym.scenarios import Scenario
+
+    assert f"`` {quoted} ``" in (ROOT / "docs" / "bad_input.md").read_text()
+    with pytest.raises(ValueError) as err:
+        Scenario(name="x", **fields)
+    assert str(err.value) == quoted
