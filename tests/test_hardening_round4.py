@@ -499,7 +499,7 @@ def test_a_reset_without_a_steady_state_names_the_scenario_and_the_seed(monkeypa
 
     env = AlkylationEnv(scenario="load")
     monkeypatch.setattr(plant, "coolant_for_temperature", none)
-    with pytest.raises(SteadyStateError, match=r"scenario 'load/test', seed 7: the drawn plant"):
+    with pytest.raises(SteadyStateError, match=r"scenario 'load/train', seed 7: the drawn plant"):
         env.reset(seed=7)
 
 
