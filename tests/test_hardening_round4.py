@@ -364,17 +364,18 @@ def test_family_tuned_rows_on_a_scenario_file_reuse_the_base_row(tmp_path):
     assert {spec.name for spec, *_ in jobs_of(p)} >= {"observer_pi@family"}
 
 
-def test_no_progress_silences_the_cached_rows_bars(tmp_path, capsys):
+def test_no_progress_silences_the_cached_rows_bars(tmp_path, capsys, monkeypatch):
     pytest.importorskip("casadi")
     path = _scenario_file(tmp_path)
-    out = tmp_path / "out"
-    argv = ["--policies", "constant", "--scenarios", str(path), "--episodes", "1"]
-    assert (
-        evaluate.main([*argv, "--workers", "1", "--no-progress", "--no-plots", "--out", str(out)])
-        == 0
-    )
-    err = capsys.readouterr().err
-    assert "it/s" not in err and "episode/s" not in err and "%|" not in err, err
+    argv = ["--policies", "constant", "--scenarios", str(path), "--episodes", "1", "--workers"]
+    for flags in ([], ["--no-progress"]):
+        # a fresh cache each time: the bound computes its episode on the file, with its bar
+        monkeypatch.setenv("ALKYL_GYM_CACHE", str(tmp_path / f"cache{len(flags)}"))
+        out = tmp_path / f"out{len(flags)}"
+        assert evaluate.main([*argv, "1", *flags, "--no-plots", "--out", str(out)]) == 0
+        err = capsys.readouterr().err
+        bars = [line for line in err.splitlines() if "%|" in line or "episode" in line]
+        assert bool(bars) == (not flags), err
 
 
 # --- 6-8. hostile datasets ------------------------------------------------------------------
