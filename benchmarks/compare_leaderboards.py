@@ -24,6 +24,7 @@ PROVENANCE = (
     "started_utc",
     "wall_time_s",
     "job_time_s",
+    "ms_per_step",
     "command",
     "git_commit",
     "git_dirty",
