@@ -43,8 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--policies",
         nargs="+",
         metavar="NAME_OR_PATH",
-        help="baseline or shipped agent names, or model paths (default: all); "
-        f"{leaderboard.RATIO_BASE} is always added as the ratio base",
+        help="baseline or shipped agent names, or model paths (default: all); the ratio base "
+        "(observer_pi) and the bound (clairvoyant) are always added; a model folder named "
+        "like a registered policy is shown as NAME_agent",
     )
     p.add_argument(
         "--scenarios", nargs="+", metavar="FAMILY", help="scenario families (default: all)"
@@ -170,6 +171,11 @@ def _main(argv: list[str] | None) -> int:
     try:
         with lock:
             rc = _run(parser, args)
+    except KeyboardInterrupt:
+        # Ctrl-C or SIGTERM while the policies register or the agents load (a rollout's
+        # interrupt is caught in _run): one line, as there
+        print(f"evaluate.py: interrupted; nothing in {args.out}/ was changed", file=sys.stderr)
+        rc = 130
     finally:
         # a refused, interrupted or failed run leaves no folder it made (empty ones only)
         for folder in created if rc != 0 else ():

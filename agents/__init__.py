@@ -19,7 +19,7 @@ from agents import moved
 from agents.files.policy import AgentPolicy, load_policy, read_run_config
 from alkyl_gym import yaml_io
 
-moved.install()  # the flat layout's module paths (agents.training, ...) keep working
+moved.install()  # the flat layout's module paths (agents.online.training, ...) keep working
 
 #: Where the shipped agents live, and their index (name -> folder relative to it, and notes).
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
@@ -46,7 +46,9 @@ def register_shipped() -> None:
 
     register_agent_loader("agents:load_policy")
     for name, run in shipped_agents().items():
-        register_policy(name, "agents:load_policy", kind="agent", path=run)
+        # the challenger (agents/README.md) meets the rival NMPC on every family
+        role = "contender" if name == "challenger" else None
+        register_policy(name, "agents:load_policy", kind="agent", path=run, role=role)
 
 
 __all__ = [
