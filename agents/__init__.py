@@ -19,7 +19,7 @@ from agents import moved
 from agents.files.policy import AgentPolicy, load_policy, read_run_config
 from alkyl_gym import yaml_io
 
-moved.install()  # the flat layout's module paths (agents.online.training, ...) keep working
+moved.install()  # the flat layout's module paths (agents.training, ...) keep working
 
 #: Where the shipped agents live, and their index (name -> folder relative to it, and notes).
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
