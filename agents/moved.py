@@ -40,10 +40,11 @@ MOVED: dict[str, str] = {
     "agents.vec_env": "agents.env.vec_env",
 }
 
-#: ``python -m <name>`` commands that run a module at another path (documented, no warning)
+#: ``python -m <name>`` commands that run a module at another path (documented, no warning);
+#: imported, the name gives the module of :data:`MOVED`
 COMMANDS: dict[str, str] = {
     "agents.compare": "agents.sweep.compare",
-    "agents.datasets": "agents.offline.datasets",
+    "agents.datasets": "agents.offline.datasets_cli",
     "agents.export": "agents.files.export",
 }
 
@@ -75,7 +76,7 @@ class MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 
     def get_code(self, fullname: str) -> CodeType | None:
         """``python -m <old name>`` runs the code of the module at the new path."""
-        spec = importlib.util.find_spec(MOVED[fullname])
+        spec = importlib.util.find_spec(COMMANDS.get(fullname, MOVED[fullname]))
         if spec is None or not isinstance(spec.loader, importlib.abc.InspectLoader):
             return None
         return spec.loader.get_code(spec.name)

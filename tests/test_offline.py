@@ -12,8 +12,9 @@ import torch
 from agents import load_policy
 from agents.env.designs import make_design
 from agents.offline import datasets as D
-from agents.offline.learn import OfflineError, episode_features, train_offline
+from agents.offline.learn import OfflineError, train_offline
 from agents.offline.policy import ACTOR_FILE, read_actor
+from agents.offline.transitions import episode_features
 from alkyl_gym.env import AlkylationEnv, PlantBatch
 
 # the [offline] extra: Minari (and pyarrow, its storage) for the datasets, TorchRL for IQL

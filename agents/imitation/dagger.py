@@ -10,7 +10,7 @@
    student every later one);
 2. **labels**: at every visited state the teacher, given the env's ``info`` (the true state,
    the interval's plant parameters, the true heat generation), says what it would do; its
-   coolant is turned into the design's action (:func:`agents.offline.learn.design_action`: for the
+   coolant is turned into the design's action (:func:`agents.offline.transitions.design_action`: for the
    residual designs ``(u_teacher - u_PI) / scale``, clipped to [-1, 1]);
 3. **regression**: the student's action mean regresses the labels of *all* iterations so far
    (mean squared error, Adam), its inputs normalised by the aggregate's statistics.
@@ -47,7 +47,7 @@ from agents.env.designs import Design, make_design
 from agents.env.mixture import split_scenarios
 from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.runs import append_command, new_run_folder, run_config, write_config
-from agents.offline.learn import design_action
+from agents.offline.transitions import design_action
 from agents.online.hyperparams import (
     SEED_STRIDE,
     TrainingError,

@@ -36,7 +36,6 @@ of its arguments and the code.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import os
@@ -51,13 +50,16 @@ from typing import Any
 
 import numpy as np
 
+# the behaviour policies and the step test's PRBS settings (agents/offline/behaviour.py)
+from agents.offline.behaviour import (
+    KINDS,
+    behaviour_policy,
+)
 from alkyl_gym import ENV_ID
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv
 from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_from_values, episode_seeds, seed_block
 from alkyl_gym.util import did_you_mean, require
 
-#: The kinds of dataset, in the order ``--kind all`` builds them.
-KINDS = ("historian", "step-tests", "expert", "random")
 #: The first train-split seed of each kind's episodes (a block of 20000 each).
 SEED_STARTS = {kind: seed_block(f"dataset.{kind}").start for kind in KINDS}
 SEED_BLOCK = min(seed_block(f"dataset.{kind}").size for kind in KINDS)
@@ -77,10 +79,6 @@ NAMESPACE = "alkyl_gym"
 VERSION = 0
 #: The default folder of the datasets (Minari's ``MINARI_DATASETS_PATH``), beside the checkout.
 DEFAULT_ROOT = Path("datasets")
-
-#: The step test's PRBS: amplitude range [K] and hold times [intervals] between switches.
-PRBS_AMPLITUDE = (0.5, 1.5)
-PRBS_HOLD = (3, 12)
 
 
 def dataset_id(family: str, kind: str) -> str:
@@ -224,87 +222,6 @@ def check_metadata(ident: str, folder: Path) -> dict[str, Any]:
             f"{Path(folder) / str(missing[0])})"
         )
     return meta
-
-
-# --- behaviour policies ----------------------------------------------------------------------
-
-
-class StepTestPolicy:
-    """The observer-PI with a PRBS test signal added to its request (see the module docstring).
-
-    The PI's observer is fed its own share of the applied coolant (the residual design's
-    ``pi_share``), so the loop is the :class:`~agents.env.designs.ResidualDesign` with the test
-    signal as its residual; the signal of each episode is drawn from its own seed.
-    """
-
-    uses_info = False
-
-    def __init__(self, env: AlkylationVectorEnv, seeds: Sequence[int]) -> None:
-        from agents.env.designs import ResidualDesign
-
-        amp_hi = PRBS_AMPLITUDE[1]
-        self.design = ResidualDesign(env.config, 0, scale=amp_hi)
-        n_steps = env.config.n_steps
-        self.signal = np.zeros((len(seeds), n_steps))
-        for i, seed in enumerate(seeds):
-            rng = np.random.default_rng([int(seed), 1])
-            amp = rng.uniform(*PRBS_AMPLITUDE)
-            sign = rng.choice([-1.0, 1.0])
-            k = 0
-            while k < n_steps:
-                hold = int(rng.integers(PRBS_HOLD[0], PRBS_HOLD[1] + 1))
-                self.signal[i, k : k + hold] = sign * amp
-                sign = -sign
-                k += hold
-        self.t = 0
-
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        obs = np.atleast_2d(observation)
-        if state is None:
-            state = self.design.init_state(obs.shape[0])
-            self.t = 0
-        self.design.observe(state, obs, episode_start)
-        residual = self.signal[:, min(self.t, self.signal.shape[1] - 1)]
-        self.t += 1
-        return self.design.act(state, (residual / self.design.scale)[:, None]), state
-
-
-class RandomPolicy:
-    """A uniformly random action each interval, from each episode's own seed."""
-
-    uses_info = False
-
-    def __init__(self, seeds: Sequence[int]) -> None:
-        self.rngs = [np.random.default_rng([int(s), 2]) for s in seeds]
-
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        return np.array([[rng.uniform(-1.0, 1.0)] for rng in self.rngs], dtype=np.float32), None
-
-
-def behaviour_policy(kind: str, env: AlkylationVectorEnv, seeds: Sequence[int]) -> Any:
-    """The policy that produces ``kind``'s episodes on ``env`` (one sub-env per seed)."""
-    from baselines.registry import make_policy
-
-    check_kind(kind)
-    if kind == "historian":
-        return make_policy("observer_pi", env)
-    if kind == "step-tests":
-        return StepTestPolicy(env, seeds)
-    if kind == "expert":
-        return make_policy("nmpc", env)
-    return RandomPolicy(seeds)
 
 
 # --- collection ------------------------------------------------------------------------------
@@ -544,51 +461,7 @@ def folder_size(path: Path) -> int:
     return sum(f.stat().st_size for f in Path(path).rglob("*") if f.is_file())
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m agents.datasets",
-        description="Build offline datasets (Minari format) from the train splits.",
-        epilog="example: python -m agents.datasets --kind historian,step-tests --scenario all "
-        "--episodes 64 --out datasets/",
-    )
-    p.add_argument(
-        "--kind", default="historian", help=f"{', '.join(KINDS)}, comma-separated, or all"
-    )
-    p.add_argument("--scenario", default="nominal", help="families, comma-separated, or all")
-    p.add_argument("--episodes", type=int, default=64, help="episodes per dataset (default: 64)")
-    p.add_argument(
-        "--out", default=str(DEFAULT_ROOT), help="the datasets folder (default: datasets)"
-    )
-    p.add_argument("--seed-start", type=int, default=None, help="first train-split seed index")
-    p.add_argument("--overwrite", action="store_true", help="replace existing datasets")
-    p.add_argument(
-        "--references", action="store_true",
-        help=f"measure the reference scores (random, nmpc) into {REFERENCES_FILE.name} instead",
-    )  # fmt: skip
-    args = p.parse_args(argv)
-    families = list(SCENARIO_FAMILIES) if args.scenario == "all" else args.scenario.split(",")
-    kinds = list(KINDS) if args.kind == "all" else args.kind.split(",")
-    try:
-        for fam in families:
-            check_family(fam)
-        for kind in kinds:
-            check_kind(kind)
-        if args.references:
-            write_references(families)
-            return 0
-        for fam in families:
-            for kind in kinds:
-                t0 = time.perf_counter()
-                path = build(kind, fam, args.episodes, args.out, args.seed_start, args.overwrite)
-                print(
-                    f"{dataset_id(fam, kind)}: {args.episodes} episodes, "
-                    f"{folder_size(path) / 1e6:.2f} MB, {time.perf_counter() - t0:.1f} s -> {path}"
-                )
-    except (ValueError, ImportError) as exc:
-        print(f"agents.offline.datasets: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+if __name__ == "__main__":  # python -m agents.offline.datasets: the command line of datasets_cli
+    from agents.offline.datasets_cli import main
 
-
-if __name__ == "__main__":
     sys.exit(main())

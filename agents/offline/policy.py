@@ -103,7 +103,7 @@ def read_actor(folder: Path) -> Actor:
     Raises:
         ValueError: a missing or corrupt file, or weights that do not fit the layout.
     """
-    from agents.safe_io import check_finite_weights, check_network_size, check_spec_file
+    from agents.files.safe_io import check_finite_weights, check_network_size, check_spec_file
 
     try:
         # the size first, from the file system: a 200 MB policy.json is not read

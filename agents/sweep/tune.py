@@ -336,7 +336,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             search_seed=args.search_seed, resume_sweep=args.resume,
         )  # fmt: skip
     except (SweepError, ConnectionError) as err:
-        print(f"agents.sweep.tune: error: {err}", file=sys.stderr)
+        print(f"agents.sweep: error: {err}", file=sys.stderr)
         return 2
     print(to_markdown(rows, args.space))
     print(f"wrote {args.out}/sweep_results.csv and .md", file=sys.stderr)

@@ -38,6 +38,6 @@ def parser_of(main: Callable[..., Any]) -> argparse.ArgumentParser:
 
 def datasets_parser() -> argparse.ArgumentParser:
     """The parser of ``python -m agents.datasets``."""
-    from agents.offline import datasets
+    from agents.offline import datasets_cli
 
-    return parser_of(datasets.main)
+    return parser_of(datasets_cli.main)
