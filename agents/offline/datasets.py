@@ -51,8 +51,12 @@ from typing import Any
 import numpy as np
 
 # the behaviour policies and the step test's PRBS settings (agents/offline/behaviour.py)
-from agents.offline.behaviour import (
+from agents.offline.behaviour import (  # noqa: F401  (the policies, also by this module's name)
     KINDS,
+    PRBS_AMPLITUDE,
+    PRBS_HOLD,
+    RandomPolicy,
+    StepTestPolicy,
     behaviour_policy,
 )
 from alkyl_gym import ENV_ID

@@ -54,9 +54,11 @@ from agents.offline.policy import (
     mlp,
     save_actor,
 )
-from agents.offline.transitions import (
+from agents.offline.transitions import (  # noqa: F401  (design_action: also by this name)
     OfflineError,
     Transitions,
+    design_action,
+    episode_features,
     expand_datasets,
     load_transitions,
 )
