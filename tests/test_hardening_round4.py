@@ -126,7 +126,7 @@ def test_a_hostile_folder_name_adds_no_row_to_the_tables(tmp_path):
     assert len(ranked) == 2 and all(line.count("|") == ranked[0].count("|") for line in ranked)
 
 
-# --- issue 29, item 6: roles by registration ------------------------------------------------
+# --- roles by registration: the library names no application ------------------------------
 def test_the_library_names_no_application():
     """Which policy is the ratio base, the bound, the rival and the contender comes from what
     baselines/ and agents/ register: alkyl_gym/ names none of them."""
