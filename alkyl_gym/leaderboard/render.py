@@ -7,11 +7,20 @@ import csv
 import io
 import json
 import math
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from alkyl_gym.leaderboard.across import IMPROVEMENT_OVER
+from alkyl_gym.leaderboard.cells import (
+    fmt,
+    fmt_ci,
+    fmt_headroom,
+    fmt_interval,
+    fmt_path,
+    fmt_regret_ci,
+    fmt_score,
+    fmt_setting,
+    names_of,
+)
 from alkyl_gym.leaderboard.record import COLUMNS, Leaderboard
 from alkyl_gym.metrics import STARTUP_WINDOW, paired_ratio
 from alkyl_gym.util import jsonable
@@ -19,109 +28,9 @@ from alkyl_gym.util import jsonable
 # ------------------------------------------------------------------------------ rendering
 
 
-@dataclass(frozen=True)
-class _Names:
-    """The names of the policies that play a role in a run (``lb.roles``), each with a word
-    for a run without it, so that no text names a policy the library was not told of."""
-
-    base: str
-    paper: str
-    bound: str
-    rival: str
-    contender: str
-
-
-def _names(lb: Leaderboard | dict[str, str]) -> _Names:
-    roles = lb if isinstance(lb, dict) else lb.roles
-    return _Names(
-        roles.get("ratio_base", "the ratio base"),
-        roles.get("paper", "the paper's tuning"),
-        roles.get("bound", "the bound"),
-        roles.get("rival", "the rival"),
-        roles.get("contender", "the contender"),
-    )
-
-
-def _fmt(x: float, ratio: bool = False, like: float | None = None) -> str:
-    """``x`` to a precision set by its size (or by ``like``'s, so that an interval's bounds read
-    as its value does)."""
-    if x is None or not math.isfinite(x):
-        return "–"
-    ax = abs(x if like is None or not math.isfinite(like) else like)
-    if ratio:  # three decimals near 1, where wins and losses are decided
-        return f"{x:.3f}" if ax < 10 else f"{x:.1f}" if ax < 100 else f"{x:.0f}"
-    if ax >= 100:
-        return f"{x:,.0f}"
-    if ax >= 10:
-        return f"{x:.1f}"
-    return f"{x:.2f}"
-
-
-def _ci(row: dict[str, Any], metric: str, ratio: bool = False) -> str:
-    """``value [low, high]`` of ``metric``'s mean, or of its ratio to the ratio base."""
-    col = f"{metric}_ratio" if ratio else f"{metric}_mean"
-    low = f"{metric}_ratio_ci_low" if ratio else f"{metric}_ci_low"
-    high = f"{metric}_ratio_ci_high" if ratio else f"{metric}_ci_high"
-    v = row[col]
-    return f"{_fmt(v, ratio)} [{_fmt(row[low], ratio, v)}, {_fmt(row[high], ratio, v)}]"
-
-
-def _shown_path(path: str, root: str | None = None) -> str:
-    """``path`` relative to ``root`` (the application's folder; default the current one) when
-    it lies inside it (the table reads the same on every checkout)."""
-    base = Path.cwd() if root is None else Path(root)
-    try:
-        return str(Path(path).resolve().relative_to(base.resolve()))
-    except ValueError:
-        return path
-
-
-def _setting(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, dict):
-        return "(" + ", ".join(f"{k}={_setting(x)}" for k, x in v.items()) + ")"
-    return str(v)
-
-
-def _regret_ci(row: dict[str, Any]) -> str:
-    """``regret [low, high]`` of a row, ``–`` without a bound."""
-    v = row.get("regret_mean", float("nan"))
-    if v is None or not math.isfinite(v):
-        return "–"
-    return (
-        f"{_fmt(v)} [{_fmt(row['regret_ci_low'], like=v)}, {_fmt(row['regret_ci_high'], like=v)}]"
-    )
-
-
-def _headroom(row: dict[str, Any], n: _Names) -> str:
-    """The share of the ratio base's headroom a row closes, in percent with its interval."""
-    v = row.get("headroom_closed", float("nan"))
-    if v is None or not math.isfinite(v) or row["policy"] == n.base or row["kind"] == "cached":
-        return "–"
-    lo, hi = row["headroom_closed_ci_low"], row["headroom_closed_ci_high"]
-    return f"{100 * v:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
-
-
-def _score(row: dict[str, Any], n: _Names) -> str:
-    """The mean normalised score of a row with its interval, ``–`` without a bound."""
-    v = row.get("score_mean", float("nan"))
-    if v is None or not math.isfinite(v) or row["policy"] in (n.base, n.bound):
-        return "–"
-    return f"{_fmt(v, True)} [{_fmt(row['score_ci_low'], True, v)}, {_fmt(row['score_ci_high'], True, v)}]"
-
-
-def _interval(e: dict[str, float] | None, percent: bool = False) -> str:
-    if not e:
-        return "–"
-    if percent:
-        return f"{100 * e['value']:.0f} % [{100 * e['ci_low']:.0f}, {100 * e['ci_high']:.0f}]"
-    return f"{e['value']:.3f} [{e['ci_low']:.3f}, {e['ci_high']:.3f}]"
-
-
 def _across(lb: Leaderboard) -> list[str]:
     """The section on the aggregates across families (empty without them)."""
-    n = _names(lb)
+    n = names_of(lb)
     over = [lb.roles[r] for r in IMPROVEMENT_OVER if r in lb.roles]
     agg = lb.aggregates
     if not agg:
@@ -154,9 +63,9 @@ def _across(lb: Leaderboard) -> list[str]:
         name = f"{rec['policy']} †" if priv.get(rec["policy"]) else rec["policy"]
         poi = rec["probability_of_improvement"]
         lines.append(
-            f"| {name} | {rec['episodes']} | {_interval(rec['iqm'])} | "
-            f"{_interval(rec['mean'])} | {_interval(rec['optimality_gap'])} | "
-            + " | ".join(_interval(poi.get(o), percent=True) for o in over)
+            f"| {name} | {rec['episodes']} | {fmt_interval(rec['iqm'])} | "
+            f"{fmt_interval(rec['mean'])} | {fmt_interval(rec['optimality_gap'])} | "
+            + " | ".join(fmt_interval(poi.get(o), percent=True) for o in over)
             + " |"
         )
     return [*lines, ""]
@@ -164,7 +73,7 @@ def _across(lb: Leaderboard) -> list[str]:
 
 def _versus_rival(lb: Leaderboard) -> list[str]:
     """The section on the best agent against the NMPC per family (empty without it)."""
-    n = _names(lb)
+    n = names_of(lb)
     if not lb.head_to_head:
         return []
     lines = [
@@ -189,9 +98,9 @@ def _pairing_row(h: dict[str, Any], with_agent: bool) -> str:
     r = h["ratio"]
     agent = f" {h['agent']} |" if with_agent else ""
     return (
-        f"| {h['scenario']} |{agent} {h['episodes']} | {_fmt(h['agent_isec_mean'])} | "
-        f"{_fmt(h['rival_isec_mean'])} | {_fmt(r['value'], True)} "
-        f"[{_fmt(r['ci_low'], True, r['value'])}, {_fmt(r['ci_high'], True, r['value'])}] | "
+        f"| {h['scenario']} |{agent} {h['episodes']} | {fmt(h['agent_isec_mean'])} | "
+        f"{fmt(h['rival_isec_mean'])} | {fmt(r['value'], True)} "
+        f"[{fmt(r['ci_low'], True, r['value'])}, {fmt(r['ci_high'], True, r['value'])}] | "
         f"**{h['verdict']}** |"
     )
 
@@ -199,7 +108,7 @@ def _pairing_row(h: dict[str, Any], with_agent: bool) -> str:
 def _contender(lb: Leaderboard) -> list[str]:
     """The section on the contender (the agent registered to meet the rival on every family)
     against the rival per family (empty without it)."""
-    n = _names(lb)
+    n = names_of(lb)
     if not lb.contender:
         return []
     wins = sum(h["ratio"]["value"] <= 1.0 for h in lb.contender)
@@ -219,7 +128,7 @@ def _contender(lb: Leaderboard) -> list[str]:
 
 def _bound_note(lb: Leaderboard) -> list[str]:
     """The paragraph on the bound and regret (empty without a bound row)."""
-    n = _names(lb)
+    n = names_of(lb)
     rows = [r for r in lb.rows if r["policy"] == n.bound]
     if not rows:
         return []
@@ -275,7 +184,7 @@ def _ms(lb: Leaderboard, r: dict[str, Any]) -> str:
 def _verdict(lb: Leaderboard, scen: str) -> dict[str, Any]:
     """The best agent on ``scen`` against the observer-PI: wins when the whole interval of the
     paired ISEC ratio lies below 1, loses when it lies above, a tie otherwise."""
-    n = _names(lb)
+    n = names_of(lb)
     rows = [r for r in lb.rows if r["scenario"] == scen]
     agents = [r for r in rows if r["kind"] == "agent"]
     fair = [r for r in rows if not r["privileged"]]
@@ -306,7 +215,7 @@ def _verdict(lb: Leaderboard, scen: str) -> dict[str, Any]:
 
 def to_markdown(lb: Leaderboard) -> str:
     """``leaderboard.md``: who wins per family, the ISEC ratio matrix and a table per family."""
-    n = _names(lb)
+    n = names_of(lb)
     m = lb.meta
     scenarios = list(m["scenarios"])
     seeds = m["seeds"]
@@ -316,7 +225,7 @@ def to_markdown(lb: Leaderboard) -> str:
         f"{m['episodes']} episodes per policy and family (test seeds {seeds[0]}–{seeds[-1]}, the "
         f"same for every policy), commit `{(m['git_commit'] or 'unknown')[:10]}`"
         f"{' (with uncommitted changes)' if m['git_dirty'] else ''}, {m['started_utc'] or ''}, "
-        f"wall time {_fmt(m['wall_time_s'] or float('nan'))} s on {m['cpu_count']} cores.",
+        f"wall time {fmt(m['wall_time_s'] or float('nan'))} s on {m['cpu_count']} cores.",
         "",
         "ISEC is the paper's index (∫ (T − T_ref)² dt + ρ Σ Δu² dt, plus the termination "
         "penalty), lower is better. Intervals are 95 % bootstrap intervals over episodes; "
@@ -345,16 +254,16 @@ def to_markdown(lb: Leaderboard) -> str:
     for scen in scenarios:
         v = _verdict(lb, scen)
         best = v["best"]
-        best_txt = "–" if best is None else f"{best['policy']} ({_fmt(best['isec_ratio'], True)}×)"
+        best_txt = "–" if best is None else f"{best['policy']} ({fmt(best['isec_ratio'], True)}×)"
         ref_row = next(
             (r for r in lb.rows if r["scenario"] == scen and r["policy"] == n.base), None
         )
-        ref_regret = "–" if ref_row is None else _regret_ci(ref_row)
+        ref_regret = "–" if ref_row is None else fmt_regret_ci(ref_row)
         if not has_agents:
             if best is not None:
                 lines.append(
-                    f"| {scen} | {best['policy']} | {_ci(best, 'isec')} | "
-                    f"{_ci(best, 'isec', True)} | {_regret_ci(best)} | {_headroom(best, n)} | "
+                    f"| {scen} | {best['policy']} | {fmt_ci(best, 'isec')} | "
+                    f"{fmt_ci(best, 'isec', True)} | {fmt_regret_ci(best)} | {fmt_headroom(best, n)} | "
                     f"{ref_regret} |"
                 )
             continue
@@ -368,16 +277,16 @@ def to_markdown(lb: Leaderboard) -> str:
         vp_txt = (
             "–"
             if vp is None
-            else f"{_fmt(vp.value, True)} [{_fmt(vp.ci_low, True, vp.value)}, "
-            f"{_fmt(vp.ci_high, True, vp.value)}]"
+            else f"{fmt(vp.value, True)} [{fmt(vp.ci_low, True, vp.value)}, "
+            f"{fmt(vp.ci_high, True, vp.value)}]"
         )
         lines.append(
-            f"| {scen} | {a['policy']} | {_ci(a, 'isec')} | {_ci(a, 'isec', True)} | "
-            f"{vp_txt} | **{v['verdict']}** | {_regret_ci(a)} | {_headroom(a, n)} | {ref_regret} | "
+            f"| {scen} | {a['policy']} | {fmt_ci(a, 'isec')} | {fmt_ci(a, 'isec', True)} | "
+            f"{vp_txt} | **{v['verdict']}** | {fmt_regret_ci(a)} | {fmt_headroom(a, n)} | {ref_regret} | "
             f"{best_txt} |"
         )
         ref = next((r for r in lb.rows if r["scenario"] == scen and r["policy"] == n.base), None)
-        ref_txt = "" if ref is None else f" against {_fmt(ref['isec_mean'])} for {n.base}"
+        ref_txt = "" if ref is None else f" against {fmt(ref['isec_mean'])} for {n.base}"
         how = {
             "RL wins": "RL wins",
             "RL loses": "RL loses",
@@ -386,14 +295,14 @@ def to_markdown(lb: Leaderboard) -> str:
         paper_txt = (
             ""
             if vp is None
-            else f" Against the paper's own tuning ({n.paper}) it scores {_fmt(vp.value, True)}× "
-            f"({_fmt(vp.ci_low, True, vp.value)}–{_fmt(vp.ci_high, True, vp.value)})."
+            else f" Against the paper's own tuning ({n.paper}) it scores {fmt(vp.value, True)}× "
+            f"({fmt(vp.ci_low, True, vp.value)}–{fmt(vp.ci_high, True, vp.value)})."
         )
         sentences.append(
             f"- **{scen}**: {how}. The best agent, {a['policy']}, scores ISEC "
-            f"{_fmt(a['isec_mean'])}{ref_txt}: {_fmt(a['isec_ratio'], True)}× "
-            f"(95 % CI {_fmt(a['isec_ratio_ci_low'], True, a['isec_ratio'])}–"
-            f"{_fmt(a['isec_ratio_ci_high'], True, a['isec_ratio'])})."
+            f"{fmt(a['isec_mean'])}{ref_txt}: {fmt(a['isec_ratio'], True)}× "
+            f"(95 % CI {fmt(a['isec_ratio_ci_low'], True, a['isec_ratio'])}–"
+            f"{fmt(a['isec_ratio_ci_high'], True, a['isec_ratio'])})."
             f"{paper_txt}"
         )
     if sentences:
@@ -427,7 +336,7 @@ def to_markdown(lb: Leaderboard) -> str:
                 cells.append("–")
                 continue
             label = _label(r)
-            cells.append(_ci(r, "isec", True))
+            cells.append(fmt_ci(r, "isec", True))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += ["", *_across(lb), *_versus_rival(lb), *_contender(lb), "## Per family"]
     for scen in scenarios:
@@ -452,22 +361,20 @@ def to_markdown(lb: Leaderboard) -> str:
                 rank += 1
                 shown = f"{rank} | {_label(r)}"
             lines.append(
-                f"| {shown} | {_ci(r, 'isec')} | {_ci(r, 'isec', True)} | {_score(r, n)} | "
-                f"{_regret_ci(r)} | {_headroom(r, n)} | "
-                f"{_fmt(r['iae_mean'])} | {_fmt(r['max_abs_error_mean'])} | "
+                f"| {shown} | {fmt_ci(r, 'isec')} | {fmt_ci(r, 'isec', True)} | {fmt_score(r, n)} | "
+                f"{fmt_regret_ci(r)} | {fmt_headroom(r, n)} | "
+                f"{fmt(r['iae_mean'])} | {fmt(r['max_abs_error_mean'])} | "
                 f"{100 * r['time_in_band_mean']:.0f} % | {_violated(r)} | "
-                f"{_after_startup(r)} | {_fmt(r['settling_time_mean'])} | "
+                f"{_after_startup(r)} | {fmt(r['settling_time_mean'])} | "
                 f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % | "
                 f"{_ms(lb, r)} |"
             )
     lines += ["", "## Controllers", "", "| policy | kind | settings |", "|---|---|---|"]
     for name, rec in m["policies"].items():
         kind = rec["kind"] + (", privileged †" if rec["privileged"] else "")
-        settings = ", ".join(f"{k}={_setting(v)}" for k, v in (rec["settings"] or {}).items())
+        settings = ", ".join(f"{k}={fmt_setting(v)}" for k, v in (rec["settings"] or {}).items())
         if rec.get("path"):
-            settings = f"`{_shown_path(rec['path'], lb.root)}`" + (
-                f"; {settings}" if settings else ""
-            )
+            settings = f"`{fmt_path(rec['path'], lb.root)}`" + (f"; {settings}" if settings else "")
         lines.append(f"| {name} | {kind} | {settings or '–'} |")
     if m.get("skipped_seeds"):
         lines += ["", "Seeds skipped for every policy (the env cannot start their episode):", ""]
