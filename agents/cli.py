@@ -48,61 +48,84 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="example: python train.py --algo sac --scenario load --seed 0 --timesteps 200000 --out runs/",
     )
     p.add_argument(
-        "--algo", default="sac",
+        "--algo",
+        default="sac",
         help=f"one of {', '.join(registry.names('online'))}, offline from --dataset: {', '.join(OFFLINE_ALGOS)}, or distilled from a teacher: {', '.join(DISTILL_ALGOS)} (default: %(default)s)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--dataset", nargs="+", default=None, metavar="ID",
+        "--dataset",
+        nargs="+",
+        default=None,
+        metavar="ID",
         help="offline algorithms: the Minari datasets to learn from: ids (alkyl_gym/<family>/<kind>-v0) or kinds (historian step-tests: one per --scenario family, or all nine with --scenario all); python -m agents.datasets builds them (docs/offline.md)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--dataset-root", default="datasets",
+        "--dataset-root",
+        default="datasets",
         help="the folder holding the datasets (Minari's MINARI_DATASETS_PATH; default: %(default)s)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--teacher", default=None,
+        "--teacher",
+        default=None,
         help="dagger: the teacher, a baseline name (default: nmpc_oracle; a privileged one reads the env's info)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--labels", type=int, default=None,
+        "--labels",
+        type=int,
+        default=None,
         help="dagger: the label budget, teacher calls of one env for one step (default: 20000)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--scenario", default="nominal",
+        "--scenario",
+        default="nominal",
         help=f"a scenario family ({', '.join(SCENARIO_FAMILIES)}), a scenario file, or a comma-separated mixture (nominal,load); the train split is used (default: %(default)s)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--seed", type=int, default=0,
+        "--seed",
+        type=int,
+        default=0,
         help=f"{RUN_SEEDS.start}..{RUN_SEEDS.stop - 1}; picks the training episodes (the seed plan's training block: seed * {SEED_STRIDE} + sub-env) and the network's initialisation (default: %(default)s)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--timesteps", type=int, default=None,
+        "--timesteps",
+        type=int,
+        default=None,
         help=f"env steps (default: the YAML's n_timesteps: {_yaml_defaults('n_timesteps')})",
-    )  # fmt: skip
+    )
     p.add_argument("--out", default="runs", help="folder for the run folder (default: %(default)s)")
     p.add_argument(
         "--name", default=None, help="run folder name (default: <algo>_<scenario>_s<seed>)"
     )
     p.add_argument(
-        "--n-envs", type=int, default=None,
+        "--n-envs",
+        type=int,
+        default=None,
         help=f"reactors stepped together, 1..{SEED_STRIDE} (default: the YAML's n_envs: {_yaml_defaults('n_envs')})",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--history", type=int, default=None,
+        "--history",
+        type=int,
+        default=None,
         help=f"past frames in the observation window (default: the YAML's history: {_yaml_defaults('history')})",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--design", default=None,
+        "--design",
+        default=None,
         help=f"the agent's design: {', '.join(DESIGNS)} (agents/env/designs.py; settings via --hyperparams 'design_kwargs={{scale: 2}}'; default: the YAML's, else window)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
+        "--hyperparams",
+        nargs="+",
+        default=None,
+        metavar="KEY=VALUE",
         help="override hyperparameters (values in YAML: gamma=0.98 'policy_kwargs={net_arch: [64, 64]}'); the defaults are in agents/hyperparams/<algo>.yml",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--init", default=None, metavar="RUN",
+        "--init",
+        default=None,
+        metavar="RUN",
         help="ppo: start from this run's policy (a dagger student or a ppo run; its design and history are used) and fine-tune it; critic_warmup=N holds the actor still for the first N steps (agents/imitation/finetune.py)",
-    )  # fmt: skip
+    )
     p.add_argument(
         "--resume",
         default=None,
@@ -176,9 +199,12 @@ def _main_dagger(args: Any, command: str) -> int:
         )
     hp = parse_overrides(args.hyperparams)
     for key, value in (
-        ("teacher", args.teacher), ("labels", args.labels), ("n_envs", args.n_envs),
-        ("history", args.history), ("design", args.design),
-    ):  # fmt: skip
+        ("teacher", args.teacher),
+        ("labels", args.labels),
+        ("n_envs", args.n_envs),
+        ("history", args.history),
+        ("design", args.design),
+    ):
         if value is not None:
             hp[key] = value
     train_dagger(args.scenario, args.seed, args.out, args.name, hp, args.verbose, command)
@@ -205,10 +231,19 @@ def _main_offline(args: Any, command: str) -> int:
         )
     try:
         train_offline(
-            args.algo, args.dataset or [], args.dataset_root, args.scenario, args.seed, args.out,
+            args.algo,
+            args.dataset or [],
+            args.dataset_root,
+            args.scenario,
+            args.seed,
+            args.out,
             args.name,
-            args.design, args.history, parse_overrides(args.hyperparams), args.verbose, command,
-        )  # fmt: skip
+            args.design,
+            args.history,
+            parse_overrides(args.hyperparams),
+            args.verbose,
+            command,
+        )
     except OfflineError as exc:
         raise TrainingError(str(exc)) from exc
     return 0

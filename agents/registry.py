@@ -31,7 +31,7 @@ KINDS = {
     "online": "an SB3 algorithm trained on the env (train.py --algo NAME)",
     "offline": "learnt from Minari datasets alone (train.py --algo NAME --dataset ...)",
     "distill": "a student labelled by a teacher on its own states (train.py --algo NAME --teacher ...)",
-}  # fmt: skip
+}
 
 
 @dataclass(frozen=True)
@@ -113,18 +113,40 @@ def lstm_of(policy: Any) -> Any:
 
 
 for _algo in (
-    Algorithm("ppo", "online", "stable_baselines3:PPO", "MlpPolicy", finetune=True,
-              privileged_critic=True, summary="PPO (on-policy actor-critic)"),
-    Algorithm("recurrent_ppo", "online", "sb3_contrib:RecurrentPPO", "MlpLstmPolicy",
-              summary="sb3-contrib's RecurrentPPO (PPO with an LSTM)"),
-    Algorithm("sac", "online", "stable_baselines3:SAC", "MlpPolicy",
-              summary="SAC (off-policy, entropy-regularised)"),
-    Algorithm("td3", "online", "stable_baselines3:TD3", "MlpPolicy",
-              summary="TD3 (off-policy, deterministic)"),
+    Algorithm(
+        "ppo",
+        "online",
+        "stable_baselines3:PPO",
+        "MlpPolicy",
+        finetune=True,
+        privileged_critic=True,
+        summary="PPO (on-policy actor-critic)",
+    ),
+    Algorithm(
+        "recurrent_ppo",
+        "online",
+        "sb3_contrib:RecurrentPPO",
+        "MlpLstmPolicy",
+        summary="sb3-contrib's RecurrentPPO (PPO with an LSTM)",
+    ),
+    Algorithm(
+        "sac",
+        "online",
+        "stable_baselines3:SAC",
+        "MlpPolicy",
+        summary="SAC (off-policy, entropy-regularised)",
+    ),
+    Algorithm(
+        "td3",
+        "online",
+        "stable_baselines3:TD3",
+        "MlpPolicy",
+        summary="TD3 (off-policy, deterministic)",
+    ),
     Algorithm("bc", "offline", summary="behaviour cloning of a dataset's actions"),
     Algorithm("iql", "offline", summary="implicit Q-learning (TorchRL's loss)"),
     Algorithm("dagger", "distill", summary="DAgger: a teacher labels the student's states"),
-):  # fmt: skip
+):
     register(_algo)
 
 

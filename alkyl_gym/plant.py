@@ -127,9 +127,17 @@ def _step_row(i, u_req, x, k, s, setpoint, noise, T_buf, y_hist, base_p, sched, 
         p[i, :] = base_p[i]
     out = np.empty(N_STATES + 1)
     status, _, _, h = _k.integrate(
-        x[i], u_eff, p[i], dt, setpoint[i, min(kk, ns - 1)], c[_C_RTOL], c[_C_ATOL],
-        s[i, _S_H], int(c[_C_MAXSTEPS]), out,
-    )  # fmt: skip
+        x[i],
+        u_eff,
+        p[i],
+        dt,
+        setpoint[i, min(kk, ns - 1)],
+        c[_C_RTOL],
+        c[_C_ATOL],
+        s[i, _S_H],
+        int(c[_C_MAXSTEPS]),
+        out,
+    )
     s[i, _S_H] = h
     failed = status != _k.OK
     for j in range(N_STATES):
@@ -236,12 +244,21 @@ class PlantBatch:
         sv = config.solver
         self._c = np.array(
             [
-                config.dt, config.u_low, config.u_high, config.u_mid, config.u_half, config.rho,
-                *config.safe_band, sv.rtol, sv.atol, sv.max_steps, ns,
+                config.dt,
+                config.u_low,
+                config.u_high,
+                config.u_mid,
+                config.u_half,
+                config.rho,
+                *config.safe_band,
+                sv.rtol,
+                sv.atol,
+                sv.max_steps,
+                ns,
                 PENALTIES.index(config.penalty),
             ],
             dtype=np.float64,
-        )  # fmt: skip
+        )
         # a batch of one skips the thread pool; the kernels are looked up by name at each step
         # (so that pickles hold no compiled function)
         self._serial = n == 1
@@ -307,9 +324,18 @@ class PlantBatch:
             pad = np.repeat(self.T_buffer[:, :1], need - self.T_buffer.shape[1], axis=1)
             self.T_buffer = np.concatenate([pad, self.T_buffer], axis=1)
         _reset_row(
-            i, self.x, self.s, self.setpoint, self.noise, self.T_buffer, self.y_hist, self._p,
-            self._c, self.rec, self.obs,
-        )  # fmt: skip
+            i,
+            self.x,
+            self.s,
+            self.setpoint,
+            self.noise,
+            self.T_buffer,
+            self.y_hist,
+            self._p,
+            self._c,
+            self.rec,
+            self.obs,
+        )
 
     # --- step ----------------------------------------------------------------------------
     def step(self, u_request: np.ndarray, *, checked: bool = False) -> None:
@@ -333,9 +359,21 @@ class PlantBatch:
         self._u[:] = u_request
         kernel = _step_plants if self._serial else _step_plants_parallel
         kernel(
-            self._u, self.x, self.k, self.s, self.setpoint, self.noise, self.T_buffer,
-            self.y_hist, self.base_p, self._sched, self._p, self._c, self.rec, self.obs,
-        )  # fmt: skip
+            self._u,
+            self.x,
+            self.k,
+            self.s,
+            self.setpoint,
+            self.noise,
+            self.T_buffer,
+            self.y_hist,
+            self.base_p,
+            self._sched,
+            self._p,
+            self._c,
+            self.rec,
+            self.obs,
+        )
 
     # --- observation and info --------------------------------------------------------------
     def observation(self) -> np.ndarray:

@@ -236,10 +236,14 @@ def leaderboard_episodes(
         unsolved=unsolved_,
         uncached=[s for s in subset if s not in results],
         # measured when the episode was cached (the bound's results record none)
-        ms_per_step=float(np.median(times)) if (times := [
-            float(results[s]["ms_per_step"]) for s in solved if "ms_per_step" in results[s]
-        ]) else float("nan"),
-    )  # fmt: skip
+        ms_per_step=float(np.median(times))
+        if (
+            times := [
+                float(results[s]["ms_per_step"]) for s in solved if "ms_per_step" in results[s]
+            ]
+        )
+        else float("nan"),
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

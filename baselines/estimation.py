@@ -110,9 +110,12 @@ class ReducedModel:
             k4 = f(Tn + h * k3)
             Tn = Tn + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         self.step = ca.Function(
-            "reduced_step", [T, d, uj, u, q, lag], [Tn, uj_next], ["T", "d", "uj", "u", "q", "lag"],
+            "reduced_step",
+            [T, d, uj, u, q, lag],
+            [Tn, uj_next],
+            ["T", "d", "uj", "u", "q", "lag"],
             ["T_next", "uj_next"],
-        )  # fmt: skip
+        )
         x = ca.vertcat(T, d, uj)
         x_next = ca.vertcat(Tn, d, uj_next)
         self.transition = ca.Function(

@@ -133,9 +133,15 @@ class NMPC(BaselinePolicy):
             raise ValueError(f"`moves` must be an integer in [1, horizon={horizon}], got {moves!r}")
         scenario = getattr(getattr(env, "unwrapped", env), "scenario", None)
         self.spec: dict[str, Any] = {
-            "horizon": int(horizon), "moves": int(moves), "q_T": q_T, "q_d": q_d, "r": r,
-            "delay": delay, "lag_tau": lag_tau, "rate_limit": rate_limit,
-        }  # fmt: skip
+            "horizon": int(horizon),
+            "moves": int(moves),
+            "q_T": q_T,
+            "q_d": q_d,
+            "r": r,
+            "delay": delay,
+            "lag_tau": lag_tau,
+            "rate_limit": rate_limit,
+        }
         self.horizon, self.moves = int(horizon), int(moves)
         self.delay = self._resolve_delay(delay, scenario)
         self.lag_tau = self._resolve_lag(lag_tau, scenario)
@@ -227,9 +233,16 @@ class NMPC(BaselinePolicy):
         return np.broadcast_to(self.model.nominal.vector(), (len(rows), 3))
 
     def solve(
-        self, T0: float, d: float, uj: float, u_prev: float, T_ref: float, q: np.ndarray,
-        warm: np.ndarray, rate: float = math.inf,
-    ) -> tuple[np.ndarray | None, str]:  # fmt: skip
+        self,
+        T0: float,
+        d: float,
+        uj: float,
+        u_prev: float,
+        T_ref: float,
+        q: np.ndarray,
+        warm: np.ndarray,
+        rate: float = math.inf,
+    ) -> tuple[np.ndarray | None, str]:
         """The optimal commands (``moves``,), or ``None`` and the reason when the solve fails."""
         p = np.array([T0, d, uj, u_prev, T_ref, *q], dtype=np.float64)
         lbx, ubx = self._bounds(u_prev)
@@ -312,9 +325,15 @@ class NMPC(BaselinePolicy):
             u_prev = float(view.last_coolant[i])
             warm = state[i, self.WARM]
             u, reason = self.solve(
-                float(z[i, 0]), float(z[i, 1]), float(z[i, 2]), u_prev,
-                float(view.setpoint[i]), q[i], warm, float(state[i, self.RATE]),
-            )  # fmt: skip
+                float(z[i, 0]),
+                float(z[i, 1]),
+                float(z[i, 2]),
+                u_prev,
+                float(view.setpoint[i]),
+                q[i],
+                warm,
+                float(state[i, self.RATE]),
+            )
             if u is None:
                 self._fallback(reason)
                 u_out[i] = u_prev

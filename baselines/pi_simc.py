@@ -43,14 +43,21 @@ def identify_fopdt(
     dt = base.dt
     n = round(duration / dt)
     cfg = EnvConfig(
-        dt=dt, episode_length=n * dt, u_low=base.u_low, u_high=base.u_high,
-        action_units="kelvin", solver=base.solver,
-    )  # fmt: skip
+        dt=dt,
+        episode_length=n * dt,
+        u_low=base.u_low,
+        u_high=base.u_high,
+        action_units="kelvin",
+        solver=base.solver,
+    )
     env = AlkylationEnv(config=cfg)
     ep = Episode(
-        scenario="step_test", split="custom", params=params, setpoint=np.full(n, T0),
+        scenario="step_test",
+        split="custom",
+        params=params,
+        setpoint=np.full(n, T0),
         initial_temperature=T0,
-    )  # fmt: skip
+    )
     _, info = env.reset(options={"episode": ep})
     u0 = float(info["coolant"])
     if not (cfg.u_low <= u0 + step <= cfg.u_high):

@@ -114,9 +114,11 @@ def fig3_bode(path: Path) -> None:
     )
     ax_p.semilogx(w, np.degrees(np.unwrap(np.angle(g8))), "k:")
     ax_m.set_ylabel("|G| [(K/s)/K]")
-    ax_m.set_title("Fig. 3 (derived): estimator η̂ from y ($G_E$, loop closed by Eq. 7)\n"
-                   "and from $T_{in}$ ($G_d$, applied coolant as input; ≡ 0 in the loop)",
-                   fontsize=10)  # fmt: skip
+    ax_m.set_title(
+        "Fig. 3 (derived): estimator η̂ from y ($G_E$, loop closed by Eq. 7)\n"
+        "and from $T_{in}$ ($G_d$, applied coolant as input; ≡ 0 in the loop)",
+        fontsize=10,
+    )
     ax_m.legend(fontsize=7, ncol=2)
     ax_m.grid(True, which="both", alpha=0.3)
     ax_p.set_ylabel("phase [deg]")

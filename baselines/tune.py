@@ -178,9 +178,12 @@ def _build(
     if name == "pi_simc":
         Kp, tau_i = simc_gains(model["K"], model["tau"], model["delay_total"], point["tau_c"])
         return PIController(
-            config=cfg, Kp=Kp, tau_i=tau_i, tau_c=point["tau_c"],
+            config=cfg,
+            Kp=Kp,
+            tau_i=tau_i,
+            tau_c=point["tau_c"],
             filter_tau=point.get("filter_tau", 0.0),
-        )  # fmt: skip
+        )
     if name == "linearizing":
         return LinearizingController(config=cfg, **point)
     if name == "constant":
@@ -272,8 +275,10 @@ def tune(
             r["sampled_spectral_radius"] = sampled_spectral_radius(p["Kc"], p["L"], cfg.dt)
         return r
 
-    robust = {c: [i for i, (cc, p) in enumerate(every) if cc == c and _is_robust(c, p)]
-              for c in controllers}  # fmt: skip
+    robust = {
+        c: [i for i, (cc, p) in enumerate(every) if cc == c and _is_robust(c, p)]
+        for c in controllers
+    }
     tables: dict[str, list[dict[str, Any]]] = {c: [] for c in controllers}
     for c in controllers:
         for i in robust[c]:
@@ -327,8 +332,15 @@ def merge(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
     """``old`` with the controllers of ``new`` replaced (each keeps its own command and budget)."""
     out = dict(old)
     ctrl = list(new["tables"])
-    for key in ("defaults", "best_mean_isec", "per_family", "grid", "family_grid", "tables",
-                "family_tables"):  # fmt: skip
+    for key in (
+        "defaults",
+        "best_mean_isec",
+        "per_family",
+        "grid",
+        "family_grid",
+        "tables",
+        "family_tables",
+    ):
         merged = {k: v for k, v in old.get(key, {}).items() if k not in ctrl}
         merged.update(new.get(key, {}))
         out[key] = merged
@@ -365,14 +377,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=8, help="training episodes per family")
     ap.add_argument("--families", nargs="*", default=None, help="scenario families (default all)")
     ap.add_argument(
-        "--controllers", nargs="*", default=None,
+        "--controllers",
+        nargs="*",
+        default=None,
         help=f"subset of {list(GRID)} (default: all but {', '.join(EXPENSIVE)})",
-    )  # fmt: skip
+    )
     ap.add_argument(
-        "--seed-start", type=int, default=None,
+        "--seed-start",
+        type=int,
+        default=None,
         help="the first train-split seed (default: the seed plan's tuning block, "
         f"{seed_block('tuning').start}; the shipped tuned.json: 0)",
-    )  # fmt: skip
+    )
     ap.add_argument("--out", type=Path, default=TUNED_PATH, help="output JSON")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.add_argument(
@@ -382,9 +398,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     result = tune(
-        args.families, args.episodes, args.controllers, progress=not args.quiet,
+        args.families,
+        args.episodes,
+        args.controllers,
+        progress=not args.quiet,
         seed_start=args.seed_start,
-    )  # fmt: skip
+    )
     result = {
         "command": " ".join(
             ["python -m baselines.tune", *(sys.argv[1:] if argv is None else argv)]
@@ -394,8 +413,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     print(format_table(result))
     print("\ndefaults:", json.dumps(result["defaults"]))
-    print("per family:", json.dumps({c: {f: v["params"] for f, v in d.items()}
-                                     for c, d in result["per_family"].items()}))  # fmt: skip
+    print(
+        "per family:",
+        json.dumps(
+            {c: {f: v["params"] for f, v in d.items()} for c, d in result["per_family"].items()}
+        ),
+    )
     if args.merge and args.out.exists():
         result = merge(json.loads(args.out.read_text()), result)
     args.out.write_text(json.dumps(result, indent=1) + "\n")

@@ -81,9 +81,15 @@ def time_solve_ivp(
         t0 = time.perf_counter()
         for u in us:
             sol = solve_ivp(
-                f, (0.0, DT), x, method=method, args=(u, params),
-                rtol=REF_RTOL, atol=REF_ATOL, jac=jac,
-            )  # fmt: skip
+                f,
+                (0.0, DT),
+                x,
+                method=method,
+                args=(u, params),
+                rtol=REF_RTOL,
+                atol=REF_ATOL,
+                jac=jac,
+            )
             if not sol.success:
                 raise RuntimeError(f"{method} failed: {sol.message}")
             x = sol.y[:, -1]
@@ -188,9 +194,15 @@ def _radau_reference(x0: np.ndarray, us: np.ndarray, params: ReactorParams) -> n
     x = x0
     for u in us:
         sol = solve_ivp(
-            model.rhs, (0.0, DT), x, method="Radau", args=(u, params),
-            rtol=ACC_RTOL, atol=ACC_ATOL, jac=model.jacobian,
-        )  # fmt: skip
+            model.rhs,
+            (0.0, DT),
+            x,
+            method="Radau",
+            args=(u, params),
+            rtol=ACC_RTOL,
+            atol=ACC_ATOL,
+            jac=model.jacobian,
+        )
         if not sol.success:
             raise RuntimeError(f"reference Radau failed: {sol.message}")
         x = sol.y[:, -1]
@@ -203,9 +215,14 @@ def _bdf_reference(x0: np.ndarray, us: np.ndarray, params: ReactorParams) -> np.
     x = x0
     for u in us:
         sol = solve_ivp(
-            numpy_model.rhs, (0.0, DT), x, method="BDF", args=(u, params),
-            rtol=REF_RTOL, atol=REF_ATOL,
-        )  # fmt: skip
+            numpy_model.rhs,
+            (0.0, DT),
+            x,
+            method="BDF",
+            args=(u, params),
+            rtol=REF_RTOL,
+            atol=REF_ATOL,
+        )
         x = sol.y[:, -1]
         xs.append(x)
     return np.array(xs)
@@ -275,9 +292,10 @@ def profile_single(x0: np.ndarray, us: np.ndarray, params: ReactorParams) -> dic
     stats = pstats.Stats(prof)
     total = stats.total_tt
     kernel = sum(
-        tt for (fn, _, name), (_, _, tt, _, _) in stats.stats.items()
+        tt
+        for (fn, _, name), (_, _, tt, _, _) in stats.stats.items()
         if fn.endswith("kernels.py") and name == "integrate"
-    )  # fmt: skip
+    )
     buf = io.StringIO()
     pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(8)
     top = [line for line in buf.getvalue().splitlines() if line.strip()][-9:]
@@ -319,8 +337,10 @@ def main(argv: list[str] | None = None) -> dict:
     report.update(quick=args.quick, repeats=repeats)
     print(f"machine: {report['machine']}")
     print(f"engine: {report['engine']}")
-    print(f"control step: {DT:g} s, coolant uniform in [{U_LOW}, {U_HIGH}] K every step, "
-          f"start at the steady state for u = {U_NOMINAL} K; medians of {repeats} repeats")  # fmt: skip
+    print(
+        f"control step: {DT:g} s, coolant uniform in [{U_LOW}, {U_HIGH}] K every step, "
+        f"start at the steady state for u = {U_NOMINAL} K; medians of {repeats} repeats"
+    )
 
     # Round-robin: every round times every engine once, so that a burst of foreign load hits
     # them alike; the ratios are medians of the per-round ratios.
@@ -378,20 +398,26 @@ def main(argv: list[str] | None = None) -> dict:
 
     mem = batch_memory(x0, 1024, params)
     report["memory"] = mem
-    print(f"\npeak memory per reactor (tracemalloc, N={mem['n']}): "
-          f"{mem['bytes_per_reactor']:.0f} B; kernel scratch {mem['kernel_scratch_bytes_per_thread']} "
-          f"B per thread in flight (numba, not traced)")  # fmt: skip
+    print(
+        f"\npeak memory per reactor (tracemalloc, N={mem['n']}): "
+        f"{mem['bytes_per_reactor']:.0f} B; kernel scratch {mem['kernel_scratch_bytes_per_thread']} "
+        f"B per thread in flight (numba, not traced)"
+    )
 
     if not args.no_latency:
         lat = first_step_latency(x0, warm_repeats=2 if args.quick else 3)
         report["latency"] = lat
         w, c = lat["warm_cache"], lat["cold_cache"]
-        print("\nfirst-step latency in a new process [s]:  import  1st advance  2nd  "
-              "1st batch  2nd  (process wall)")  # fmt: skip
+        print(
+            "\nfirst-step latency in a new process [s]:  import  1st advance  2nd  "
+            "1st batch  2nd  (process wall)"
+        )
         for label, d in (("warm on-disk cache", w), ("cold (fresh NUMBA_CACHE_DIR)", c)):
-            print(f"  {label:30s} {d['import_s']:6.2f} {d['first_advance_s']:10.3f} "
-                  f"{d['second_advance_s']:8.5f} {d['first_batch_s']:8.3f} "
-                  f"{d['second_batch_s']:8.5f}  ({d['process_wall_s']:.1f})")  # fmt: skip
+            print(
+                f"  {label:30s} {d['import_s']:6.2f} {d['first_advance_s']:10.3f} "
+                f"{d['second_advance_s']:8.5f} {d['first_batch_s']:8.3f} "
+                f"{d['second_batch_s']:8.5f}  ({d['process_wall_s']:.1f})"
+            )
 
     param_sets = {
         "defaults": params,
@@ -400,25 +426,35 @@ def main(argv: list[str] | None = None) -> dict:
     }
     acc = accuracy(param_sets, with_bdf=True)
     report["accuracy"] = acc
-    print(f"\naccuracy over a {EPISODE:g} s episode (360 random coolant moves) vs Radau "
-          f"rtol {ACC_RTOL:g} atol {ACC_ATOL:g}; species metric = max |Δx|/(1e-4|x_ref|+1e-9)")  # fmt: skip
-    print(f"  {'params':14s} {'max|ΔT| K':>11s} {'species':>9s} {'steps/int':>9s} "
-          f"{'rej/int':>8s} {'batch==single':>13s} | BDF ref: {'max|ΔT|':>9s} {'species':>8s}")  # fmt: skip
+    print(
+        f"\naccuracy over a {EPISODE:g} s episode (360 random coolant moves) vs Radau "
+        f"rtol {ACC_RTOL:g} atol {ACC_ATOL:g}; species metric = max |Δx|/(1e-4|x_ref|+1e-9)"
+    )
+    print(
+        f"  {'params':14s} {'max|ΔT| K':>11s} {'species':>9s} {'steps/int':>9s} "
+        f"{'rej/int':>8s} {'batch==single':>13s} | BDF ref: {'max|ΔT|':>9s} {'species':>8s}"
+    )
     for name, e in acc.items():
         a, b = e["advance"], e["bdf_reference"]
-        print(f"  {name:14s} {a['max_abs_dT_K']:11.2e} {a['max_species_metric']:9.3f} "
-              f"{e['steps_per_interval']:9.2f} {e['rejected_per_interval']:8.2f} "
-              f"{e['batch_equals_single']!s:>13s} |          {b['max_abs_dT_K']:9.2e} "
-              f"{b['max_species_metric']:8.3f}")  # fmt: skip
+        print(
+            f"  {name:14s} {a['max_abs_dT_K']:11.2e} {a['max_species_metric']:9.3f} "
+            f"{e['steps_per_interval']:9.2f} {e['rejected_per_interval']:8.2f} "
+            f"{e['batch_equals_single']!s:>13s} |          {b['max_abs_dT_K']:9.2e} "
+            f"{b['max_species_metric']:8.3f}"
+        )
 
     prof = profile_single(x0, us[:n_single], params)
     report["profile"] = prof
-    print(f"\ncProfile of {prof['calls']} advance() calls: kernel (numba dispatch + Rodas3) "
-          f"{100 * prof['kernel_fraction']:.0f} %, Python wrapper {100 * prof['wrapper_fraction']:.0f} %"
-          f" of {1e6 * prof['total_s'] / prof['calls']:.1f} µs/call (profiler overhead included)")  # fmt: skip
+    print(
+        f"\ncProfile of {prof['calls']} advance() calls: kernel (numba dispatch + Rodas3) "
+        f"{100 * prof['kernel_fraction']:.0f} %, Python wrapper {100 * prof['wrapper_fraction']:.0f} %"
+        f" of {1e6 * prof['total_s'] / prof['calls']:.1f} µs/call (profiler overhead included)"
+    )
     print("\n".join("  " + line for line in prof["top_tottime"]))
-    print(f"  without the profiler: advance {med['advance']:.1f} µs, bare kernel "
-          f"{med['kernel']:.1f} µs per step")  # fmt: skip
+    print(
+        f"  without the profiler: advance {med['advance']:.1f} µs, bare kernel "
+        f"{med['kernel']:.1f} µs per step"
+    )
 
     r_single = ratio["advance"]
     r_256 = ratio["batch256"]

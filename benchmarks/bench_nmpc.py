@@ -95,8 +95,10 @@ def main(argv: list[str] | None = None) -> int:
     settings = make_policy("nmpc", AlkylationEnv()).describe()
     print(f"families {', '.join(FAMILIES)}; test seeds {seeds}; settings {settings}")
     allt: dict[str, list[float]] = {"nmpc": [], "observer_pi": [], "env_step": []}
-    print("\n| family | nmpc ms mean | p95 | max | × observer_pi | × env step | solver failures "
-          "| estimator failures | rel. η error (2nd half) |")  # fmt: skip
+    print(
+        "\n| family | nmpc ms mean | p95 | max | × observer_pi | × env step | solver failures "
+        "| estimator failures | rel. η error (2nd half) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for fam in FAMILIES:
         res: dict[str, list[float]] = {}
@@ -118,8 +120,10 @@ def main(argv: list[str] | None = None) -> int:
         f"over {ms.size} steps; observer_pi {1e3 * np.mean(allt['observer_pi']):.3f} ms; "
         f"env step {1e3 * np.mean(allt['env_step']):.3f} ms"
     )
-    print("\n| plant | worst open-loop error in T over 300 s [K]: reduced model of the true plant "
-          "| of the nominal plant |")  # fmt: skip
+    print(
+        "\n| plant | worst open-loop error in T over 300 s [K]: reduced model of the true plant "
+        "| of the nominal plant |"
+    )
     print("|---|---|---|")
     for fam in ("nominal", "uncertain"):
         true = [_prediction_error(fam, s, True) for s in seeds]

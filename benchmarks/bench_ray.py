@@ -70,7 +70,9 @@ def main(argv: list[str] | None = None) -> int:
     for b in ("process", "ray"):
         print(f"| {b} | {mean[b]:.1f} | {jobs[b]:.1f} | {mean[b] / mean['process']:.3f} |")
     print(f"\ntables identical across all {len(tables)} runs: {identical}")
-    print(f"target (ray <= 1.10 x process): {'PASS' if mean['ray'] <= 1.1 * mean['process'] else 'FAIL'}")  # fmt: skip
+    print(
+        f"target (ray <= 1.10 x process): {'PASS' if mean['ray'] <= 1.1 * mean['process'] else 'FAIL'}"
+    )
     return 0 if identical else 1
 
 

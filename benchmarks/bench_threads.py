@@ -58,8 +58,12 @@ def _measure(cfg: tuple, n: int, steps: int, threads: int) -> float:
     e.update(env, NUMBA_NUM_THREADS="2")
     out = subprocess.run(
         [sys.executable, "-c", CHILD, layer, str(n), str(steps), str(threads), start],
-        env=e, capture_output=True, text=True, check=True, timeout=300,
-    )  # fmt: skip
+        env=e,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
     return float(json.loads(out.stdout.strip().splitlines()[-1])["ms"])
 
 
@@ -88,8 +92,10 @@ def main() -> None:
                 for h in hogs:
                     h.kill()
                     h.wait()
-    print(f"N = {args.n} reactors, {steps} steps, {rounds} rounds, {cores} cores; ms per step "
-          "(median) and ratio 2 threads / 1 thread in the same condition")  # fmt: skip
+    print(
+        f"N = {args.n} reactors, {steps} steps, {rounds} rounds, {cores} cores; ms per step "
+        "(median) and ratio 2 threads / 1 thread in the same condition"
+    )
     print("| configuration | condition | 1 thread [ms] | 2 threads [ms] | 2 / 1 |")
     print("|---|---|---|---|---|")
     for label, *_ in CONFIGS:

@@ -48,8 +48,14 @@ class Timed:
         self.seconds = 0.0
         self.rows = 0
 
-    def predict(self, obs: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True, info: Any = None) -> Any:  # fmt: skip
+    def predict(
+        self,
+        obs: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+        info: Any = None,
+    ) -> Any:
         t0 = time.perf_counter()
         if self.uses_info:
             out = self.policy.predict(obs, state, episode_start, deterministic, info=info)

@@ -97,9 +97,13 @@ def fingerprint(algo: str, out: Path, seed: int = SEED) -> dict[str, Any]:
     spec = RUNS[algo]
     hp = {**spec["hyperparams"], "torch_threads": 1, "numba_threads": 1}
     request = TrainRequest(
-        spec.get("algo", algo), SCENARIO, seed=seed, timesteps=spec["n_timesteps"], out=out,
+        spec.get("algo", algo),
+        SCENARIO,
+        seed=seed,
+        timesteps=spec["n_timesteps"],
+        out=out,
         hyperparams=hp,
-    )  # fmt: skip
+    )
     run = train(request, progress_bar=False, verbose=0)
     rows = list(csv.DictReader((run / "logs" / "validation.csv").open()))
     policy = load_policy(run)

@@ -274,10 +274,20 @@ def test_shipped_index_records_each_agents_commit():
         (["--resume", "{tmp}/run", "--timesteps", "0"], "`n_timesteps` (--timesteps)"),
     ],
     ids=[
-        "timesteps-neg", "timesteps-zero", "n-envs", "history-neg", "history-huge",
-        "lr-string", "batch-list", "eval-float", "unknown-key", "seed", "name", "resume-zero",
+        "timesteps-neg",
+        "timesteps-zero",
+        "n-envs",
+        "history-neg",
+        "history-huge",
+        "lr-string",
+        "batch-list",
+        "eval-float",
+        "unknown-key",
+        "seed",
+        "name",
+        "resume-zero",
     ],
-)  # fmt: skip
+)
 def test_bad_arguments_exit_2_and_write_nothing(tmp_path, capsys, argv, message):
     """Every bad argument: one line naming it, exit 2, and no run folder."""
     run = tmp_path / "run"

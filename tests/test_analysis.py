@@ -51,9 +51,10 @@ def test_time_constants_positive_and_eq8_is_not(Kc: float, L: float) -> None:
     assert tau_E == pytest.approx(1.0 / (2 * L))
     assert an.paper_eq8(Kc, L).tau_E < 0  # the printed τ_E = 1/(γ + θ − g1)
     np.testing.assert_allclose(
-        an.closed_loop_poles(Kc, L), np.sort_complex(np.array([-L, -L, Kc], dtype=complex)),
+        an.closed_loop_poles(Kc, L),
+        np.sort_complex(np.array([-L, -L, Kc], dtype=complex)),
         atol=1e-6,
-    )  # fmt: skip
+    )
     pi = an.pi_form(Kc, L)
     w = np.array([1e-3, 0.1, 3.0])
     c = pi["P"] + pi["I"] / (1j * w) + pi["R"] / (1j * w - pi["pole"])
@@ -74,9 +75,13 @@ def _drive_observer_pi(policy: ObserverPI, y: np.ndarray) -> tuple[np.ndarray, n
     eta, u = np.empty_like(y), np.empty_like(y)
     for k, yk in enumerate(y):
         obs = np.array(
-            [(yk - 283.0) / 10.0, 0.0, (np.clip(u_prev, cfg.u_low, cfg.u_high) - cfg.u_mid) / cfg.u_half],
+            [
+                (yk - 283.0) / 10.0,
+                0.0,
+                (np.clip(u_prev, cfg.u_low, cfg.u_high) - cfg.u_mid) / cfg.u_half,
+            ],
             dtype=np.float32,
-        )  # fmt: skip
+        )
         action, state = policy.predict(obs[None], state, np.array([k == 0]))
         u[k] = cfg.action_to_coolant(action)[0]
         eta[k] = ObserverPI.eta_hat(state)[0]

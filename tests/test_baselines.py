@@ -33,9 +33,13 @@ def run_episode(policy, cfg, setpoint, schedule=None, T0=T_REF):
     """One custom episode on the single env; per-step traces."""
     env = AlkylationEnv(config=cfg)
     ep = Episode(
-        "test", "custom", DEFAULT_PARAMS, setpoint=np.asarray(setpoint, dtype=float),
-        schedule=schedule, initial_temperature=T0,
-    )  # fmt: skip
+        "test",
+        "custom",
+        DEFAULT_PARAMS,
+        setpoint=np.asarray(setpoint, dtype=float),
+        schedule=schedule,
+        initial_temperature=T0,
+    )
     obs, info = env.reset(options={"episode": ep})
     state = None
     out = {k: [] for k in ("T", "eta_hat", "eta", "u", "saturated")}

@@ -37,9 +37,12 @@ def test_torchrl_wraps_the_vector_env() -> None:
     from torchrl.envs.utils import check_env_specs
 
     vec = gym.make_vec(
-        "Alkylation-v1", num_envs=3, vectorization_mode="vector_entry_point",
-        autoreset_mode="Disabled", episode_length=50.0,
-    )  # fmt: skip
+        "Alkylation-v1",
+        num_envs=3,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode="Disabled",
+        episode_length=50.0,
+    )
     assert vec.autoreset_mode == gym.vector.AutoresetMode.DISABLED
     env = GymWrapper(vec)
     check_env_specs(env)
@@ -61,7 +64,10 @@ def test_rl_zoo3_trains_with_gym_packages(tmp_path: Path) -> None:
     argv += ["--eval-freq", "-1", "--log-interval", "-1", "-n", "64"]
     proc = subprocess.run(
         [sys.executable, "-m", "rl_zoo3.train", *argv],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert list((tmp_path / "logs" / "ppo").glob("Alkylation-v1_*/Alkylation-v1.zip"))

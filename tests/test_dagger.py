@@ -24,11 +24,29 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A one-iteration run taught by the privileged NMPC (2 envs x 360 steps = 720 labels)."""
     out = tmp_path_factory.mktemp("dagger")
     argv = [
-        "--algo", "dagger", "--teacher", "nmpc_oracle", "--labels", "500", "--scenario",
-        "nominal,noisy", "--n-envs", "2", "--design", "estimator", "--out", str(out),
-        "--name", "d", "--no-progress", "--verbose", "0",
-        "--hyperparams", "n_updates=20", "eval_episodes=1",
-    ]  # fmt: skip
+        "--algo",
+        "dagger",
+        "--teacher",
+        "nmpc_oracle",
+        "--labels",
+        "500",
+        "--scenario",
+        "nominal,noisy",
+        "--n-envs",
+        "2",
+        "--design",
+        "estimator",
+        "--out",
+        str(out),
+        "--name",
+        "d",
+        "--no-progress",
+        "--verbose",
+        "0",
+        "--hyperparams",
+        "n_updates=20",
+        "eval_episodes=1",
+    ]
     assert main(argv) == 0
     return out / "d"
 
@@ -136,11 +154,28 @@ def test_a_seeded_run_repeats(tmp_path: Path) -> None:
     weights = []
     for name in ("a", "b"):
         argv = [
-            "--algo", "dagger", "--teacher", "observer_pi_paper", "--labels", "720",
-            "--scenario", "load", "--n-envs", "1", "--design", "residual", "--out",
-            str(tmp_path), "--name", name, "--verbose", "0",
-            "--hyperparams", "n_updates=10", "eval_every=0",
-        ]  # fmt: skip
+            "--algo",
+            "dagger",
+            "--teacher",
+            "observer_pi_paper",
+            "--labels",
+            "720",
+            "--scenario",
+            "load",
+            "--n-envs",
+            "1",
+            "--design",
+            "residual",
+            "--out",
+            str(tmp_path),
+            "--name",
+            name,
+            "--verbose",
+            "0",
+            "--hyperparams",
+            "n_updates=10",
+            "eval_every=0",
+        ]
         assert main(argv) == 0
         weights.append(torch.load(tmp_path / name / "policy.pt", weights_only=True))
         assert read_run_config(tmp_path / name)["training_seeds"].startswith("0..1 ")

@@ -193,7 +193,7 @@ def test_the_cache_on_ray_equals_the_serial_computation(cluster, tmp_path, monke
     serial = rc.lookup(_toy_row(), "nominal", seeds, progress=False)
     monkeypatch.setenv("ALKYL_GYM_CACHE", str(tmp_path / "ray"))
     with backends.make_backend("ray") as backend:
-        on_ray = rc.lookup(_toy_row(), "nominal", seeds, progress=False, backend=backend, chunk=2)  # fmt: skip
+        on_ray = rc.lookup(_toy_row(), "nominal", seeds, progress=False, backend=backend, chunk=2)
     strip = lambda d: {s: {k: v for k, v in r.items() if k != "wall_s"} for s, r in d.items()}  # noqa: E731
     assert strip(on_ray) == strip(serial)
     # and it was written to the cache: read back without computing
@@ -437,8 +437,17 @@ def test_serial_and_process_backends_agree(plan, pooled):
         ({"per_algo": {"td3": {"tau": 0.01}}}, "`per_algo.td3`: not among the algorithms"),
         ({"epochs": 3}, "unknown keys ['epochs']"),
     ],
-    ids=["sampled-timesteps", "no-eval-freq", "algo", "scenario", "sampler", "loguniform", "per-algo", "key"],
-)  # fmt: skip
+    ids=[
+        "sampled-timesteps",
+        "no-eval-freq",
+        "algo",
+        "scenario",
+        "sampler",
+        "loguniform",
+        "per-algo",
+        "key",
+    ],
+)
 def test_bad_search_spaces_are_refused_naming_the_key(tmp_path, change, message):
     import yaml
 

@@ -25,9 +25,12 @@ def strip(info: dict, keys: tuple[str, ...] = PRIVILEGED_KEYS) -> dict:
 
 
 def assert_acts_without_privileged_info(
-    policy, scenario: str, seeds: list[int], keys: tuple[str, ...] = PRIVILEGED_KEYS,
+    policy,
+    scenario: str,
+    seeds: list[int],
+    keys: tuple[str, ...] = PRIVILEGED_KEYS,
     atol: float = 1e-4,
-) -> None:  # fmt: skip
+) -> None:
     """``policy``'s interface takes no info, and on an env whose info has had every privileged
     key (``keys``) deleted it requests the coolant it requests on the leaderboard's path (to
     ``atol`` K)."""

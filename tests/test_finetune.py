@@ -24,22 +24,65 @@ def student(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A one-iteration DAgger student of the observer-PI (2 envs x 360 steps)."""
     out = tmp_path_factory.mktemp("student")
     argv = [
-        "--algo", "dagger", "--teacher", "observer_pi", "--labels", "500", "--scenario",
-        SCENARIO, "--n-envs", "2", "--design", "residual", "--history", "2", "--out", str(out),
-        "--name", "s", "--no-progress", "--verbose", "0",
-        "--hyperparams", "n_updates=30", "eval_episodes=1",
-    ]  # fmt: skip
+        "--algo",
+        "dagger",
+        "--teacher",
+        "observer_pi",
+        "--labels",
+        "500",
+        "--scenario",
+        SCENARIO,
+        "--n-envs",
+        "2",
+        "--design",
+        "residual",
+        "--history",
+        "2",
+        "--out",
+        str(out),
+        "--name",
+        "s",
+        "--no-progress",
+        "--verbose",
+        "0",
+        "--hyperparams",
+        "n_updates=30",
+        "eval_episodes=1",
+    ]
     assert main(argv) == 0
     return out / "s"
 
 
 def _finetune(student: Path, out: Path, name: str, *extra: str) -> Path:
     argv = [
-        "--algo", "ppo", "--init", str(student), "--scenario", SCENARIO, "--seed", "3",
-        "--timesteps", "1024", "--n-envs", "4", "--out", str(out), "--name", name,
-        "--no-progress", "--verbose", "0", "--hyperparams", "n_steps=128", "batch_size=128",
-        "n_epochs=2", "eval_freq=100000", "eval_episodes=1", "checkpoint_freq=0", *extra,
-    ]  # fmt: skip
+        "--algo",
+        "ppo",
+        "--init",
+        str(student),
+        "--scenario",
+        SCENARIO,
+        "--seed",
+        "3",
+        "--timesteps",
+        "1024",
+        "--n-envs",
+        "4",
+        "--out",
+        str(out),
+        "--name",
+        name,
+        "--no-progress",
+        "--verbose",
+        "0",
+        "--hyperparams",
+        "n_steps=128",
+        "batch_size=128",
+        "n_epochs=2",
+        "eval_freq=100000",
+        "eval_episodes=1",
+        "checkpoint_freq=0",
+        *extra,
+    ]
     assert main(argv) == 0
     return out / name
 
@@ -104,9 +147,12 @@ def test_frozen_statistics_do_not_update() -> None:
     ],
 )
 def test_bad_init_requests_are_refused(
-    student: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str],
+    student: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    argv: list[str],
     message: str,
-) -> None:  # fmt: skip
+) -> None:
     out = tmp_path / "out"
     code = main([*argv, "--init", str(student), "--scenario", SCENARIO, "--out", str(out)])
     assert code == 2

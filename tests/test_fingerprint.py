@@ -66,9 +66,12 @@ def test_short_seeded_training_run_repeats_its_fingerprint(algo: str, pinned_run
     def advice(what: str) -> str:
         here = {k: v for k, v in fp_versions().items() if k in ("machine", "torch_cpu_capability")}
         return ADVICE.format(
-            algo=algo, what=what, commit=STORED["made_at_commit"], versions=STORED["versions"],
+            algo=algo,
+            what=what,
+            commit=STORED["made_at_commit"],
+            versions=STORED["versions"],
             here=here,
-        )  # fmt: skip
+        )
 
     assert got["timesteps"] == stored["timesteps"], advice(
         f"{got['timesteps']} steps, stored {stored['timesteps']}"

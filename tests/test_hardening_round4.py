@@ -323,9 +323,18 @@ def test_violation_after_startup_leaves_out_the_start_up_window():
     traces = {k: np.zeros((2, n)) for k in ("isec", "ise", "isc", "penalty", "saturated")}
     traces.update(temperature=283.0 + err, setpoint=np.full((2, n), 283.0))
     ro = Rollout(
-        [0, 1], dt, traces, np.full(2, n), np.zeros(2, bool), np.zeros(2, bool), ["", ""],
-        np.zeros(2), np.zeros(2), "x", [{}, {}],
-    )  # fmt: skip
+        [0, 1],
+        dt,
+        traces,
+        np.full(2, n),
+        np.zeros(2, bool),
+        np.zeros(2, bool),
+        ["", ""],
+        np.zeros(2),
+        np.zeros(2),
+        "x",
+        [{}, {}],
+    )
     m = episode_metrics(ro)
     assert m["violation_after_startup"] == pytest.approx([0.0, 36 / (n - start + 1)])
     assert m["time_in_band"][0] == pytest.approx(1 - (start - 1) / n)
@@ -463,13 +472,25 @@ def _spec_text(**changes) -> str:
         (_edit_episode("rewards", float("nan")), "rewards hold NaN or inf"),
         (_edit_episode("observations", float("inf")), "observations hold NaN or inf"),
         (_edit_episode("actions", 1e30), "actions outside the action space"),
-        (lambda d: (d / "0" / "part-0.arrow").write_bytes(b"not arrow"), "cannot read the episodes"),
+        (
+            lambda d: (d / "0" / "part-0.arrow").write_bytes(b"not arrow"),
+            "cannot read the episodes",
+        ),
     ],
     ids=[
-        "list", "episodes-1e12", "missing-episode", "obs-width-5", "cartpole", "other-id",
-        "other-family", "nan-reward", "inf-obs", "action-1e30", "not-arrow",
+        "list",
+        "episodes-1e12",
+        "missing-episode",
+        "obs-width-5",
+        "cartpole",
+        "other-id",
+        "other-family",
+        "nan-reward",
+        "inf-obs",
+        "action-1e30",
+        "not-arrow",
     ],
-)  # fmt: skip
+)
 def test_a_hostile_dataset_is_one_line_exit_2_and_nothing_written(
     how, message, dataset_root, tmp_path, capsys
 ):
@@ -477,11 +498,25 @@ def test_a_hostile_dataset_is_one_line_exit_2_and_nothing_written(
 
     root = _corrupt(dataset_root, tmp_path, how)
     out = tmp_path / "runs"
-    rc = main([
-        "--algo", "iql", "--scenario", "load", "--dataset", "historian", "--dataset-root",
-        str(root), "--out", str(out), "--name", "x", "--hyperparams", "n_updates=2",
-        "eval_freq=0",
-    ])  # fmt: skip
+    rc = main(
+        [
+            "--algo",
+            "iql",
+            "--scenario",
+            "load",
+            "--dataset",
+            "historian",
+            "--dataset-root",
+            str(root),
+            "--out",
+            str(out),
+            "--name",
+            "x",
+            "--hyperparams",
+            "n_updates=2",
+            "eval_freq=0",
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 2, err
     assert err.startswith("train.py: error: ") and message in err and "Traceback" not in err
@@ -515,7 +550,10 @@ def _limits() -> list[tuple[str, str]]:
     from alkyl_gym.scenarios import profiles, spec, uncertainty
 
     return [
-        ("safe band: `initial_temperature`, `setpoint` and their profiles [K]", f"{SAFE_BAND[0]}..{SAFE_BAND[1]}"),
+        (
+            "safe band: `initial_temperature`, `setpoint` and their profiles [K]",
+            f"{SAFE_BAND[0]}..{SAFE_BAND[1]}",
+        ),
         ("a scenario parameter, times its nominal value", f"{spec.MAX_PARAM_FACTOR:g}"),
         ("an uncertainty factor", f"{uncertainty.MAX_UNCERTAINTY_FACTOR:g}"),
         ("`E_shift` [J/mol]", f"±{uncertainty.MAX_E_SHIFT:g}"),
@@ -523,7 +561,10 @@ def _limits() -> list[tuple[str, str]]:
         ("a scenario file [bytes]", f"{spec.MAX_FILE_BYTES:,}"),
         ("a scenario `name` [characters]", f"{spec.MAX_NAME_LENGTH}"),
         ("a scenario `description` [characters]", f"{spec.MAX_DESCRIPTION_LENGTH:,}"),
-        ("YAML aliases: nodes, characters", f"{yaml_io.MAX_EXPANDED_NODES:,}, {yaml_io.MAX_EXPANDED_CHARS:,}"),
+        (
+            "YAML aliases: nodes, characters",
+            f"{yaml_io.MAX_EXPANDED_NODES:,}, {yaml_io.MAX_EXPANDED_CHARS:,}",
+        ),
         ("digits of a YAML integer", f"{yaml_io.MAX_INT_DIGITS}"),
         ("`history`", f"{config.MAX_HISTORY}"),
         ("intervals of an episode", f"{config.MAX_EPISODE_STEPS:,}"),
@@ -539,7 +580,7 @@ def _limits() -> list[tuple[str, str]]:
         ("a dataset's `metadata.json` [bytes]", f"{datasets.MAX_METADATA_BYTES:,}"),
         ("a dataset's `total_episodes`", f"1..{datasets.SEED_BLOCK:,}"),
         ("the start-up window of `violation_after_startup` [s]", f"{STARTUP_WINDOW:g}"),
-    ]  # fmt: skip
+    ]
 
 
 def limits_table() -> str:
@@ -556,14 +597,17 @@ def test_the_limits_in_the_docs_are_the_codes():
 @pytest.mark.parametrize(
     ("fields", "quoted"),
     [
-        ({"initial_temperature": 400.0}, "`initial_temperature` must be <= 303.0, but its distribution reaches 400.0"),
+        (
+            {"initial_temperature": 400.0},
+            "`initial_temperature` must be <= 303.0, but its distribution reaches 400.0",
+        ),
         (
             {"profiles": [{"type": "step", "target": "setpoint", "t0": 100.0, "amplitude": 500.0}]},
             "`setpoint` with profiles[0] reaches 283..783 K: it must stay within 263.0..303.0 K (the env's safe band)",
         ),
     ],
     ids=["initial-temperature", "setpoint-profile"],
-)  # fmt: skip
+)
 def test_the_messages_quoted_in_the_docs_are_the_codes(fields, quoted):
     from alkyl_gym.scenarios import Scenario
 

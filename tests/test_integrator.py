@@ -133,9 +133,15 @@ def test_reference_is_converged(reference: dict[str, np.ndarray]) -> None:
     sol = [reference["states"][0]]
     for u in reference["coolant"]:
         s = solve_ivp(
-            model.rhs, (0.0, DT), sol[-1], method="Radau", jac=model.jacobian,
-            args=(float(u), DEFAULT_PARAMS), rtol=1e-12, atol=1e-18,
-        )  # fmt: skip
+            model.rhs,
+            (0.0, DT),
+            sol[-1],
+            method="Radau",
+            jac=model.jacobian,
+            args=(float(u), DEFAULT_PARAMS),
+            rtol=1e-12,
+            atol=1e-18,
+        )
         assert s.success
         sol.append(s.y[:, -1])
     _assert_close_to(np.array(sol), reference["states"], t_tol=1e-8, rtol=1e-7, atol=1e-15)

@@ -28,9 +28,13 @@ def _episode(n: int, step_at: int | None = None, gamma_factor: float = 1.0) -> E
     if step_at is not None:
         sched[step_at:, P_X12IN] *= 1.30
     return Episode(
-        "offset", "custom", DEFAULT_PARAMS, setpoint=np.full(n, T_REF), schedule=sched,
+        "offset",
+        "custom",
+        DEFAULT_PARAMS,
+        setpoint=np.full(n, T_REF),
+        schedule=sched,
         initial_temperature=T_REF,
-    )  # fmt: skip
+    )
 
 
 def _run(policy, cfg: EnvConfig, episode: Episode) -> dict[str, np.ndarray]:

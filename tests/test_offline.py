@@ -137,16 +137,42 @@ def test_train_py_end_to_end(root: Path, tmp_path: Path) -> None:
     from agents.files.export import ship
 
     out = tmp_path / "runs"
-    rc = main([
-        "--algo", "iql", "--scenario", FAMILY, "--dataset", "historian", "step-tests",
-        "--dataset-root", str(root), "--out", str(out), "--name", "tiny", "--history", "2",
-        "--hyperparams", "n_updates=40", "batch_size=64", "hidden=[32, 32]", "eval_freq=20",
-        "eval_episodes=2",
-    ])  # fmt: skip
+    rc = main(
+        [
+            "--algo",
+            "iql",
+            "--scenario",
+            FAMILY,
+            "--dataset",
+            "historian",
+            "step-tests",
+            "--dataset-root",
+            str(root),
+            "--out",
+            str(out),
+            "--name",
+            "tiny",
+            "--history",
+            "2",
+            "--hyperparams",
+            "n_updates=40",
+            "batch_size=64",
+            "hidden=[32, 32]",
+            "eval_freq=20",
+            "eval_episodes=2",
+        ]
+    )
     assert rc == 0
     run = out / "tiny"
-    for f in ("config.yml", "command.txt", "actor.pt", "policy.json", "best/actor.pt",
-              "logs/validation.csv", "logs/progress.csv"):  # fmt: skip
+    for f in (
+        "config.yml",
+        "command.txt",
+        "actor.pt",
+        "policy.json",
+        "best/actor.pt",
+        "logs/validation.csv",
+        "logs/progress.csv",
+    ):
         assert (run / f).is_file(), f
     trained = tmp_path / "trained"
     trained.mkdir()
@@ -172,9 +198,13 @@ class _Payload:
 
 def test_refuses_pickled_actor_and_bad_args(root: Path, tmp_path: Path) -> None:
     run = train_offline(
-        "bc", ["historian"], root, FAMILY, out=tmp_path,
+        "bc",
+        ["historian"],
+        root,
+        FAMILY,
+        out=tmp_path,
         hyperparams={"n_updates": 5, "hidden": [8], "eval_freq": 0},
-    )  # fmt: skip
+    )
     good = (run / ACTOR_FILE).read_bytes()
     read_actor(run)
     # any object beyond tensors and plain containers needs unpickling code: refused

@@ -140,12 +140,35 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     pytest.importorskip("casadi")
     out = tmp_path_factory.mktemp("pc")
     argv = [
-        "--algo", "ppo", "--design", "estimator", "--history", "2", "--scenario",
-        "nominal,load", "--timesteps", "2048", "--n-envs", "4", "--out", str(out), "--name",
-        "pc", "--no-progress", "--verbose", "0", "--hyperparams", "privileged_critic=true",
-        "n_steps=128", "batch_size=128", "n_epochs=2", "eval_freq=1024", "eval_episodes=1",
-        "checkpoint_freq=0", "design_kwargs={scale: 5.0}",
-    ]  # fmt: skip
+        "--algo",
+        "ppo",
+        "--design",
+        "estimator",
+        "--history",
+        "2",
+        "--scenario",
+        "nominal,load",
+        "--timesteps",
+        "2048",
+        "--n-envs",
+        "4",
+        "--out",
+        str(out),
+        "--name",
+        "pc",
+        "--no-progress",
+        "--verbose",
+        "0",
+        "--hyperparams",
+        "privileged_critic=true",
+        "n_steps=128",
+        "batch_size=128",
+        "n_epochs=2",
+        "eval_freq=1024",
+        "eval_episodes=1",
+        "checkpoint_freq=0",
+        "design_kwargs={scale: 5.0}",
+    ]
     assert main(argv) == 0
     return out / "pc"
 

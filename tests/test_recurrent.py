@@ -23,11 +23,26 @@ from tests.test_features import assert_acts_without_privileged_info
 #: A few LSTM units that are not sb3-contrib's default (256): the agent file must say so.
 HIDDEN = 8
 TINY = [
-    "--algo", "recurrent_ppo", "--scenario", "nominal,load", "--n-envs", "2", "--timesteps",
-    "128", "--no-progress", "--verbose", "0", "--hyperparams", "n_steps=32", "batch_size=32",
-    "n_epochs=2", "eval_freq=64", "eval_episodes=2", "checkpoint_freq=0",
+    "--algo",
+    "recurrent_ppo",
+    "--scenario",
+    "nominal,load",
+    "--n-envs",
+    "2",
+    "--timesteps",
+    "128",
+    "--no-progress",
+    "--verbose",
+    "0",
+    "--hyperparams",
+    "n_steps=32",
+    "batch_size=32",
+    "n_epochs=2",
+    "eval_freq=64",
+    "eval_episodes=2",
+    "checkpoint_freq=0",
     f"policy_kwargs={{lstm_hidden_size: {HIDDEN}, net_arch: [16]}}",
-]  # fmt: skip
+]
 
 
 @pytest.fixture(scope="module")

@@ -398,10 +398,20 @@ def test_yaml_keeps_integers_strings_and_dates_as_they_were() -> None:
         (b"a: [\n", "not valid YAML"),
     ],
     ids=[
-        "binary", "latin-1", "uncertainty-int", "params-list", "deep", "list", "zero", "false",
-        "empty-string", "empty-file", "split-list", "syntax",
+        "binary",
+        "latin-1",
+        "uncertainty-int",
+        "params-list",
+        "deep",
+        "list",
+        "zero",
+        "false",
+        "empty-string",
+        "empty-file",
+        "split-list",
+        "syntax",
     ],
-)  # fmt: skip
+)
 def test_bad_scenario_files_are_one_line_naming_the_file(
     tmp_path: Path, content: bytes, message: str
 ) -> None:

@@ -156,14 +156,33 @@ class ValidationCallback(BaseCallback):
             w = csv.writer(f)
             if new:
                 w.writerow(
-                    ["timesteps", "mean_isec", "median_isec", "max_isec", "terminated", "best",
-                     "mean_ratio", "wall_s", "worst_ratio", "family_ratios"]
-                )  # fmt: skip
+                    [
+                        "timesteps",
+                        "mean_isec",
+                        "median_isec",
+                        "max_isec",
+                        "terminated",
+                        "best",
+                        "mean_ratio",
+                        "wall_s",
+                        "worst_ratio",
+                        "family_ratios",
+                    ]
+                )
             w.writerow(
-                [self.num_timesteps, f"{mean:.6g}", f"{res['median_isec']:.6g}",
-                 f"{res['max_isec']:.6g}", res["terminated"], int(improved), f"{ratio:.6g}",
-                 f"{wall:.1f}", f"{worst:.6g}", by_family]
-            )  # fmt: skip
+                [
+                    self.num_timesteps,
+                    f"{mean:.6g}",
+                    f"{res['median_isec']:.6g}",
+                    f"{res['max_isec']:.6g}",
+                    res["terminated"],
+                    int(improved),
+                    f"{ratio:.6g}",
+                    f"{wall:.1f}",
+                    f"{worst:.6g}",
+                    by_family,
+                ]
+            )
         if self.verbose:
             print(
                 f"validation @ {self.num_timesteps}: mean ISEC {mean:.1f}, ratio to the "

@@ -90,11 +90,14 @@ class AlkylationSB3VecEnv(VecEnv):
         scales = [None] * len(scenarios) if reward_scales is None else list(reward_scales)
         self.parts = [
             AlkylationVectorEnv(
-                num_envs=m, scenario=sc, split=split, history=0,
+                num_envs=m,
+                scenario=sc,
+                split=split,
+                history=0,
                 **({**env_kwargs, "reward_scale": float(k)} if k is not None else env_kwargs),
             )
             for sc, m, k in zip(scenarios, sizes, scales)
-        ]  # fmt: skip
+        ]
         self.offsets = np.cumsum([0, *sizes])
         self.scenarios = scenarios
         self.venv = self.parts[0]

@@ -132,12 +132,19 @@ def _student_model(scenario: str, design: Design, seed: int, n_envs: int) -> PPO
     hp = load_hyperparams("ppo", {})
     venv = VecNormalize(
         AlkylationSB3VecEnv(max(n_envs, len(split_scenarios(scenario))), scenario, design=design),
-        norm_obs=True, norm_reward=False, epsilon=EPSILON, clip_obs=CLIP_OBS,
-    )  # fmt: skip
+        norm_obs=True,
+        norm_reward=False,
+        epsilon=EPSILON,
+        clip_obs=CLIP_OBS,
+    )
     return PPO(
-        "MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
+        "MlpPolicy",
+        venv,
+        seed=seed,
+        device="cpu",
+        verbose=0,
         policy_kwargs=dict(hp["policy_kwargs"]),
-    )  # fmt: skip
+    )
 
 
 def _action_mean(model: PPO, features: torch.Tensor) -> torch.Tensor:
@@ -149,9 +156,13 @@ def _action_mean(model: PPO, features: torch.Tensor) -> torch.Tensor:
 
 
 def _rollout(
-    parts: list[_Part], model: PPO, vn: VecNormalize, beta: float, rng: np.random.Generator,
+    parts: list[_Part],
+    model: PPO,
+    vn: VecNormalize,
+    beta: float,
+    rng: np.random.Generator,
     seeds: list[list[int]],
-) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:  # fmt: skip
+) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
     """One episode per sub-env; (raw features, labels, counts) of the steps before each ends."""
     X, Y = [], []
     stats = {"labels": 0, "teacher_s": 0.0, "clipped": 0, "kept": 0, "terminated": 0}
@@ -193,9 +204,13 @@ def _rollout(
 
 
 def _fit(
-    model: PPO, optimizer: torch.optim.Optimizer, X: np.ndarray, Y: np.ndarray, hp: dict[str, Any],
+    model: PPO,
+    optimizer: torch.optim.Optimizer,
+    X: np.ndarray,
+    Y: np.ndarray,
+    hp: dict[str, Any],
     rng: np.random.Generator,
-) -> float:  # fmt: skip
+) -> float:
     """``n_updates`` Adam steps of the action mean on (X, Y) (already normalised); last loss."""
     x, y = torch.as_tensor(X), torch.as_tensor(Y)
     loss = torch.zeros(())
@@ -251,13 +266,22 @@ def train_dagger(
     label = "-".join(Path(str(sc)).stem for sc in scenarios)
     run = new_run_folder(Path(out), name or f"dagger_{label}_s{seed}")
     config = run_config(
-        run, "dagger", scenario, seed, int(hp["eval_episodes"]), command,
+        run,
+        "dagger",
+        scenario,
+        seed,
+        int(hp["eval_episodes"]),
+        command,
         training_seeds=f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + iterations * n_envs - 1} (iteration i: {n_envs} episodes from {seed * SEED_STRIDE} + {n_envs} i)",
-        student="ppo", history=int(hp["history"]), design=jsonable(design.describe()),
-        teacher=hp["teacher"], label_budget=int(hp["labels"]),
+        student="ppo",
+        history=int(hp["history"]),
+        design=jsonable(design.describe()),
+        teacher=hp["teacher"],
+        label_budget=int(hp["labels"]),
         validation_score=hp["validation_score"],
-        normalize={"norm_obs": True, "norm_reward": False}, hyperparams=jsonable(hp),
-    )  # fmt: skip
+        normalize={"norm_obs": True, "norm_reward": False},
+        hyperparams=jsonable(hp),
+    )
     write_config(run, config)
     append_command(run, command)
     logger = configure(str(run / "logs"), ["csv"])
@@ -299,11 +323,17 @@ def train_dagger(
         Xn = np.asarray(vn.normalize_obs(Xa), dtype=np.float32)
         loss = _fit(model, optimizer, Xn, Ya, hp, rng)
         model.num_timesteps = steps
-        for key, value in (("dagger/iteration", it), ("dagger/beta", beta), ("dagger/loss", loss),
-                           ("dagger/labels", used), ("dagger/aggregate", len(Xa)),
-                           ("dagger/label_clipped", clipped / max(steps, 1)),
-                           ("dagger/teacher_s", teacher_s), ("time/wall_s", time.perf_counter() - t0),
-                           ("time/total_timesteps", steps)):  # fmt: skip
+        for key, value in (
+            ("dagger/iteration", it),
+            ("dagger/beta", beta),
+            ("dagger/loss", loss),
+            ("dagger/labels", used),
+            ("dagger/aggregate", len(Xa)),
+            ("dagger/label_clipped", clipped / max(steps, 1)),
+            ("dagger/teacher_s", teacher_s),
+            ("time/wall_s", time.perf_counter() - t0),
+            ("time/total_timesteps", steps),
+        ):
             logger.record(key, value)
         logger.dump(steps)
         if verbose:
@@ -318,18 +348,25 @@ def train_dagger(
     save_model(model, run)
     if validation.best == np.inf:
         save_model(model, run / "best")
-    config.update({
-        "labels_used": used, "num_timesteps": steps, "iterations": iterations,
-        "label_clipped_fraction": round(clipped / max(steps, 1), 4),
-        "teacher_wall_s": round(teacher_s, 1), "wall_time_s": round(wall, 1),
-        best_key(hp): float(validation.best),
-    })  # fmt: skip
+    config.update(
+        {
+            "labels_used": used,
+            "num_timesteps": steps,
+            "iterations": iterations,
+            "label_clipped_fraction": round(clipped / max(steps, 1), 4),
+            "teacher_wall_s": round(teacher_s, 1),
+            "wall_time_s": round(wall, 1),
+            best_key(hp): float(validation.best),
+        }
+    )
     write_config(run, config)
     for part in parts:
         part.env.close()
     if verbose:
-        print(f"{run}: {used} labels, {steps} steps in {wall:.0f} s (teacher {teacher_s:.0f} s); "
-              f"best validation {validation.score_by} {validation.best:.4g}")  # fmt: skip
+        print(
+            f"{run}: {used} labels, {steps} steps in {wall:.0f} s (teacher {teacher_s:.0f} s); "
+            f"best validation {validation.score_by} {validation.best:.4g}"
+        )
     return run
 
 

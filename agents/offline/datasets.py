@@ -432,14 +432,20 @@ def build(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # the missing author_email
             minari.create_dataset_from_buffers(
-                ident, buffers, env=spec, eval_env=spec,
-                algorithm_name=ALGORITHMS[kind], author="alkyl_gym",
+                ident,
+                buffers,
+                env=spec,
+                eval_env=spec,
+                algorithm_name=ALGORITHMS[kind],
+                author="alkyl_gym",
                 code_permalink="agents/offline/datasets.py",
-                observation_space=env.observation_space, action_space=env.action_space,
-                ref_min_score=refs["random"], ref_max_score=refs["nmpc"],
+                observation_space=env.observation_space,
+                action_space=env.action_space,
+                ref_min_score=refs["random"],
+                ref_max_score=refs["nmpc"],
                 description=_description(kind, family, seeds, wall),
                 data_format="arrow",
-            )  # fmt: skip
+            )
     return target
 
 

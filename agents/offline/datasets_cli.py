@@ -39,9 +39,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seed-start", type=int, default=None, help="first train-split seed index")
     p.add_argument("--overwrite", action="store_true", help="replace existing datasets")
     p.add_argument(
-        "--references", action="store_true",
+        "--references",
+        action="store_true",
         help=f"measure the reference scores (random, nmpc) into {REFERENCES_FILE.name} instead",
-    )  # fmt: skip
+    )
     args = p.parse_args(argv)
     families = list(SCENARIO_FAMILIES) if args.scenario == "all" else args.scenario.split(",")
     kinds = list(KINDS) if args.kind == "all" else args.kind.split(",")

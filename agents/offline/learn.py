@@ -137,21 +137,30 @@ class Learner:
         self.actor_net = mlp(n_in, hidden, 2)
         module = TensorDictModule(
             nn.Sequential(Normalised(self.actor_net), NormalParamExtractor()),
-            in_keys=["observation"], out_keys=["loc", "scale"],
-        )  # fmt: skip
+            in_keys=["observation"],
+            out_keys=["loc", "scale"],
+        )
         spec = Bounded(-torch.ones(1), torch.ones(1), (1,))
         actor = ProbabilisticActor(
-            module, in_keys=["loc", "scale"], spec=spec, distribution_class=TanhNormal,
+            module,
+            in_keys=["loc", "scale"],
+            spec=spec,
+            distribution_class=TanhNormal,
             return_log_prob=False,
-        )  # fmt: skip
+        )
         qvalue = ValueOperator(
             Normalised(mlp(n_in + 1, hidden, 1)), in_keys=["observation", "action"]
         )
         value = ValueOperator(Normalised(mlp(n_in, hidden, 1)), in_keys=["observation"])
         self.loss = IQLLoss(
-            actor, qvalue, value, num_qvalue_nets=2, expectile=float(self.hp["expectile"]),
-            temperature=float(self.hp["temperature"]), loss_function="l2",
-        )  # fmt: skip
+            actor,
+            qvalue,
+            value,
+            num_qvalue_nets=2,
+            expectile=float(self.hp["expectile"]),
+            temperature=float(self.hp["temperature"]),
+            loss_function="l2",
+        )
         self.loss.make_value_estimator(gamma=float(self.hp["gamma"]))
         self.target = SoftUpdate(self.loss, tau=float(self.hp["tau"]))
         self.opt = torch.optim.Adam(self.loss.parameters(), lr=float(self.hp["lr"]))
@@ -174,14 +183,17 @@ class Learner:
         action = t["action"].clamp(-1 + 1e-4, 1 - 1e-4)
         td = TensorDict(
             {
-                "observation": t["obs"], "action": action,
+                "observation": t["obs"],
+                "action": action,
                 "next": {
-                    "observation": t["next_obs"], "reward": t["reward"],
-                    "terminated": t["terminated"], "done": t["terminated"],
+                    "observation": t["next_obs"],
+                    "reward": t["reward"],
+                    "terminated": t["terminated"],
+                    "done": t["terminated"],
                 },
             },
             batch_size=[len(idx)],
-        )  # fmt: skip
+        )
         losses = self.loss(td)
         total = losses["loss_actor"] + losses["loss_qvalue"] + losses["loss_value"]
         self.opt.zero_grad()
@@ -345,9 +357,15 @@ def train_offline(
             train_s += time.perf_counter() - t1
             if k % 500 == 0 or k == n:
                 writer.writerow(
-                    [k, *(f"{losses.get(c, float('nan')):.6g}" for c in
-                          ("loss_actor", "loss_qvalue", "loss_value")), f"{train_s:.1f}"]
-                )  # fmt: skip
+                    [
+                        k,
+                        *(
+                            f"{losses.get(c, float('nan')):.6g}"
+                            for c in ("loss_actor", "loss_qvalue", "loss_value")
+                        ),
+                        f"{train_s:.1f}",
+                    ]
+                )
                 prog.flush()
             if validate is not None and (k % int(hp["eval_freq"]) == 0 or k == n):
                 actor = learner.deployed_actor()
@@ -390,10 +408,24 @@ def _log_validation(run: Path, k: int, res: dict[str, Any], improved: bool, wall
         w = csv.writer(f)
         if new:
             w.writerow(
-                ["updates", "mean_isec", "best", "mean_ratio", "wall_s", "worst_ratio",
-                 "family_ratios"]
-            )  # fmt: skip
+                [
+                    "updates",
+                    "mean_isec",
+                    "best",
+                    "mean_ratio",
+                    "wall_s",
+                    "worst_ratio",
+                    "family_ratios",
+                ]
+            )
         w.writerow(
-            [k, f"{res['mean_isec']:.6g}", int(improved), f"{res['ratio']:.6g}", f"{wall:.1f}",
-             f"{res['worst']:.6g}", res["family_ratios"]]
-        )  # fmt: skip
+            [
+                k,
+                f"{res['mean_isec']:.6g}",
+                int(improved),
+                f"{res['ratio']:.6g}",
+                f"{wall:.1f}",
+                f"{res['worst']:.6g}",
+                res["family_ratios"],
+            ]
+        )

@@ -15,9 +15,21 @@ from agents.env.mixture import Mixture
 
 #: The order of the former positional arguments of ``train(algo, scenario, seed, ...)``.
 LEGACY_ARGS = (
-    "scenario", "seed", "timesteps", "out", "n_envs", "history", "hyperparams", "name",
-    "progress_bar", "verbose", "command", "callbacks", "design", "init",
-)  # fmt: skip
+    "scenario",
+    "seed",
+    "timesteps",
+    "out",
+    "n_envs",
+    "history",
+    "hyperparams",
+    "name",
+    "progress_bar",
+    "verbose",
+    "command",
+    "callbacks",
+    "design",
+    "init",
+)
 #: Of those, the ones that say how to run rather than what to train.
 RUN_OPTIONS = ("progress_bar", "verbose", "callbacks")
 
@@ -55,15 +67,28 @@ class TrainRequest:
     def from_args(cls, args: Any, hyperparams: dict[str, Any], command: str | None) -> TrainRequest:
         """The request of ``train.py``'s parsed arguments (``hyperparams`` already parsed)."""
         return cls(
-            algo=args.algo, scenario=args.scenario, seed=args.seed, timesteps=args.timesteps,
-            out=args.out, n_envs=args.n_envs, history=args.history, hyperparams=hyperparams,
-            name=args.name, design=args.design, init=getattr(args, "init", None), command=command,
-        )  # fmt: skip
+            algo=args.algo,
+            scenario=args.scenario,
+            seed=args.seed,
+            timesteps=args.timesteps,
+            out=args.out,
+            n_envs=args.n_envs,
+            history=args.history,
+            hyperparams=hyperparams,
+            name=args.name,
+            design=args.design,
+            init=getattr(args, "init", None),
+            command=command,
+        )
 
     def overrides(self) -> dict[str, Any]:
         """The hyperparameter overrides, the command line's flags among them."""
         out = dict(self.hyperparams or {})
-        flags = {"n_timesteps": self.timesteps, "n_envs": self.n_envs, "history": self.history,
-                 "design": self.design}  # fmt: skip
+        flags = {
+            "n_timesteps": self.timesteps,
+            "n_envs": self.n_envs,
+            "history": self.history,
+            "design": self.design,
+        }
         out.update({k: v for k, v in flags.items() if v is not None})
         return out

@@ -203,18 +203,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-offsets", action="store_true", help="skip the table's offset tests")
     p.add_argument("--title", default=None, help="the figure's title")
     p.add_argument("--logx", action="store_true", help="log scale for steps and wall time")
-    p.add_argument("--ylim", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
-                   help="the score axis' range")  # fmt: skip
+    p.add_argument(
+        "--ylim",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("LOW", "HIGH"),
+        help="the score axis' range",
+    )
     args = p.parse_args(argv)
     curves = read_curves(args.runs)
     if not curves:
-        print(f"compare: error: no <design>_s<seed> runs with a validation log in {args.runs}",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"compare: error: no <design>_s<seed> runs with a validation log in {args.runs}",
+            file=sys.stderr,
+        )
         return 2
     if args.figure is not None:
         ylim = tuple(args.ylim) if args.ylim else None
-        plot(curves, args.figure, **({"title": args.title} if args.title else {}), logx=args.logx,
-             ylim=ylim)  # fmt: skip
+        plot(
+            curves,
+            args.figure,
+            **({"title": args.title} if args.title else {}),
+            logx=args.logx,
+            ylim=ylim,
+        )
         print(f"wrote {args.figure}")
     print(table(args.runs, curves, offsets=not args.no_offsets))
     return 0

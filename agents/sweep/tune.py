@@ -193,9 +193,11 @@ def run_trial(
             args, parse_overrides(args.hyperparams), command_line(argv)
         )
         train(
-            request, progress_bar=not args.no_progress, verbose=args.verbose,
+            request,
+            progress_bar=not args.no_progress,
+            verbose=args.verbose,
             callbacks=[TuneReport(run), *extra],
-        )  # fmt: skip
+        )
         return
     with checkpoint.as_directory() as folder:
         state = _restore(run, Path(folder))
@@ -204,9 +206,13 @@ def run_trial(
         return
     again = ["--resume", str(run), "--timesteps", str(remaining), "--no-progress", "--verbose", "0"]
     resume(
-        run, remaining, False, 0, command_line(again),
+        run,
+        remaining,
+        False,
+        0,
+        command_line(again),
         callbacks=[TuneReport(run, offset=int(state["validations"])), *extra],
-    )  # fmt: skip
+    )
 
 
 # --- the sweep ---------------------------------------------------------------------------------
@@ -332,9 +338,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(err))
     try:
         rows = run_sweep(
-            args.space, args.out, samples=args.samples, cpus=args.cpus, address=args.address,
-            search_seed=args.search_seed, resume_sweep=args.resume,
-        )  # fmt: skip
+            args.space,
+            args.out,
+            samples=args.samples,
+            cpus=args.cpus,
+            address=args.address,
+            search_seed=args.search_seed,
+            resume_sweep=args.resume,
+        )
     except (SweepError, ConnectionError) as err:
         print(f"agents.sweep: error: {err}", file=sys.stderr)
         return 2

@@ -181,9 +181,17 @@ def register_policy(
     if kind == "agent" and path is None:
         raise ValueError(f"agent {name!r} needs the `path` of its model or run folder")
     spec = PolicySpec(
-        name, kind, None if path is None else str(path), entry_point, dict(kwargs or {}),
-        bool(privileged), bool(expensive), description, role, same_on_files,
-    )  # fmt: skip
+        name,
+        kind,
+        None if path is None else str(path),
+        entry_point,
+        dict(kwargs or {}),
+        bool(privileged),
+        bool(expensive),
+        description,
+        role,
+        same_on_files,
+    )
     (_CACHED if kind == "cached" else _POLICIES)[name] = spec
     if role is not None:
         # a role has one holder: an earlier one loses it
@@ -279,10 +287,17 @@ def _registered(spec: PolicySpec) -> PolicySpec:
             "its name in this process (register it, or use the application's providers)"
         )
     return PolicySpec(
-        spec.name, spec.kind, spec.path or found.path, found.entry_point, found.kwargs,
-        found.privileged, found.expensive, found.description, spec.role or found.role,
+        spec.name,
+        spec.kind,
+        spec.path or found.path,
+        found.entry_point,
+        found.kwargs,
+        found.privileged,
+        found.expensive,
+        found.description,
+        spec.role or found.role,
         spec.same_on_files or found.same_on_files,
-    )  # fmt: skip
+    )
 
 
 def load_agent(spec: PolicySpec) -> Any:

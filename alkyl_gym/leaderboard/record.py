@@ -218,8 +218,10 @@ def aggregate(
             if sc is not None and bound is not None and ref is not None:
                 scores[(res.policy, scen)] = sc
                 paired[(res.policy, scen)] = (
-                    _paired(res, sc[0]), _paired(bound, sc[0]), _paired(ref, sc[0])
-                )  # fmt: skip
+                    _paired(res, sc[0]),
+                    _paired(bound, sc[0]),
+                    _paired(ref, sc[0]),
+                )
             row.update(_score(sc))
             scen_rows.append(row)
         # the cached rows (on their own seed subset) head their family, unranked

@@ -241,9 +241,12 @@ def run(
     # no ETA: jobs differ by 100× in cost (agents and hard families first), so the rate of the
     # first jobs predicted 54:39 for an 80 s run
     bar = tqdm(
-        total=len(jobs), desc="leaderboard", unit="job", disable=not progress,
+        total=len(jobs),
+        desc="leaderboard",
+        unit="job",
+        disable=not progress,
         bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} jobs [{elapsed}]{postfix}",
-    )  # fmt: skip
+    )
 
     def done(res: JobResult) -> None:
         results.append(res)

@@ -99,14 +99,23 @@ def advance(
         raise ValueError(f"`dt` must be positive, got {dt!r}")
     out = np.empty(N_STATES + 1)
     status, steps, rejected, h = _k.integrate(
-        x, u, params.packed, float(dt), float(t_ref), options.rtol, options.atol,
-        float(h0) if h0 else float(dt), int(options.max_steps), out,
-    )  # fmt: skip
+        x,
+        u,
+        params.packed,
+        float(dt),
+        float(t_ref),
+        options.rtol,
+        options.atol,
+        float(h0) if h0 else float(dt),
+        int(options.max_steps),
+        out,
+    )
     if status != OK:
         raise IntegrationError(
-            status, f"integration failed: {STATUS_NAMES[status]} after {steps} steps "
-            f"(u={u:.3f} K, T={out[N_STATES - 1]:.3f} K)"
-        )  # fmt: skip
+            status,
+            f"integration failed: {STATUS_NAMES[status]} after {steps} steps "
+            f"(u={u:.3f} K, T={out[N_STATES - 1]:.3f} K)",
+        )
     return StepResult(out[:N_STATES].copy(), float(out[N_STATES]), steps, rejected, h)
 
 
@@ -182,7 +191,17 @@ def advance_batch(
     steps = np.empty(n, dtype=np.int64)
     _k.prepare_parallel()
     _k.integrate_batch(
-        x, u, params, float(dt), t_ref, options.rtol, options.atol, h,
-        int(options.max_steps), out, status, steps,
-    )  # fmt: skip
+        x,
+        u,
+        params,
+        float(dt),
+        t_ref,
+        options.rtol,
+        options.atol,
+        h,
+        int(options.max_steps),
+        out,
+        status,
+        steps,
+    )
     return BatchResult(out[:, :N_STATES].copy(), out[:, N_STATES].copy(), status, steps)

@@ -96,9 +96,17 @@ class ReactorParams:
         """The parameters as the float64 vector (``N_PARAMS``,) that the compiled kernels read."""
         p = np.empty(N_PARAMS)
         p[:P_A] = (
-            self.theta, self.T_in, self.x12_in, self.HX, self.beta,
-            self.gamma, self.Kd, self.x_h, self.Ha, self.kLaV,
-        )  # fmt: skip
+            self.theta,
+            self.T_in,
+            self.x12_in,
+            self.HX,
+            self.beta,
+            self.gamma,
+            self.Kd,
+            self.x_h,
+            self.Ha,
+            self.kLaV,
+        )
         p[P_A:P_E] = self.A
         p[P_E:] = self.E
         p.flags.writeable = False

@@ -154,8 +154,12 @@ class Ramp(_Profile):
         if self.random_sign and rng.random() < 0.5:
             amp = -amp
         return {
-            "type": "ramp", "target": self.target, "t0": t0, "duration": duration, "amplitude": amp,
-        }  # fmt: skip
+            "type": "ramp",
+            "target": self.target,
+            "t0": t0,
+            "duration": duration,
+            "amplitude": amp,
+        }
 
 
 @dataclass(frozen=True)
@@ -206,9 +210,12 @@ class RandomWalk(_Profile):
             w = min(max(w + dw, -bound), bound)
             path[k] = w
         return {
-            "type": "random_walk", "target": self.target, "sigma": sigma, "bound": bound,
+            "type": "random_walk",
+            "target": self.target,
+            "sigma": sigma,
+            "bound": bound,
             "path": path.tolist(),
-        }  # fmt: skip
+        }
 
 
 Profile = Step | Ramp | Sinusoid | RandomWalk

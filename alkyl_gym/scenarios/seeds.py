@@ -59,24 +59,51 @@ RUN_SEEDS = range(0, 500)
 SEED_PLAN: dict[str, SeedBlock] = {
     b.name: b
     for b in (
-        SeedBlock("training", "train", 0, len(RUN_SEEDS) * RUN_SEED_STRIDE,
-                  "a run's training sub-envs (run seed s, sub-env i: s * 1000 + i)"),
+        SeedBlock(
+            "training",
+            "train",
+            0,
+            len(RUN_SEEDS) * RUN_SEED_STRIDE,
+            "a run's training sub-envs (run seed s, sub-env i: s * 1000 + i)",
+        ),
         SeedBlock("dataset.historian", "train", 500_000, 20_000, "offline dataset: historian"),
         SeedBlock("dataset.step-tests", "train", 520_000, 20_000, "offline dataset: step tests"),
         SeedBlock("dataset.expert", "train", 540_000, 20_000, "offline dataset: expert"),
         SeedBlock("dataset.random", "train", 560_000, 20_000, "offline dataset: random"),
-        SeedBlock("dataset.references", "train", 580_000, 20_000,
-                  "the offline datasets' normalised-score references"),
-        SeedBlock("tuning", "train", 600_000, 100_000, "the baselines' grid search (baselines.tune)"),
-        SeedBlock("reward_balance", "train", 800_000, 50_000,
-                  "each family's observer-PI cost for reward_balance"),
-        SeedBlock("teacher_labels", "train", 850_000, 50_000,
-                  "the teacher-label benchmark (benchmarks/teacher_labels.py)"),
-        SeedBlock("validation", "train", 900_000, 100_000,
-                  "agents' validation during training (train.py's eval_episodes)"),
+        SeedBlock(
+            "dataset.references",
+            "train",
+            580_000,
+            20_000,
+            "the offline datasets' normalised-score references",
+        ),
+        SeedBlock(
+            "tuning", "train", 600_000, 100_000, "the baselines' grid search (baselines.tune)"
+        ),
+        SeedBlock(
+            "reward_balance",
+            "train",
+            800_000,
+            50_000,
+            "each family's observer-PI cost for reward_balance",
+        ),
+        SeedBlock(
+            "teacher_labels",
+            "train",
+            850_000,
+            50_000,
+            "the teacher-label benchmark (benchmarks/teacher_labels.py)",
+        ),
+        SeedBlock(
+            "validation",
+            "train",
+            900_000,
+            100_000,
+            "agents' validation during training (train.py's eval_episodes)",
+        ),
         SeedBlock("test", "test", 0, len(TEST_SEEDS), "the leaderboard's held-out test split"),
     )
-}  # fmt: skip
+}
 
 
 def seed_block(name: str) -> SeedBlock:

@@ -93,9 +93,17 @@ def simulate_points(data: EpisodeData, u: np.ndarray, tau: np.ndarray, elements:
             for m in range(len(tau)):
                 span = times[m + 1] - times[m]
                 status, _, _, step0 = _k.integrate(
-                    x, float(ue), P[k], float(span), 0.0, sv.rtol, sv.atol, min(step0, span),
-                    sv.max_steps, out,
-                )  # fmt: skip
+                    x,
+                    float(ue),
+                    P[k],
+                    float(span),
+                    0.0,
+                    sv.rtol,
+                    sv.atol,
+                    min(step0, span),
+                    sv.max_steps,
+                    out,
+                )
                 if status != _k.OK:
                     raise BoundError(
                         f"warm start: the integrator failed ({_k.STATUS_NAMES[status]}) at "

@@ -257,9 +257,13 @@ def env_page() -> str:
     for env_id in (alkyl_gym.ENV_ID, alkyl_gym.ENV_ID_V0):
         spec = gym.spec(env_id)
         rows.append(
-            [f"`{env_id}`", f"`{spec.entry_point}`", f"`{spec.vector_entry_point}`",
-             _code(spec.kwargs) if spec.kwargs else "none"]
-        )  # fmt: skip
+            [
+                f"`{env_id}`",
+                f"`{spec.entry_point}`",
+                f"`{spec.vector_entry_point}`",
+                _code(spec.kwargs) if spec.kwargs else "none",
+            ]
+        )
     out.append(table(["id", "entry point", "vector entry point", "arguments"], rows))
 
     out.append("\n## Arguments in detail\n")
@@ -269,10 +273,15 @@ def env_page() -> str:
     )
     notes = _field_comments(config.EnvConfig)
     rows = [
-        [f"`{f.name}`", _type(f), _default(f), _unit(notes.get(f.name, "")),
-         re.sub(r"^\[[^\]]*\]\s*", "", notes.get(f.name, ""))]
+        [
+            f"`{f.name}`",
+            _type(f),
+            _default(f),
+            _unit(notes.get(f.name, "")),
+            re.sub(r"^\[[^\]]*\]\s*", "", notes.get(f.name, "")),
+        ]
         for f in dataclasses.fields(config.EnvConfig)
-    ]  # fmt: skip
+    ]
     out.append(table(["field", "type", "default", "unit", "meaning"], rows))
 
     out.append("\n## Constants\n")
@@ -332,10 +341,16 @@ def scenario_reference() -> str:
         "a distribution (below).\n\n"
     )
     rows = [
-        [f"`{f.name}`", _type(f), _unit(attrs.get(f.name, "")), "; ".join(limits.get(f.name, [])) or "–",
-         _default(f), _roles_to_myst(attrs.get(f.name, ""))]
+        [
+            f"`{f.name}`",
+            _type(f),
+            _unit(attrs.get(f.name, "")),
+            "; ".join(limits.get(f.name, [])) or "–",
+            _default(f),
+            _roles_to_myst(attrs.get(f.name, "")),
+        ]
         for f in dataclasses.fields(sc)
-    ]  # fmt: skip
+    ]
     out.append(table(["field", "type", "unit", "limits", "default", "meaning"], rows))
     out.append(
         "\n`splits: {train: {...}, test: {...}}` holds per-split fields that replace the shared "
@@ -379,8 +394,14 @@ def scenario_reference() -> str:
                     f"on {relative}: > −1 (a relative offset keeps its parameter positive)"
                 )
             rows.append(
-                [f"`{f.name}`", _type(f), units.get(f.name, "–" if f.type == "bool" else "as the target"), "; ".join(bounds) or "–", _default(f)]
-            )  # fmt: skip
+                [
+                    f"`{f.name}`",
+                    _type(f),
+                    units.get(f.name, "–" if f.type == "bool" else "as the target"),
+                    "; ".join(bounds) or "–",
+                    _default(f),
+                ]
+            )
         out.append(table(["field", "type", "unit", "limits", "default"], rows))
         out.append("\n")
 
@@ -390,9 +411,14 @@ def scenario_reference() -> str:
     notes = _field_comments(u)
     lim = checked_limits(u.validate)
     rows = [
-        [f"`uncertainty.{f.name}`", _type(f), _unit(notes.get(f.name, "")) if notes.get(f.name) else "× nominal",
-         "; ".join(lim.get(f.name, [])) or "–", _default(f)]
+        [
+            f"`uncertainty.{f.name}`",
+            _type(f),
+            _unit(notes.get(f.name, "")) if notes.get(f.name) else "× nominal",
+            "; ".join(lim.get(f.name, [])) or "–",
+            _default(f),
+        ]
         for f in dataclasses.fields(u)
-    ]  # fmt: skip
+    ]
     out.append(table(["field", "type", "unit", "limits", "default"], rows))
     return "".join(out)

@@ -130,10 +130,16 @@ def readme_table(lb: Any) -> str:
         rows.append([fam, f"`{c[1]}`", c[3], c[4], versus, c[6]])
     first = lb.head_to_head[0] if lb.head_to_head else {"rival": "nmpc@family", "episodes": "its"}
     return _table(
-        ["family", "best agent", "× observer_pi", "verdict",
-         f"× {first['rival']} ({first['episodes']} seeds)", "headroom closed"],
+        [
+            "family",
+            "best agent",
+            "× observer_pi",
+            "verdict",
+            f"× {first['rival']} ({first['episodes']} seeds)",
+            "headroom closed",
+        ],
         rows,
-    )  # fmt: skip
+    )
 
 
 #: The sections of ``leaderboard.md`` that the leaderboard page shows, in order; the per-family
@@ -260,11 +266,19 @@ def algorithms_table() -> str:
     from agents import registry
 
     rows = [
-        (f"`{a.name}`", a.kind, a.summary, f"`{a.policy}`" if a.policy else "",
-         ", ".join(x for x, on in (("--init", a.finetune),
-                                   ("privileged_critic", a.privileged_critic)) if on))
+        (
+            f"`{a.name}`",
+            a.kind,
+            a.summary,
+            f"`{a.policy}`" if a.policy else "",
+            ", ".join(
+                x
+                for x, on in (("--init", a.finetune), ("privileged_critic", a.privileged_critic))
+                if on
+            ),
+        )
         for a in registry.ALGORITHMS.values()
-    ]  # fmt: skip
+    ]
     kinds = "\n".join(f"- **{k}**: {v}" for k, v in registry.KINDS.items())
     return (
         "The algorithms `train.py --algo` takes, from the registry (`agents/registry.py`):\n\n"

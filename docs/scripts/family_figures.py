@@ -145,9 +145,15 @@ def figure(family: str, data: dict[str, Any]) -> Any:
     fixed = _fixed_values(data["values"], episode)
     if fixed:
         ax_d.text(
-            0.99, 0.95, fixed, transform=ax_d.transAxes, ha="right", va="top", fontsize=8,
+            0.99,
+            0.95,
+            fixed,
+            transform=ax_d.transAxes,
+            ha="right",
+            va="top",
+            fontsize=8,
             bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9},
-        )  # fmt: skip
+        )
     if drawn:
         ax_d.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         ax_d.axhline(0.0, color="0.8", lw=0.8, zorder=0)
@@ -161,13 +167,18 @@ def figure(family: str, data: dict[str, Any]) -> Any:
     for k, (name, r) in enumerate(runs.items()):
         c = colors.get(name, "C2")
         isec = float(np.nansum(r.traces["isec"][0]))
-        ax_t.plot(t_min, r.traces["temperature"][0], color=c, lw=1.3,
-                  label=f"{name} (ISEC {isec:,.0f})", zorder=3 - k)  # fmt: skip
+        ax_t.plot(
+            t_min,
+            r.traces["temperature"][0],
+            color=c,
+            lw=1.3,
+            label=f"{name} (ISEC {isec:,.0f})",
+            zorder=3 - k,
+        )
         ax_u.plot(t_min, r.traces["coolant"][0], color=c, lw=1.1, zorder=3 - k)
     ax_t.plot(t_min, first.traces["setpoint"][0], "k--", lw=1.0, label="setpoint")
     sp_trace = first.traces["setpoint"][0]
-    ax_t.fill_between(t_min, sp_trace - 1.0, sp_trace + 1.0, color="0.9", zorder=0,
-                      label="±1 K")  # fmt: skip
+    ax_t.fill_between(t_min, sp_trace - 1.0, sp_trace + 1.0, color="0.9", zorder=0, label="±1 K")
     ax_t.set_ylabel("reactor T [K]")
     ax_t.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax_u.set_ylabel("coolant [K]")
