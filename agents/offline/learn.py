@@ -338,7 +338,8 @@ def train_offline(
         validation_score=hp["validation_score"],
         normalize={"norm_obs": False, "norm_reward": False},
         hyperparams=jsonable(hp),
-    )  # fmt: skip    write_config(run, config)
+    )
+    write_config(run, config)
     append_command(run, command)
     learner = Learner(algo, data, hp, int(seed))
     validate = Validator(data.families, int(hp["eval_episodes"])) if hp["eval_freq"] else None
