@@ -58,7 +58,7 @@ def load_leaderboard() -> Any:
         per_episode={},
         aggregates=doc.get("aggregates") or {},
         head_to_head=doc.get("head_to_head") or [],
-        challenger=doc.get("challenger") or [],
+        contender=doc.get("contender") or [],
     )
 
 
