@@ -30,7 +30,13 @@ import numpy as np
 
 WEIGHTS_FILE = "policy.pt"
 SPEC_FILE = "policy.json"
-FORMAT = "alkyl_gym-agent/1"
+#: ``policy.json``'s ``format`` field, for each kind of agent file (the one table of them: the
+#: SB3 agents' here, the offline actors' in :mod:`agents.offline.policy`)
+FORMATS = {
+    "sb3": "alkyl_gym-agent/1",
+    "offline_actor": "alkyl_gym offline actor v1: action = tanh(mlp((x - obs_mean) / obs_std))",
+}
+FORMAT = FORMATS["sb3"]
 #: The largest policy.json read (a description of a few kilobytes; a bigger file is not one).
 MAX_SPEC_BYTES = 1_000_000
 #: The largest network an agent file may describe, checked from the declared shapes before

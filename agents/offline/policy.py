@@ -19,9 +19,10 @@ import torch
 from torch import nn
 
 from agents.env.designs import Design
+from agents.files.safe_io import FORMATS, SPEC_FILE
 
 ACTOR_FILE = "actor.pt"
-POLICY_FILE = "policy.json"
+POLICY_FILE = SPEC_FILE  # the one name of policy.json (agents.files.safe_io)
 #: The files of an offline model (what export copies).
 MODEL_FILES = (ACTOR_FILE, POLICY_FILE)
 
@@ -60,7 +61,7 @@ def save_actor(actor: Actor, folder: Path, hidden: Sequence[int]) -> None:
         {k: v.detach().clone() for k, v in actor.net.state_dict().items()}, folder / ACTOR_FILE
     )
     doc = {
-        "format": "alkyl_gym offline actor v1: action = tanh(mlp((x - obs_mean) / obs_std))",
+        "format": FORMATS["offline_actor"],
         "n_in": int(actor.mean.numel()),
         "hidden": [int(h) for h in hidden],
         "obs_mean": [float(x) for x in actor.mean],
