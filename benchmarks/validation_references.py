@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.env.callbacks import episode_costs, reference_costs, validation_seeds
+from agents.env.callbacks import episode_costs, ratio_base_costs, validation_seeds
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.scenarios import SCENARIO_FAMILIES
 from baselines.registry import make_policy
@@ -43,7 +43,7 @@ def main() -> None:
             # the env only tells a per-family baseline its family (nmpc@family's settings)
             policy = make_policy(name, AlkylationVectorEnv(num_envs=1, scenario=family))
             cost = episode_costs(policy, family, seeds)["mean_isec"]
-            out[name][family] = float(cost / np.mean(reference_costs([family], seeds)[0]))
+            out[name][family] = float(cost / np.mean(ratio_base_costs([family], seeds)[0]))
             print(f"{name} {family} {out[name][family]:.4f} ({time.time() - t0:.0f} s)", flush=True)
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(out, indent=1) + "\n")

@@ -54,8 +54,8 @@ def episode_costs(policy: Any, scenario: str, seeds: Sequence[int], split: str =
     }
 
 
-def reference_costs(scenarios: Sequence[Any], seeds: Sequence[int]) -> list[np.ndarray]:
-    """The tuned observer-PI's episode ISECs on each scenario's train split, for the ratios."""
+def ratio_base_costs(scenarios: Sequence[Any], seeds: Sequence[int]) -> list[np.ndarray]:
+    """The ratio base's (the tuned observer-PI's) episode ISECs on each scenario's train split."""
     from baselines.registry import make_policy
 
     return [episode_costs(make_policy("observer_pi"), sc, seeds)["isec"] for sc in scenarios]
@@ -100,7 +100,7 @@ class ValidationCallback(BaseCallback):
         self.n_validations = 0
         self.path = run / "logs" / "validation.csv"
         self._last = 0
-        self._reference: list[np.ndarray] | None = None
+        self._base_costs: list[np.ndarray] | None = None
         self._t0 = time.perf_counter()
 
     def _on_training_start(self) -> None:
@@ -125,11 +125,11 @@ class ValidationCallback(BaseCallback):
         wall = t0 - self._t0  # training wall time so far, validations included
         policy = policy_of(self.model, self.design)
         scenarios = split_scenarios(self.scenario)
-        if self._reference is None:
-            self._reference = reference_costs(scenarios, self.seeds)
+        if self._base_costs is None:
+            self._base_costs = ratio_base_costs(scenarios, self.seeds)
         # a mixture is scored by the mean over its scenarios, each on the same held-out seeds
         results = [episode_costs(policy, sc, self.seeds) for sc in scenarios]
-        ratios = [r["mean_isec"] / float(np.mean(ref)) for r, ref in zip(results, self._reference)]
+        ratios = [r["mean_isec"] / float(np.mean(ref)) for r, ref in zip(results, self._base_costs)]
         ratio = float(np.mean(ratios))
         worst = float(np.max(ratios))
         by_family = " ".join(f"{sc}:{q:.4g}" for sc, q in zip(scenarios, ratios))

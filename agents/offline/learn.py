@@ -256,17 +256,17 @@ class Validator:
     """The actor on validation seeds of each family's train split, against the observer-PI."""
 
     def __init__(self, families: Sequence[str], episodes: int) -> None:
-        from agents.env.callbacks import reference_costs, validation_seeds
+        from agents.env.callbacks import ratio_base_costs, validation_seeds
 
         self.families = list(families)
         self.seeds = validation_seeds(episodes)
-        self.reference = [float(np.mean(c)) for c in reference_costs(self.families, self.seeds)]
+        self.base_costs = [float(np.mean(c)) for c in ratio_base_costs(self.families, self.seeds)]
 
     def __call__(self, policy: OfflinePolicy) -> dict[str, Any]:
         from agents.env.callbacks import episode_costs
 
         costs = [episode_costs(policy, f, self.seeds)["mean_isec"] for f in self.families]
-        ratios = [c / r for c, r in zip(costs, self.reference)]
+        ratios = [c / r for c, r in zip(costs, self.base_costs)]
         return {
             "mean_isec": float(np.mean(costs)),
             "ratio": float(np.mean(ratios)),

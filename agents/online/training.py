@@ -95,12 +95,12 @@ def reward_scales(scenario: Mixture, hp: dict[str, Any]) -> list[float] | None:
     """
     if not hp.get("reward_balance"):
         return None
-    from agents.env.callbacks import reference_costs
+    from agents.env.callbacks import ratio_base_costs
     from alkyl_gym.env import EnvConfig
     from alkyl_gym.scenarios import episode_seeds
 
     seeds = episode_seeds("train", BALANCE_EPISODES, start=BALANCE_SEED_START)
-    costs = np.array([float(np.mean(c)) for c in reference_costs(split_scenarios(scenario), seeds)])
+    costs = np.array([float(np.mean(c)) for c in ratio_base_costs(split_scenarios(scenario), seeds)])
     base = float(dict(hp["env_kwargs"] or {}).get("reward_scale", EnvConfig().reward_scale))
     return [base * c / float(np.mean(costs)) for c in costs]
 
