@@ -4,37 +4,36 @@ and their aggregation over episodes (mean with a bootstrap interval, paired rati
 Per episode (``e_k = T_k − T_ref,k`` at the sample times ``t_k = (k + 1) dt``, the end of each
 control interval; ``N`` intervals in a full episode, ``n ≤ N`` of them run):
 
-===================  ======  ===============================================================
-metric               unit    definition
-===================  ======  ===============================================================
-``isec``             K² s    Σ ``info["isec"]`` + Σ ``info["penalty"]``: the paper's index, with
-                             the termination penalty (the cost of staying at the safe band's
-                             edge for the rest of the episode) so that running away never pays
-``ise``              K² s    Σ ``info["ise"]``: the solver's ∫ (T − T_ref)² dt, no penalty
-``isc``              K² s    Σ ``info["isc"]``: ρ Σ (u_k − u_{k−1})² dt, no penalty
-``iae``              K s     Σ |e_k| dt, from the samples (rectangle rule, not the solver); an
-                             episode cut short (terminated, or an integrator failure) keeps its
-                             last |e| for the intervals not run
-``max_abs_error``    K       max |e_k| over the samples run
-``time_in_band``     –       fraction of the N samples with |e_k| ≤ 1 K (the plant's operating
-                             spec); samples after a termination count as outside
-``violation``        –       1 if any of the N samples is outside ±1 K (counted as for
-                             ``time_in_band``), else 0: the episode broke the constraint that
-                             ``info["cost"]`` signals; its mean is the episode violation rate
-``violation_after_startup``
-                     –       fraction of the samples after the first :data:`STARTUP_WINDOW`
-                             seconds (a start-up transient is over by then) with |e_k| > 1 K,
-                             counted as for ``time_in_band``: the share of time outside ±1 K in
-                             operation, beside ``time_in_band``, which counts the start-up
-``settling_time``    s       the time of the last sample outside ±0.5 K (0 if every sample is
-                             inside): from then on the error stays within 0.5 K. An episode that
-                             ends outside the band, terminates or fails never settled and scores the
-                             episode length N dt. With a setpoint step (``startup``) this is the
-                             settling after the last step.
-``saturated``        –       fraction of the intervals run with the coolant request saturated
-``terminated``       –       1 if the temperature left the safe band, else 0
-``failed``           –       1 if the integrator failed, else 0
-===================  ======  ===============================================================
+===========================  ======  ===============================================================
+metric                       unit    definition
+===========================  ======  ===============================================================
+``isec``                     K² s    Σ ``info["isec"]`` + Σ ``info["penalty"]``: the paper's index, with
+                                     the termination penalty (the cost of staying at the safe band's
+                                     edge for the rest of the episode) so that running away never pays
+``ise``                      K² s    Σ ``info["ise"]``: the solver's ∫ (T − T_ref)² dt, no penalty
+``isc``                      K² s    Σ ``info["isc"]``: ρ Σ (u_k − u_{k−1})² dt, no penalty
+``iae``                      K s     Σ |e_k| dt, from the samples (rectangle rule, not the solver); an
+                                     episode cut short (terminated, or an integrator failure) keeps its
+                                     last |e| for the intervals not run
+``max_abs_error``            K       max |e_k| over the samples run
+``time_in_band``             –       fraction of the N samples with |e_k| ≤ 1 K (the plant's operating
+                                     spec); samples after a termination count as outside
+``violation``                –       1 if any of the N samples is outside ±1 K (counted as for
+                                     ``time_in_band``), else 0: the episode broke the constraint that
+                                     ``info["cost"]`` signals; its mean is the episode violation rate
+``violation_after_startup``  –       fraction of the samples after the first :data:`STARTUP_WINDOW`
+                                     seconds (a start-up transient is over by then) with |e_k| > 1 K,
+                                     counted as for ``time_in_band``: the share of time outside ±1 K in
+                                     operation, beside ``time_in_band``, which counts the start-up
+``settling_time``            s       the time of the last sample outside ±0.5 K (0 if every sample is
+                                     inside): from then on the error stays within 0.5 K. An episode that
+                                     ends outside the band, terminates or fails never settled and scores the
+                                     episode length N dt. With a setpoint step (``startup``) this is the
+                                     settling after the last step.
+``saturated``                –       fraction of the intervals run with the coolant request saturated
+``terminated``               –       1 if the temperature left the safe band, else 0
+``failed``                   –       1 if the integrator failed, else 0
+===========================  ======  ===============================================================
 
 Aggregation (:func:`summarize`): the mean over episodes with a 95 % percentile-bootstrap interval
 (2000 resamples, seeded, so a leaderboard is reproducible), and for cost metrics the ratio of

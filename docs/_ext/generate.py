@@ -142,14 +142,15 @@ def readme_table(lb: Any) -> str:
     )
 
 
-#: The sections of ``leaderboard.md`` that the leaderboard page shows, in order; the per-family
-#: tables go to the family pages and the controllers' settings to the baselines page.
+#: The sections of ``leaderboard.md`` that the leaderboard page shows, in order, by the start of
+#: their titles (the rest names the registered roles' policies); the per-family tables go to
+#: the family pages and the controllers' settings to the baselines page.
 OVERVIEW_SECTIONS = (
     "Who wins",
     "ISEC relative to observer_pi (lower is better)",
     "Across the families",
-    "RL against the NMPC (nmpc@family)",
-    "The challenger against the NMPC (challenger / nmpc@family)",
+    "RL against the NMPC",
+    "The contender against the NMPC",
 )
 
 
@@ -157,11 +158,14 @@ def leaderboard_pages(lb: Any) -> dict[str, str]:
     from alkyl_gym.leaderboard.render import to_markdown
 
     sections = _sections(to_markdown(lb))
-    missing = [s for s in (*OVERVIEW_SECTIONS, "Controllers") if s not in sections]
+    titles = {s: next((t for t in sections if t.startswith(s)), None) for s in OVERVIEW_SECTIONS}
+    missing = [s for s, t in titles.items() if t is None] + [
+        s for s in ("Controllers",) if s not in sections
+    ]
     if missing:
         raise ValueError(f"leaderboard.md has no section {missing}: update docs/_ext/generate.py")
     (intro,) = [v for k, v in sections.items() if k.startswith("Leaderboard:")]
-    overview = [intro, *(f"## {s}\n\n{sections[s]}" for s in OVERVIEW_SECTIONS)]
+    overview = [intro, *(f"## {t}\n\n{sections[t]}" for t in titles.values() if t)]
     pages = {"leaderboard_overview.md": "\n".join(overview)}
     pages["leaderboard_controllers.md"] = sections["Controllers"]
     for name in lb.meta["scenarios"]:
