@@ -542,7 +542,8 @@ def test_a_reset_without_a_steady_state_names_the_scenario_and_the_seed(monkeypa
 # --- 12. docs/bad_input.md disagrees with the code ------------------------------------------
 def _limits() -> list[tuple[str, str]]:
     """Every limit docs/bad_input.md states, from the constant that enforces it."""
-    from agents import datasets, safe_io
+    from agents.files import safe_io
+    from agents.offline import datasets
     from alkyl_gym import config, yaml_io
     from alkyl_gym.leaderboard import policies
     from alkyl_gym.metrics import STARTUP_WINDOW
