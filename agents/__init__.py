@@ -15,6 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import agents.features  # noqa: F401  (registers the ``estimator`` design with DESIGNS)
+from agents import physical  # noqa: F401  (registers the ``physical`` design with DESIGNS)
 from agents.policy import AgentPolicy, load_policy, read_run_config
 from alkyl_gym import yaml_io
 

@@ -15,6 +15,7 @@ byte of them is unpickled.
 
 from __future__ import annotations
 
+import copy
 import pickle
 import zipfile
 from dataclasses import dataclass
@@ -126,6 +127,18 @@ class AgentPolicy:
         if self.lstm_shape is not None:
             out["lstm"] = f"{self.lstm_shape[0]}x{self.lstm_shape[1]}"
         return out
+
+    def for_env(self, env: Any) -> AgentPolicy:
+        """This policy configured for ``env``: a design with ``for_env`` (``physical``) is
+        rebuilt from the env's declared properties (:mod:`agents.physical`); any other design
+        reads nothing of the env, and the policy is returned as it is.
+        :func:`alkyl_gym.evaluation.rollout` calls this before the first step."""
+        configure = getattr(self.design, "for_env", None)
+        if not callable(configure):
+            return self
+        clone = copy.copy(self)
+        clone.design = configure(env)
+        return clone
 
     @property
     def obs_mean(self) -> np.ndarray | None:

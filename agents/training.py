@@ -491,6 +491,13 @@ def _main_dagger(args: Any, command: str) -> int:
     ):  # fmt: skip
         if value is not None:
             hp[key] = value
+    from agents.physical import is_distribution, train_physical
+
+    if is_distribution(args.scenario):
+        # a plant distribution (agents/data/physical_distribution.yaml): fresh plants each
+        # iteration, the teacher and the design built for each plant's env
+        train_physical(args.scenario, args.seed, args.out, args.name, hp, args.verbose, command)
+        return 0
     train_dagger(args.scenario, args.seed, args.out, args.name, hp, args.verbose, command)
     return 0
 

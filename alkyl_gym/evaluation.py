@@ -107,6 +107,11 @@ def rollout(
         )
     elif env.num_envs != len(seeds):
         raise ValueError(f"env has {env.num_envs} sub-envs, got {len(seeds)} seeds")
+    # a policy configured from the env's declared properties (agents.physical's design) is
+    # configured for this env before its first step; it reads the declarations, not the episode
+    configure = getattr(policy, "for_env", None)
+    if callable(configure):
+        policy = configure(env)
     n_steps = env.config.n_steps
     n = len(seeds)
     obs, info = env.reset(seed=seeds)

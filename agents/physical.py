@@ -1,0 +1,481 @@
+"""The challenger on a declared physical distribution: features from the plant's datasheet.
+
+Two things (issue 28):
+
+**The** ``physical`` **design** (:class:`PhysicalDesign`) is the ``estimator`` design whose
+extended Kalman filter is configured, for every env the policy is deployed on, from that env's
+*declared* properties, exactly as the non-privileged ``nmpc`` configures its own
+(:meth:`baselines.nmpc.NMPC._resolve_delay` and friends): the delay in the model is the middle
+of the scenario's declared delay range, the lag the middle of its declared lag range. The
+policy also reads those declarations. :meth:`PhysicalDesign.for_env` builds the configured
+copy; :meth:`agents.policy.AgentPolicy.for_env` hands it on, and
+:func:`alkyl_gym.evaluation.rollout` calls it before the first step, so validation, the
+leaderboard and ``evaluate.py`` all deploy the configured policy. What ``for_env`` reads:
+the scenario's declared ranges (``delay``, ``lag_tau``, ``rate_limit``, ``noise_std``: their
+support, never the episode's draws), the env's config (interval, coolant bounds: the action
+map and the observer-PI's clamp) and the nominal plant (``env.nominal_params``). Nothing of
+the episode: no true state, no true parameters, no future disturbance
+(``tests/test_challenger_physical.py`` scrambles those and gets the same actions).
+
+The feature vector (``obs_size = 3 (history + 1) + 2 + 4 + 4``), in order:
+
+====================  ===================================================================
+columns               what
+====================  ===================================================================
+``3 (history + 1)``   the window, newest first: measurement, setpoint, applied coolant (the
+                      env's own scaling; the setpoint as known so far)
+1                     the observer-PI's request, in action units
+1                     the observer-PI's η̂ over the nominal η at the setpoint
+1                     ``(T̂ − T_ref) / TEMP_SCALE``: the EKF's present temperature error (ahead
+                      of a delayed measurement, behind a lagged coolant)
+1                     ``d̂ / η_nom``: the EKF's heat-generation offset
+1                     ``η̂ / η_nom``: the EKF's heat generation
+1                     ``σ_d / η_nom``: the EKF's standard deviation of ``d``
+1                     declared delay (the middle of the range, as the NMPC's) / 8 samples
+1                     declared lag (the middle) / 120 s
+1                     declared rate limit: ``0.05 K/s / r_low`` (the lower end, as the
+                      NMPC's), 0 where none is declared
+1                     declared sensor noise (the middle of the range) / 0.3 K
+====================  ===================================================================
+
+**The training distribution** is ``agents/data/physical_distribution.yaml``: a ``plant``
+level (each training plant's datasheet: declared delay, lag, rate limit and noise ranges) that
+:func:`draw_plant` draws into one :class:`~alkyl_gym.scenarios.Scenario`, over a ``scenario``
+level in the scenario schema (disturbances, setpoint moves, kinetics) that the env draws per
+episode. :func:`train_physical` runs DAgger (:mod:`agents.dagger`'s pieces) over fresh plants
+every iteration, the teacher built for each plant's env (``nmpc``: it reads what the student
+reads; ``nmpc_oracle``: it reads the truth).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+import torch
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+from agents.designs import DESIGNS, make_design
+from agents.features import EstimatorDesign
+from agents.hyperparams import SEED_STRIDE, VALIDATION_SEED_START, TrainingError, best_key
+from alkyl_gym import ENV_ID, yaml_io
+from alkyl_gym._util import jsonable, pin_threads
+from alkyl_gym.env import EnvConfig
+from alkyl_gym.physics.params import ReactorParams
+from alkyl_gym.scenarios import Scenario
+from alkyl_gym.scenarios.distributions import as_dist
+
+#: The declared training distribution (written before any held-out score; see its comments).
+DISTRIBUTION_FILE = Path(__file__).resolve().parent / "data" / "physical_distribution.yaml"
+#: The validation families: their train splits at seeds 900000+ (never a test seed).
+VALIDATION_FAMILIES = "nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted"
+#: Scales of the declared features: the ends of the distribution's ranges.
+DELAY_SCALE = 8.0  # [samples]
+LAG_SCALE = 120.0  # [s]
+RATE_SCALE = 0.05  # [K/s]: the slowest declared valve reads 1
+NOISE_SCALE = 0.3  # [K]
+#: Plant draws tried per sub-env before a run gives up (a draw whose start has no steady state).
+MAX_DRAWS = 20
+
+
+# --- what a plant declares -----------------------------------------------------------------
+def declared_properties(env: Any) -> dict[str, Any]:
+    """The declared ``delay`` [samples], ``lag_tau`` [s], ``rate_limit`` [K/s or None] and
+    ``noise_std`` [K] of ``env``'s scenario, resolved as the ``nmpc`` resolves them (the middle
+    of the declared delay and lag ranges, the lower end of the rate limit's), and the noise's
+    middle. An env without a scenario (or None) declares nothing: 0, 0, None, 0."""
+    from baselines.nmpc import NMPC, _declared
+
+    scenario = getattr(getattr(env, "unwrapped", env), "scenario", None)
+    noise = _declared(scenario, "noise_std")
+    return {
+        "delay": NMPC._resolve_delay("declared", scenario),
+        "lag_tau": float(NMPC._resolve_lag("declared", scenario)),
+        "rate_limit": NMPC._resolve_rate("declared", scenario),
+        "noise_std": 0.0 if noise is None else 0.5 * (noise[0] + noise[1]),
+    }
+
+
+class PhysicalDesign(EstimatorDesign):
+    """The estimator design configured from the env's declarations (see the module docstring).
+
+    Args:
+        config, history, params, scale, base, observer_input, q_T, q_d, r, bank: as
+            :class:`~agents.features.EstimatorDesign` (the EKF's noise settings default to the
+            tuned ``nmpc``'s, so that the estimate is the teacher's own).
+        delay, lag_tau: the declared delay [samples] and lag [s] the filter assumes (set by
+            :meth:`for_env`; the defaults are a plant that declares none).
+        rate_limit: the declared rate limit's lower end [K/s], None for none.
+        noise_std: the declared sensor noise [K].
+    """
+
+    name = "physical"
+    #: declared features after the estimator's: delay, lag, rate limit, noise
+    N_DECLARED = 4
+
+    def __init__(
+        self,
+        config: EnvConfig | None = None,
+        history: int = 0,
+        params: ReactorParams | None = None,
+        scale: float = 2.0,
+        base: dict[str, Any] | None = None,
+        observer_input: str = "pi_share",
+        q_T: float | None = None,
+        q_d: float | None = None,
+        r: float | None = None,
+        delay: int = 0,
+        lag_tau: float = 0.0,
+        bank: list[dict[str, float]] | None = None,
+        rate_limit: float | None = None,
+        noise_std: float = 0.0,
+    ) -> None:
+        super().__init__(
+            config, history, params, scale, base, observer_input, q_T, q_d, r, delay, lag_tau,
+            bank,
+        )  # fmt: skip
+        if rate_limit is not None and (
+            isinstance(rate_limit, bool)
+            or not isinstance(rate_limit, (int, float))
+            or not (math.isfinite(rate_limit) and rate_limit > 0)
+        ):
+            raise ValueError(f"`rate_limit` must be a number > 0 [K/s] or None, got {rate_limit!r}")
+        if (
+            isinstance(noise_std, bool)
+            or not isinstance(noise_std, (int, float))
+            or not (math.isfinite(noise_std) and noise_std >= 0)
+        ):
+            raise ValueError(f"`noise_std` must be a finite number >= 0 [K], got {noise_std!r}")
+        self.rate_limit = None if rate_limit is None else float(rate_limit)
+        self.noise_std = float(noise_std)
+        self.declared_row = np.array(
+            [
+                self.ekf_settings["delay"] / DELAY_SCALE,
+                self.ekf_settings["lag_tau"] / LAG_SCALE,
+                0.0 if self.rate_limit is None else RATE_SCALE / self.rate_limit,
+                self.noise_std / NOISE_SCALE,
+            ]
+        )
+
+    @property
+    def n_extra(self) -> int:
+        return super().n_extra + self.N_DECLARED
+
+    def _observe(
+        self, memory: np.ndarray, obs: np.ndarray, fresh: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        frame, extra = super()._observe(memory, obs, fresh)
+        assert extra is not None
+        declared = np.broadcast_to(self.declared_row, (extra.shape[0], self.N_DECLARED))
+        return frame, np.concatenate([extra, declared], axis=1)
+
+    def settings(self) -> dict[str, Any]:
+        return {**super().settings(), "rate_limit": self.rate_limit, "noise_std": self.noise_std}
+
+    def for_env(self, env: Any) -> PhysicalDesign:
+        """This design configured for ``env``: its config, nominal plant and declarations."""
+        from baselines.controllers import resolve_env
+
+        config, params = resolve_env(env, None, None)
+        settings = {
+            k: v for k, v in self.settings().items() if k not in ("history", "bank")
+        }  # delay, lag_tau, rate_limit, noise_std are replaced below
+        settings.update(declared_properties(env))
+        if self.bank:
+            settings["bank"] = [dict(b) for b in self.bank]
+        if isinstance(settings.get("base"), dict):
+            settings["base"] = {k: v for k, v in settings["base"].items() if k != "policy"}
+        return PhysicalDesign(config, self.history, params, **settings)
+
+
+DESIGNS["physical"] = PhysicalDesign
+
+
+# --- the distribution ----------------------------------------------------------------------
+def load_distribution(path: str | Path = DISTRIBUTION_FILE) -> dict[str, Any]:
+    """The distribution file's ``plant`` and ``scenario`` levels, checked (a ValueError names
+    the field)."""
+    spec = yaml_io.load(Path(path).read_text()) or {}
+    if not isinstance(spec, dict) or set(spec) - {"name", "description", "plant", "scenario"}:
+        raise ValueError(f"{path}: expected the keys name, description, plant, scenario")
+    plant = dict(spec.get("plant") or {})
+    need = {
+        "delay_low", "delay_width", "lag_low", "lag_width", "rate_limit_none",
+        "rate_limit_low", "rate_limit_ratio", "noise_std",
+    }  # fmt: skip
+    if set(plant) != need:
+        raise ValueError(
+            f"{path}: `plant` must hold exactly {sorted(need)}; missing "
+            f"{sorted(need - set(plant))}, unknown {sorted(set(plant) - need)}"
+        )
+    share = plant["rate_limit_none"]
+    if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 <= share <= 1:
+        raise ValueError(f"{path}: `plant.rate_limit_none` must be in [0, 1], got {share!r}")
+    out = {k: as_dist(v, f"plant.{k}") for k, v in plant.items() if k != "rate_limit_none"}
+    out["rate_limit_none"] = float(share)
+    template = dict(spec.get("scenario") or {})
+    for key in ("delay", "lag_tau", "rate_limit", "noise_std"):
+        if key in template:
+            raise ValueError(f"{path}: `scenario.{key}` is declared per plant (`plant`)")
+    Scenario.from_dict({"name": "physical", **template})  # refuse a bad template up front
+    return {"name": str(spec.get("name", "physical")), "plant": out, "scenario": template}
+
+
+def draw_plant(dist: dict[str, Any], rng: np.random.Generator, name: str = "plant") -> Scenario:
+    """One training plant: its declared ranges drawn from ``dist["plant"]``, over the
+    ``scenario`` template (drawn per episode by the env)."""
+    p = dist["plant"]
+    d_lo = int(p["delay_low"].sample(rng))
+    d_hi = min(int(DELAY_SCALE), d_lo + int(p["delay_width"].sample(rng)))
+    l_lo = float(p["lag_low"].sample(rng))
+    l_hi = min(LAG_SCALE, l_lo + float(p["lag_width"].sample(rng)))
+    rate: dict[str, list[float]] | None = None
+    if rng.random() >= p["rate_limit_none"]:
+        r_lo = float(p["rate_limit_low"].sample(rng))
+        rate = {"uniform": [r_lo, r_lo * float(p["rate_limit_ratio"].sample(rng))]}
+    spec = {
+        **dist["scenario"],
+        "name": name,
+        "delay": {"randint": [d_lo, d_hi]},
+        "lag_tau": {"uniform": [l_lo, l_hi]},
+        "rate_limit": rate,
+        "noise_std": float(p["noise_std"].sample(rng)),
+    }
+    return Scenario.from_dict(spec)
+
+
+def is_distribution(scenario: Any) -> bool:
+    """Whether ``train.py --scenario`` names a plant distribution (a YAML with a ``plant``
+    level) rather than a scenario."""
+    if not isinstance(scenario, (str, Path)) or not str(scenario).endswith((".yaml", ".yml")):
+        return False
+    path = Path(scenario)
+    if not path.is_file():
+        return False
+    spec = yaml_io.load(path.read_text())
+    return isinstance(spec, dict) and "plant" in spec
+
+
+# --- DAgger over the distribution ----------------------------------------------------------
+#: Defaults of :func:`train_physical` (``--hyperparams key=value`` overrides any of them).
+DEFAULTS: dict[str, Any] = {
+    "teacher": "nmpc",  # built for every plant's env; nmpc_oracle reads the truth
+    "labels": 64_800,
+    "n_envs": 9,  # plants per iteration, one env each
+    "beta": 1.0,
+    "beta_decay": 0.0,
+    "n_updates": 500,
+    "batch_size": 256,
+    "learning_rate": 1e-3,
+    "design": "physical",
+    "design_kwargs": {"scale": 5.0},
+    "history": 8,
+    "eval_every": 2,
+    "eval_episodes": 16,
+    "validation_score": "ratio",
+    "validation": VALIDATION_FAMILIES,
+    "resume": False,  # continue the run folder `out/name` from its last iteration
+    "torch_threads": 1,
+    "numba_threads": 1,
+}
+CHECKPOINT = "checkpoint"
+
+
+def _plants(
+    dist: dict[str, Any], seed: int, it: int, n: int, design: Any, teacher: str
+) -> tuple[list[Any], list[list[int]], list[dict[str, Any]]]:
+    """Iteration ``it``'s parts: ``n`` plants, one env each, with the design and the teacher
+    built for each; the episode seeds; the plants' declarations (for the log)."""
+    from agents.dagger import _Part
+    from alkyl_gym.physics.model import SteadyStateError
+
+    parts, seeds, record = [], [], []
+    for k in range(n):
+        episode_seed = seed * SEED_STRIDE + it * n + k
+        for attempt in range(MAX_DRAWS):
+            rng = np.random.default_rng([seed, it, k, attempt])
+            plant = draw_plant(dist, rng, name=f"plant{it}_{k}")
+            part = _Part(plant, 1, design, teacher)
+            try:
+                part.env.reset(seed=[episode_seed])
+            except SteadyStateError:
+                part.env.close()
+                continue
+            part.design = design.for_env(part.env)
+            parts.append(part)
+            seeds.append([episode_seed])
+            record.append({"plant": plant.name, **declared_properties(part.env)})
+            break
+        else:
+            raise TrainingError(f"no startable plant in {MAX_DRAWS} draws (iteration {it})")
+    return parts, seeds, record
+
+
+def train_physical(
+    distribution: str | Path = DISTRIBUTION_FILE,
+    seed: int = 0,
+    out: str | Path = "runs",
+    name: str | None = None,
+    hyperparams: dict[str, Any] | None = None,
+    verbose: int = 1,
+    command: str | None = None,
+) -> Path:
+    """DAgger over fresh plants from ``distribution`` each iteration; returns the run folder.
+
+    The run folder is :func:`agents.dagger.train_dagger`'s (``config.yml``, ``logs/``,
+    ``policy.pt`` + ``policy.json``, ``best/``) plus ``logs/plants.jsonl`` (every plant's
+    declarations) and ``checkpoint/`` (the aggregate and the optimiser after the last
+    iteration: ``resume=true`` continues from it, also with a larger label budget).
+    """
+    from agents.callbacks import ValidationCallback, save_model
+    from agents.dagger import _fit, _rollout, _student_model
+    from agents.runs import _append_command, _new_run_folder, _write_config, versions
+
+    hp = {**DEFAULTS, **dict(hyperparams or {})}
+    unknown = sorted(set(hp) - set(DEFAULTS))
+    if unknown:
+        raise TrainingError(f"the physical DAgger does not take {unknown}; its settings: "
+                            f"{', '.join(DEFAULTS)}")  # fmt: skip
+    from agents.dagger import check_settings
+
+    check_settings({k: v for k, v in hp.items() if k not in ("validation", "resume")})
+    if isinstance(seed, bool) or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
+        raise TrainingError(f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, got {seed!r}")  # fmt: skip
+    dist = load_distribution(distribution)
+    n_envs = int(hp["n_envs"])
+    pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))
+    torch.manual_seed(seed)
+    design = make_design(
+        {"name": hp["design"], **dict(hp["design_kwargs"] or {})}, history=int(hp["history"])
+    )
+    if not callable(getattr(design, "for_env", None)):
+        raise TrainingError(f"design {hp['design']!r} is not configured per env (use physical)")
+    n_steps = EnvConfig().n_steps
+    iterations = math.ceil(int(hp["labels"]) / (n_envs * n_steps))
+    if iterations * n_envs > SEED_STRIDE:
+        raise TrainingError(f"{iterations} iterations x {n_envs} plants pass the {SEED_STRIDE} "
+                            "training seeds of a run")  # fmt: skip
+    model = _student_model("nominal", design, seed, n_envs)
+    vn = model.get_vec_normalize_env()
+    assert vn is not None
+    label = name or f"dagger_physical_{hp['teacher']}_s{seed}"
+    run = Path(out) / label
+    ckpt = run / CHECKPOINT
+    resume = bool(hp["resume"]) and (ckpt / "state.json").is_file()
+    if not resume:
+        run = _new_run_folder(Path(out), label)
+        ckpt = run / CHECKPOINT
+    config: dict[str, Any] = {
+        "name": run.name, "algo": "dagger", "student": "ppo", "env_id": ENV_ID,
+        "scenario": str(distribution), "split": "train", "seed": int(seed),
+        "training_seeds": f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + iterations * n_envs - 1} (iteration i: {n_envs} plants, episode seeds from {seed * SEED_STRIDE} + {n_envs} i; plant k of iteration i drawn from default_rng([seed, i, k, attempt]))",
+        "validation_seeds": f"train split {VALIDATION_SEED_START}..{VALIDATION_SEED_START + int(hp['eval_episodes']) - 1} of {hp['validation']}",
+        "history": int(hp["history"]), "design": jsonable(design.describe()),
+        "teacher": hp["teacher"], "label_budget": int(hp["labels"]),
+        "validation_score": hp["validation_score"],
+        "normalize": {"norm_obs": True, "norm_reward": False},
+        "hyperparams": jsonable(hp), "command": command or "", "versions": versions(),
+    }  # fmt: skip
+    _write_config(run, config)
+    _append_command(run, command)
+    logger = configure(str(run / "logs"), ["csv"])
+    model.set_logger(logger)
+    validation = ValidationCallback(run, str(hp["validation"]), {**hp, "eval_freq": 0}, design=design)  # fmt: skip
+    validation.verbose = verbose
+    validation.init_callback(model)
+    optimizer = torch.optim.Adam(model.policy.parameters(), lr=float(hp["learning_rate"]))
+    X_all: list[np.ndarray] = []
+    Y_all: list[np.ndarray] = []
+    counts = {"it": 0, "used": 0, "steps": 0, "clipped": 0, "teacher_s": 0.0, "wall_s": 0.0}
+    if resume:
+        state = json.loads((ckpt / "state.json").read_text())
+        counts.update(state["counts"])
+        validation.best = float(state["best"])
+        data = np.load(ckpt / "aggregate.npz")
+        X_all, Y_all = [data["X"]], [data["Y"]]
+        model.policy.load_state_dict(torch.load(ckpt / "policy.pt", weights_only=True))
+        optimizer.load_state_dict(torch.load(ckpt / "optimizer.pt", weights_only=True))
+        if verbose:
+            print(f"resuming {run} at iteration {counts['it']}")
+    t0 = time.perf_counter() - float(counts["wall_s"])
+    plants_log = run / "logs" / "plants.jsonl"
+    for it in range(int(counts["it"]), iterations):
+        beta = float(hp["beta"]) * float(hp["beta_decay"]) ** it if it else float(hp["beta"])
+        parts, seeds, record = _plants(dist, seed, it, n_envs, design, str(hp["teacher"]))
+        with plants_log.open("a") as fh:
+            for row in record:
+                fh.write(json.dumps({"iteration": it, **jsonable(row)}) + "\n")
+        X, Y, st = _rollout(parts, model, vn, beta, np.random.default_rng([seed, 2, it]), seeds)
+        for part in parts:
+            part.env.close()
+        X_all.append(X)
+        Y_all.append(Y)
+        counts["used"] += int(st["labels"])
+        counts["steps"] += int(st["kept"])
+        counts["clipped"] += int(st["clipped"])
+        counts["teacher_s"] += float(st["teacher_s"])
+        Xa, Ya = np.concatenate(X_all), np.concatenate(Y_all)
+        X_all, Y_all = [Xa], [Ya]
+        rms = cast(RunningMeanStd, vn.obs_rms)
+        rms.mean = Xa.mean(axis=0).astype(np.float64)
+        rms.var = Xa.var(axis=0).astype(np.float64)
+        rms.count = float(len(Xa))
+        Xn = np.asarray(vn.normalize_obs(Xa), dtype=np.float32)
+        loss = _fit(model, optimizer, Xn, Ya, hp, np.random.default_rng([seed, 1, it]))
+        steps = int(counts["steps"])
+        model.num_timesteps = steps
+        wall = time.perf_counter() - t0
+        for key, value in (("dagger/iteration", it), ("dagger/beta", beta), ("dagger/loss", loss),
+                           ("dagger/labels", counts["used"]), ("dagger/aggregate", len(Xa)),
+                           ("dagger/label_clipped", counts["clipped"] / max(steps, 1)),
+                           ("dagger/teacher_s", counts["teacher_s"]), ("time/wall_s", wall),
+                           ("time/total_timesteps", steps)):  # fmt: skip
+            logger.record(key, value)
+        logger.dump(steps)
+        if verbose:
+            print(f"dagger {it + 1}/{iterations}: {counts['used']} labels, beta {beta:.2f}, "
+                  f"loss {loss:.4g}, {wall:.0f} s", flush=True)  # fmt: skip
+        validation.num_timesteps = steps
+        if int(hp["eval_every"]) and ((it + 1) % int(hp["eval_every"]) == 0 or it == iterations - 1):  # fmt: skip
+            validation.evaluate()
+        counts["it"] = it + 1
+        counts["wall_s"] = time.perf_counter() - t0
+        ckpt.mkdir(exist_ok=True)
+        np.savez(ckpt / "aggregate.npz", X=Xa, Y=Ya)
+        torch.save(model.policy.state_dict(), ckpt / "policy.pt")
+        torch.save(optimizer.state_dict(), ckpt / "optimizer.pt")
+        (ckpt / "state.json").write_text(json.dumps({"counts": counts, "best": validation.best}))
+    logger.close()
+    wall = time.perf_counter() - t0
+    save_model(model, run)
+    if validation.best == np.inf:
+        save_model(model, run / "best")
+    steps = int(counts["steps"])
+    config.update({
+        "labels_used": int(counts["used"]), "num_timesteps": steps, "iterations": iterations,
+        "label_clipped_fraction": round(counts["clipped"] / max(steps, 1), 4),
+        "teacher_wall_s": round(float(counts["teacher_s"]), 1), "wall_time_s": round(wall, 1),
+        best_key(hp): float(validation.best),
+    })  # fmt: skip
+    _write_config(run, config)
+    if verbose:
+        print(f"{run}: {counts['used']} labels in {wall:.0f} s (teacher "
+              f"{counts['teacher_s']:.0f} s); best validation {validation.best:.4g}")  # fmt: skip
+    return run
+
+
+__all__ = [
+    "DEFAULTS",
+    "DISTRIBUTION_FILE",
+    "PhysicalDesign",
+    "declared_properties",
+    "draw_plant",
+    "is_distribution",
+    "load_distribution",
+    "train_physical",
+]
