@@ -316,6 +316,15 @@ def _plants(
     return parts, seeds, record
 
 
+def _set_statistics(vn: Any, X: np.ndarray) -> None:
+    """The aggregate's statistics into the student's input normalisation (VecNormalize's
+    numbers, as :func:`agents.dagger.train_dagger` sets them)."""
+    rms = cast(RunningMeanStd, vn.obs_rms)
+    rms.mean = X.mean(axis=0).astype(np.float64)
+    rms.var = X.var(axis=0).astype(np.float64)
+    rms.count = float(len(X))
+
+
 def train_physical(
     distribution: str | Path = DISTRIBUTION_FILE,
     seed: int = 0,
@@ -383,6 +392,11 @@ def train_physical(
     }  # fmt: skip
     _write_config(run, config)
     _append_command(run, command)
+    progress = run / "logs" / "progress.csv"
+    if resume and progress.is_file():
+        # SB3's CSV logger starts its file afresh: the rows so far move to progress_<k>.csv
+        k = 1 + len(list(progress.parent.glob("progress_*.csv")))
+        progress.replace(progress.parent / f"progress_{k}.csv")
     logger = configure(str(run / "logs"), ["csv"])
     model.set_logger(logger)
     validation = ValidationCallback(run, str(hp["validation"]), {**hp, "eval_freq": 0}, design=design)  # fmt: skip
@@ -398,6 +412,7 @@ def train_physical(
         validation.best = float(state["best"])
         data = np.load(ckpt / "aggregate.npz")
         X_all, Y_all = [data["X"]], [data["Y"]]
+        _set_statistics(vn, data["X"])  # the next rollout's student reads them
         model.policy.load_state_dict(torch.load(ckpt / "policy.pt", weights_only=True))
         optimizer.load_state_dict(torch.load(ckpt / "optimizer.pt", weights_only=True))
         if verbose:
@@ -421,10 +436,7 @@ def train_physical(
         counts["teacher_s"] += float(st["teacher_s"])
         Xa, Ya = np.concatenate(X_all), np.concatenate(Y_all)
         X_all, Y_all = [Xa], [Ya]
-        rms = cast(RunningMeanStd, vn.obs_rms)
-        rms.mean = Xa.mean(axis=0).astype(np.float64)
-        rms.var = Xa.var(axis=0).astype(np.float64)
-        rms.count = float(len(Xa))
+        _set_statistics(vn, Xa)
         Xn = np.asarray(vn.normalize_obs(Xa), dtype=np.float32)
         loss = _fit(model, optimizer, Xn, Ya, hp, np.random.default_rng([seed, 1, it]))
         steps = int(counts["steps"])
