@@ -300,13 +300,16 @@ def _plants(
         for attempt in range(MAX_DRAWS):
             rng = np.random.default_rng([seed, it, k, attempt])
             plant = draw_plant(dist, rng, name=f"plant{it}_{k}")
-            part = _Part(plant, 1, design, teacher)
+            part = _Part(plant, 1, make_design(design.describe()), teacher)
             try:
                 part.env.reset(seed=[episode_seed])
             except SteadyStateError:
                 part.env.close()
                 continue
-            part.design = design.for_env(part.env)
+            # the physical design is configured from the plant's declarations; any other
+            # (the ablation: `estimator`, its filter fixed at training time) is copied as it is
+            configure = getattr(design, "for_env", None)
+            part.design = configure(part.env) if callable(configure) else part.design
             parts.append(part)
             seeds.append([episode_seed])
             record.append({"plant": plant.name, **declared_properties(part.env)})
@@ -362,8 +365,6 @@ def train_physical(
     design = make_design(
         {"name": hp["design"], **dict(hp["design_kwargs"] or {})}, history=int(hp["history"])
     )
-    if not callable(getattr(design, "for_env", None)):
-        raise TrainingError(f"design {hp['design']!r} is not configured per env (use physical)")
     n_steps = EnvConfig().n_steps
     iterations = math.ceil(int(hp["labels"]) / (n_envs * n_steps))
     if iterations * n_envs > SEED_STRIDE:

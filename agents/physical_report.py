@@ -1,0 +1,184 @@
+"""Validation of the physical challenger's arms: paired intervals on validation seeds only.
+
+``python -m agents.physical_report --policies challenger runs/physical/nmpc_s0/best ...
+--out docs/data/challenger_physical/validation.json`` scores every policy on
+
+- the nine families' train splits at validation seeds (``--start`` 900100 on, ``--episodes``
+  per family: beyond the 16 that the runs' ``best/`` was selected on, 900000-900015), and
+- held-out plants of ``agents/data/physical_distribution.yaml`` (plant ``k`` drawn from
+  ``default_rng([900000 + k])``, its episode at validation seed ``900100 + k``),
+
+each episode's ISEC (with the termination penalty), and reports per family the paired ratio
+of mean ISECs to the tuned observer-PI's, to the shipped ``challenger``'s and to the ``nmpc``'s
+(built for each env from its declarations), with 95 % paired bootstrap intervals
+(:func:`alkyl_gym.metrics.paired_ratio`). ``--gap RUN`` also measures the imitation gap of
+RUN's student against its teacher on the held-out plants: the RMS of the student's request
+minus the teacher's along the teacher's own trajectories [K], and the closed-loop cost ratio.
+No test seed and no ``docs/examples`` file is read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.physical import DISTRIBUTION_FILE, declared_properties, draw_plant, load_distribution
+from alkyl_gym.env import AlkylationVectorEnv
+from alkyl_gym.evaluation import rollout
+from alkyl_gym.metrics import paired_ratio
+from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_seeds
+
+#: First validation seed scored here (the runs select ``best/`` on 900000-900015).
+START = 900_100
+#: Plant ``k`` of the held-out plants is drawn from ``default_rng([PLANT_SEED + k])``.
+PLANT_SEED = 900_000
+PHYSICAL = "physical"
+
+
+def _costs(result: Any) -> np.ndarray:
+    tr = result.traces
+    return np.nansum(tr["isec"], axis=1) + np.nansum(tr["penalty"], axis=1)
+
+
+_LOADED: dict[str, Any] = {}
+
+
+def _make(name: str, env: AlkylationVectorEnv) -> Any:
+    """A policy by name (a baseline, built for ``env``; a shipped agent) or run folder (loaded
+    once; rollout configures it for each env)."""
+    from agents import load_policy, shipped_agents
+    from baselines.registry import POLICIES, make_policy
+
+    if name in POLICIES:
+        return make_policy(name, env)
+    if name not in _LOADED:
+        shipped = shipped_agents()
+        _LOADED[name] = load_policy(shipped[name] if name in shipped else name)
+    return _LOADED[name]
+
+
+def held_out_plants(n: int, distribution: str | Path = DISTRIBUTION_FILE) -> list[Any]:
+    """The ``n`` held-out plants (startable at their validation seed)."""
+    from alkyl_gym.physics.model import SteadyStateError
+
+    dist = load_distribution(distribution)
+    plants = []
+    for k in range(n):
+        for attempt in range(20):
+            plant = draw_plant(dist, np.random.default_rng([PLANT_SEED + k, attempt]), f"held{k}")
+            try:
+                AlkylationVectorEnv(num_envs=1, scenario=plant).reset(seed=[START + k])
+            except SteadyStateError:
+                continue
+            plants.append(plant)
+            break
+    return plants
+
+
+def score(name: str, episodes: int, plants: list[Any]) -> dict[str, list[float]]:
+    """Per-episode costs of policy ``name``: each family's, and the held-out plants'."""
+    out: dict[str, list[float]] = {}
+    seeds = episode_seeds("train", episodes, start=START)
+    for family in SCENARIO_FAMILIES:
+        env = AlkylationVectorEnv(num_envs=len(seeds), scenario=family, split="train")
+        out[family] = _costs(rollout(_make(name, env), seeds=seeds, env=env)).tolist()
+        env.close()
+    costs = []
+    for k, plant in enumerate(plants):
+        env = AlkylationVectorEnv(num_envs=1, scenario=plant)
+        costs.append(float(_costs(rollout(_make(name, env), seeds=[START + k], env=env))[0]))
+        env.close()
+    out[PHYSICAL] = costs
+    return out
+
+
+def imitation_gap(run: str, teacher: str, plants: list[Any]) -> dict[str, Any]:
+    """RMS [K] of the student's request minus the teacher's along the teacher's trajectories
+    on ``plants`` (per plant), with each plant's declarations."""
+    from agents import load_policy
+    from baselines.registry import POLICIES, make_policy
+
+    student = load_policy(run)
+    rows = []
+    for k, plant in enumerate(plants):
+        env = AlkylationVectorEnv(num_envs=1, scenario=plant)
+        t = make_policy(teacher, env)
+        s = student.for_env(env)
+        obs, info = env.reset(seed=[START + k])
+        ts = ss = None
+        diff = []
+        for step in range(env.config.n_steps):
+            fresh = np.full(1, step == 0)
+            if POLICIES[teacher].privileged:
+                a_t, ts = t.predict(obs, ts, fresh, True, info=info)
+            else:
+                a_t, ts = t.predict(obs, ts, fresh, True)
+            a_s, ss = s.predict(obs, ss, fresh)
+            u_t = env.config.action_to_coolant(np.asarray(a_t, dtype=np.float32)).ravel()
+            u_s = env.config.action_to_coolant(np.asarray(a_s, dtype=np.float32)).ravel()
+            diff.append(float(u_s[0] - u_t[0]))
+            # the student's design tracks the coolant applied, which is the teacher's here
+            obs, _, term, trunc, info = env.step(a_t)
+            if (term | trunc).any():
+                break
+        env.close()
+        rows.append({"plant": k, "rms_K": float(np.sqrt(np.mean(np.square(diff)))),
+                     **declared_properties(env)})  # fmt: skip
+    return {"teacher": teacher, "plants": rows,
+            "rms_K": float(np.sqrt(np.mean([r["rms_K"] ** 2 for r in rows])))}  # fmt: skip
+
+
+def table(costs: dict[str, dict[str, list[float]]], names: list[str]) -> str:
+    """Markdown: each policy's ratio [95 % CI] to the observer-PI, the challenger, the nmpc."""
+    refs = [r for r in ("observer_pi", "challenger", "nmpc") if r in costs]
+    head = "| policy | scenario | " + " | ".join(f"× {r}" for r in refs) + " |"
+    lines = [head, "|" + "---|" * (2 + len(refs))]
+    for name in names:
+        for sc in [*SCENARIO_FAMILIES, PHYSICAL]:
+            cells = []
+            for ref in refs:
+                if ref == name:
+                    cells.append("1")
+                    continue
+                e = paired_ratio(np.array(costs[name][sc]), np.array(costs[ref][sc]))
+                cells.append(f"{e.value:.3f} [{e.ci_low:.3f}, {e.ci_high:.3f}]")
+            lines.append(f"| {name} | {sc} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--policies", nargs="+", required=True)
+    p.add_argument("--episodes", type=int, default=32, help="per family (default: %(default)s)")
+    p.add_argument("--plants", type=int, default=48, help="held-out plants (default: %(default)s)")
+    p.add_argument("--out", type=Path, required=True, help="JSON of per-episode costs (merged)")
+    p.add_argument("--gap", nargs=2, action="append", default=[], metavar=("RUN", "TEACHER"))
+    args = p.parse_args(argv)
+    data: dict[str, Any] = json.loads(args.out.read_text()) if args.out.is_file() else {}
+    data.setdefault("costs", {})
+    data.setdefault("wall_s", {})
+    data["seeds"] = {"families": f"train split {START}..{START + args.episodes - 1}",
+                     "plants": f"plant k from default_rng([{PLANT_SEED} + k, attempt]), "
+                               f"episode seed {START} + k, k < {args.plants}"}  # fmt: skip
+    plants = held_out_plants(args.plants)
+    for name in args.policies:
+        t0 = time.perf_counter()
+        data["costs"][name] = score(name, args.episodes, plants)
+        data["wall_s"][name] = round(time.perf_counter() - t0, 1)
+        print(f"{name}: {data['wall_s'][name]} s", flush=True)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(data, indent=1) + "\n")
+    for run, teacher in args.gap:
+        data.setdefault("gap", {})[run] = imitation_gap(run, teacher, plants)
+        print(f"gap {run}: {data['gap'][run]['rms_K']:.3f} K", flush=True)
+        args.out.write_text(json.dumps(data, indent=1) + "\n")
+    print(table(data["costs"], list(data["costs"])))
+
+
+if __name__ == "__main__":
+    main()
