@@ -216,7 +216,9 @@ def load_distribution(path: str | Path = DISTRIBUTION_FILE) -> dict[str, Any]:
     share = plant["rate_limit_none"]
     if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 <= share <= 1:
         raise ValueError(f"{path}: `plant.rate_limit_none` must be in [0, 1], got {share!r}")
-    out = {k: as_dist(v, f"plant.{k}") for k, v in plant.items() if k != "rate_limit_none"}
+    out: dict[str, Any] = {
+        k: as_dist(v, f"plant.{k}") for k, v in plant.items() if k != "rate_limit_none"
+    }
     out["rate_limit_none"] = float(share)
     template = dict(spec.get("scenario") or {})
     for key in ("delay", "lag_tau", "rate_limit", "noise_std"):
