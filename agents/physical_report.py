@@ -133,6 +133,33 @@ def imitation_gap(run: str, teacher: str, plants: list[Any]) -> dict[str, Any]:
             "rms_K": float(np.sqrt(np.mean([r["rms_K"] ** 2 for r in rows])))}  # fmt: skip
 
 
+def timing(run: str, family: str = "delayed", steps: int = 360) -> dict[str, float]:
+    """Per-step ``predict`` time [ms] of RUN's student and of the ``nmpc`` in this process, on
+    one env of ``family`` (the env's own step not counted), each driving its own episode."""
+    from agents import load_policy
+    from alkyl_gym._util import pin_threads
+    from baselines.registry import make_policy
+
+    # one thread each, as in training: torch's default thread pool on a shared two-core
+    # machine spends ~3 ms per tiny matrix product waiting for its threads
+    pin_threads(1, 1)
+    out = {}
+    for name in ("student", "nmpc"):
+        env = AlkylationVectorEnv(num_envs=1, scenario=family, split="train")
+        policy = load_policy(run).for_env(env) if name == "student" else make_policy("nmpc", env)
+        obs, _ = env.reset(seed=[START])
+        state, spent = None, 0.0
+        for t in range(steps):
+            t0 = time.perf_counter()
+            action, state = policy.predict(obs, state, np.full(1, t == 0))
+            spent += time.perf_counter() - t0
+            obs, *_ = env.step(action)
+        env.close()
+        out[f"{name}_ms"] = 1e3 * spent / steps
+    out["ratio"] = out["student_ms"] / out["nmpc_ms"]
+    return out
+
+
 def table(costs: dict[str, dict[str, list[float]]], names: list[str]) -> str:
     """Markdown: each policy's ratio [95 % CI] to the observer-PI, the challenger, the nmpc."""
     refs = [r for r in ("observer_pi", "challenger", "nmpc") if r in costs]
@@ -158,7 +185,17 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--plants", type=int, default=48, help="held-out plants (default: %(default)s)")
     p.add_argument("--out", type=Path, required=True, help="JSON of per-episode costs (merged)")
     p.add_argument("--gap", nargs=2, action="append", default=[], metavar=("RUN", "TEACHER"))
+    p.add_argument(
+        "--timing",
+        nargs="*",
+        default=[],
+        metavar="RUN",
+        help="time RUN's student against the nmpc, per step, in this process",
+    )
     args = p.parse_args(argv)
+    from alkyl_gym._util import pin_threads
+
+    pin_threads(1, 1)  # one core of the shared two, as training runs
     data: dict[str, Any] = json.loads(args.out.read_text()) if args.out.is_file() else {}
     data.setdefault("costs", {})
     data.setdefault("wall_s", {})
@@ -176,6 +213,10 @@ def main(argv: list[str] | None = None) -> None:
     for run, teacher in args.gap:
         data.setdefault("gap", {})[run] = imitation_gap(run, teacher, plants)
         print(f"gap {run}: {data['gap'][run]['rms_K']:.3f} K", flush=True)
+        args.out.write_text(json.dumps(data, indent=1) + "\n")
+    for run in args.timing:
+        data.setdefault("timing", {})[run] = timing(run)
+        print(f"timing {run}: {data['timing'][run]}", flush=True)
         args.out.write_text(json.dumps(data, indent=1) + "\n")
     print(table(data["costs"], list(data["costs"])))
 
