@@ -88,10 +88,11 @@ def declared_properties(env: Any) -> dict[str, Any]:
     """The declared ``delay`` [samples], ``lag_tau`` [s], ``rate_limit`` [K/s or None] and
     ``noise_std`` [K] of ``env``'s scenario, resolved as the ``nmpc`` resolves them (the middle
     of the declared delay and lag ranges, the lower end of the rate limit's), and the noise's
-    middle. An env without a scenario (or None) declares nothing: 0, 0, None, 0."""
+    middle. ``env`` may also be the Scenario itself; an env without a scenario (or None)
+    declares nothing: 0, 0, None, 0."""
     from baselines.nmpc import NMPC, _declared
 
-    scenario = getattr(getattr(env, "unwrapped", env), "scenario", None)
+    scenario = env if isinstance(env, Scenario) else getattr(getattr(env, "unwrapped", env), "scenario", None)  # fmt: skip
     noise = _declared(scenario, "noise_std")
     return {
         "delay": NMPC._resolve_delay("declared", scenario),
@@ -267,6 +268,10 @@ def is_distribution(scenario: Any) -> bool:
 #: Defaults of :func:`train_physical` (``--hyperparams key=value`` overrides any of them).
 DEFAULTS: dict[str, Any] = {
     "teacher": "nmpc",  # built for every plant's env; nmpc_oracle reads the truth
+    # a teacher per plant: nmpc_oracle on plants that declare at most this delay [samples]
+    # (where the truth it reads is nearly what the student's filter can estimate), `teacher`
+    # on the others; -1: `teacher` everywhere
+    "oracle_max_delay": -1,
     "labels": 64_800,
     "n_envs": 9,  # plants per iteration, one env each
     "beta": 1.0,
@@ -289,7 +294,13 @@ CHECKPOINT = "checkpoint"
 
 
 def _plants(
-    dist: dict[str, Any], seed: int, it: int, n: int, design: Any, teacher: str
+    dist: dict[str, Any],
+    seed: int,
+    it: int,
+    n: int,
+    design: Any,
+    teacher: str,
+    oracle_max_delay: int = -1,
 ) -> tuple[list[Any], list[list[int]], list[dict[str, Any]]]:
     """Iteration ``it``'s parts: ``n`` plants, one env each, with the design and the teacher
     built for each; the episode seeds; the plants' declarations (for the log)."""
@@ -302,7 +313,9 @@ def _plants(
         for attempt in range(MAX_DRAWS):
             rng = np.random.default_rng([seed, it, k, attempt])
             plant = draw_plant(dist, rng, name=f"plant{it}_{k}")
-            part = _Part(plant, 1, make_design(design.describe()), teacher)
+            delay = int(declared_properties(plant)["delay"])
+            chosen = "nmpc_oracle" if delay <= oracle_max_delay else teacher
+            part = _Part(plant, 1, make_design(design.describe()), chosen)
             try:
                 part.env.reset(seed=[episode_seed])
             except SteadyStateError:
@@ -314,7 +327,7 @@ def _plants(
             part.design = configure(part.env) if callable(configure) else part.design
             parts.append(part)
             seeds.append([episode_seed])
-            record.append({"plant": plant.name, **declared_properties(part.env)})
+            record.append({"plant": plant.name, "teacher": chosen, **declared_properties(part.env)})
             break
         else:
             raise TrainingError(f"no startable plant in {MAX_DRAWS} draws (iteration {it})")
@@ -357,7 +370,12 @@ def train_physical(
                             f"{', '.join(DEFAULTS)}")  # fmt: skip
     from agents.dagger import check_settings
 
-    check_settings({k: v for k, v in hp.items() if k not in ("validation", "resume")})
+    check_settings(
+        {k: v for k, v in hp.items() if k not in ("validation", "resume", "oracle_max_delay")}
+    )
+    omd = hp["oracle_max_delay"]
+    if isinstance(omd, bool) or not isinstance(omd, int) or omd < -1:
+        raise TrainingError(f"`oracle_max_delay` must be an integer >= -1, got {omd!r}")
     if isinstance(seed, bool) or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
         raise TrainingError(f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, got {seed!r}")  # fmt: skip
     dist = load_distribution(distribution)
@@ -424,7 +442,9 @@ def train_physical(
     plants_log = run / "logs" / "plants.jsonl"
     for it in range(int(counts["it"]), iterations):
         beta = float(hp["beta"]) * float(hp["beta_decay"]) ** it if it else float(hp["beta"])
-        parts, seeds, record = _plants(dist, seed, it, n_envs, design, str(hp["teacher"]))
+        parts, seeds, record = _plants(
+            dist, seed, it, n_envs, design, str(hp["teacher"]), int(hp["oracle_max_delay"])
+        )
         with plants_log.open("a") as fh:
             for row in record:
                 fh.write(json.dumps({"iteration": it, **jsonable(row)}) + "\n")

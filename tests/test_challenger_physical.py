@@ -220,3 +220,19 @@ def test_a_run_repeats_and_resumes(tmp_path) -> None:
     np.testing.assert_array_equal(a.for_env(env).predict(obs)[0], b.for_env(env).predict(obs)[0])
     env.close()
     assert len((resumed / "logs" / "plants.jsonl").read_text().splitlines()) == 2
+
+
+def test_a_teacher_per_plant_by_its_declared_delay() -> None:
+    """``oracle_max_delay``: the oracle teaches the plants that declare at most that delay,
+    the run's teacher the others."""
+    from agents.physical import _plants
+
+    dist = load_distribution()
+    design = make_design({"name": "physical"}, history=0)
+    parts, _, record = _plants(dist, 0, 0, 4, design, "nmpc", oracle_max_delay=4)
+    assert {r["teacher"] for r in record} == {"nmpc", "nmpc_oracle"}  # both in these 4 draws
+    for part, row in zip(parts, record):
+        assert (row["teacher"] == "nmpc_oracle") == (row["delay"] <= 4)
+        assert part.privileged == (row["teacher"] == "nmpc_oracle")
+        assert part.design.ekf.delay == row["delay"]
+        part.env.close()
