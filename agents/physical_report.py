@@ -98,9 +98,13 @@ def score(name: str, episodes: int, plants: list[Any]) -> dict[str, list[float]]
 
 
 def imitation_gap(run: str, teacher: str, plants: list[Any]) -> dict[str, Any]:
-    """RMS [K] of the student's request minus the teacher's along the teacher's trajectories
-    on ``plants`` (per plant), with each plant's declarations."""
+    """The student against its teacher on the teacher's own state distribution: on each of
+    ``plants`` the teacher drives (its request through the design, clipped to the design's
+    range, as in DAgger's first iteration), and at every state the student's action is
+    compared with the label. Per plant: the RMS of (student − label) [K] and of (student −
+    the teacher's unclipped request) [K], the share of clipped labels, and the declarations."""
     from agents import load_policy
+    from agents.offline import design_action
     from baselines.registry import POLICIES, make_policy
 
     student = load_policy(run)
@@ -108,29 +112,41 @@ def imitation_gap(run: str, teacher: str, plants: list[Any]) -> dict[str, Any]:
     for k, plant in enumerate(plants):
         env = AlkylationVectorEnv(num_envs=1, scenario=plant)
         t = make_policy(teacher, env)
-        s = student.for_env(env)
+        design = student.design.for_env(env)
+        scale = float(getattr(design, "scale", 1.0))
         obs, info = env.reset(seed=[START + k])
-        ts = ss = None
-        diff = []
+        ts, dstate = None, design.init_state(1)
+        fit, full, clipped = [], [], 0
         for step in range(env.config.n_steps):
             fresh = np.full(1, step == 0)
+            feats = design.observe(dstate, obs, fresh)
+            if student.normalizer is not None:
+                feats = student.normalizer.normalize_obs(feats)
+            a_s, _ = student.model.predict(feats.astype(np.float32), deterministic=True)
+            a_s = np.clip(np.asarray(a_s, dtype=np.float64).reshape(1, 1), -1.0, 1.0)
             if POLICIES[teacher].privileged:
-                a_t, ts = t.predict(obs, ts, fresh, True, info=info)
+                u, ts = t.predict(obs, ts, fresh, True, info=info)
             else:
-                a_t, ts = t.predict(obs, ts, fresh, True)
-            a_s, ss = s.predict(obs, ss, fresh)
-            u_t = env.config.action_to_coolant(np.asarray(a_t, dtype=np.float32)).ravel()
-            u_s = env.config.action_to_coolant(np.asarray(a_s, dtype=np.float32)).ravel()
-            diff.append(float(u_s[0] - u_t[0]))
-            # the student's design tracks the coolant applied, which is the teacher's here
-            obs, _, term, trunc, info = env.step(a_t)
+                u, ts = t.predict(obs, ts, fresh, True)
+            raw = design_action(design, dstate, np.asarray(u).reshape(1, 1))
+            label = np.clip(raw, -1.0, 1.0)
+            clipped += int(np.abs(raw[0, 0]) > 1.0)
+            fit.append(scale * float(a_s[0, 0] - label[0, 0]))
+            full.append(scale * float(a_s[0, 0] - raw[0, 0]))
+            obs, _, term, trunc, info = env.step(design.act(dstate, label))
             if (term | trunc).any():
                 break
         env.close()
-        rows.append({"plant": k, "rms_K": float(np.sqrt(np.mean(np.square(diff)))),
-                     **declared_properties(env)})  # fmt: skip
-    return {"teacher": teacher, "plants": rows,
-            "rms_K": float(np.sqrt(np.mean([r["rms_K"] ** 2 for r in rows])))}  # fmt: skip
+        rows.append({
+            "plant": k, "rms_K": float(np.sqrt(np.mean(np.square(fit)))),
+            "rms_unclipped_K": float(np.sqrt(np.mean(np.square(full)))),
+            "clipped": clipped / len(fit), **declared_properties(plant),
+        })  # fmt: skip
+    return {
+        "teacher": teacher, "plants": rows,
+        "rms_K": float(np.sqrt(np.mean([r["rms_K"] ** 2 for r in rows]))),
+        "rms_unclipped_K": float(np.sqrt(np.mean([r["rms_unclipped_K"] ** 2 for r in rows]))),
+    }  # fmt: skip
 
 
 def timing(run: str, family: str = "delayed", steps: int = 360) -> dict[str, float]:
