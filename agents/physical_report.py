@@ -112,7 +112,7 @@ def imitation_gap(run: str, teacher: str, plants: list[Any]) -> dict[str, Any]:
     for k, plant in enumerate(plants):
         env = AlkylationVectorEnv(num_envs=1, scenario=plant)
         t = make_policy(teacher, env)
-        design = student.design.for_env(env)
+        design = student.for_env(env).design
         scale = float(getattr(design, "scale", 1.0))
         obs, info = env.reset(seed=[START + k])
         ts, dstate = None, design.init_state(1)
