@@ -176,6 +176,40 @@ def timing(run: str, family: str = "delayed", steps: int = 360) -> dict[str, flo
     return out
 
 
+#: The held-out plants grouped by what they declare (name -> test on the declarations).
+GROUPS: dict[str, Any] = {
+    "delay 0-2": lambda d: d["delay"] <= 2,
+    "delay 3-5": lambda d: 3 <= d["delay"] <= 5,
+    "delay 6-8": lambda d: d["delay"] >= 6,
+    "lag < 60 s": lambda d: d["lag_tau"] < 60.0,
+    "lag >= 60 s": lambda d: d["lag_tau"] >= 60.0,
+    "rate limit": lambda d: d["rate_limit"] is not None,
+    "no rate limit": lambda d: d["rate_limit"] is None,
+    "noise < 0.15 K": lambda d: d["noise_std"] < 0.15,
+    "noise >= 0.15 K": lambda d: d["noise_std"] >= 0.15,
+}
+
+
+def breakdown(
+    costs: dict[str, dict[str, list[float]]], plants: list[Any], ref: str = "nmpc"
+) -> str:
+    """Markdown: each policy's paired ratio to ``ref`` on the held-out plants, by declaration."""
+    declared = [declared_properties(p) for p in plants]
+    names = [n for n in costs if n != ref]
+    lines = ["| plants | n | " + " | ".join(f"{n} × {ref}" for n in names) + " |",
+             "|" + "---|" * (2 + len(names))]  # fmt: skip
+    for group, test in GROUPS.items():
+        mask = np.array([bool(test(d)) for d in declared])
+        cells = []
+        for n in names:
+            e = paired_ratio(
+                np.array(costs[n][PHYSICAL])[mask], np.array(costs[ref][PHYSICAL])[mask]
+            )
+            cells.append(f"{e.value:.3f} [{e.ci_low:.3f}, {e.ci_high:.3f}]")
+        lines.append(f"| {group} | {int(mask.sum())} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def table(costs: dict[str, dict[str, list[float]]], names: list[str]) -> str:
     """Markdown: each policy's ratio [95 % CI] to the observer-PI, the challenger, the nmpc."""
     refs = [r for r in ("observer_pi", "challenger", "nmpc") if r in costs]
@@ -235,6 +269,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"timing {run}: {data['timing'][run]}", flush=True)
         args.out.write_text(json.dumps(data, indent=1) + "\n")
     print(table(data["costs"], list(data["costs"])))
+    if "nmpc" in data["costs"]:
+        print(breakdown(data["costs"], plants))
 
 
 if __name__ == "__main__":
