@@ -202,6 +202,9 @@ def breakdown(
         mask = np.array([bool(test(d)) for d in declared])
         cells = []
         for n in names:
+            if not mask.any():
+                cells.append("–")  # no held-out plant declares this
+                continue
             e = paired_ratio(
                 np.array(costs[n][PHYSICAL])[mask], np.array(costs[ref][PHYSICAL])[mask]
             )

@@ -236,3 +236,28 @@ def test_a_teacher_per_plant_by_its_declared_delay() -> None:
         assert part.privileged == (row["teacher"] == "nmpc_oracle")
         assert part.design.ekf.delay == row["delay"]
         part.env.close()
+
+
+def test_the_report_pairs_its_ratios() -> None:
+    """The report's tables are paired ratios of mean costs (here exactly 2 and 0.5), by family
+    and by the held-out plants' declarations."""
+    from agents.physical_report import GROUPS, PHYSICAL, breakdown, held_out_plants, table
+    from alkyl_gym.scenarios import SCENARIO_FAMILIES
+
+    plants = held_out_plants(3)
+    assert [p.to_dict() for p in plants] == [p.to_dict() for p in held_out_plants(3)]
+    ref = {sc: [1.0, 2.0, 3.0] for sc in [*SCENARIO_FAMILIES, PHYSICAL]}
+    costs = {
+        "observer_pi": ref,
+        "nmpc": {sc: [0.5 * c for c in v] for sc, v in ref.items()},
+        "arm": {sc: [2.0 * c for c in v] for sc, v in ref.items()},
+    }
+    rows = table(costs, ["arm"]).splitlines()
+    assert len(rows) == 2 + len(SCENARIO_FAMILIES) + 1
+    assert (
+        rows[2]
+        == f"| arm | {next(iter(SCENARIO_FAMILIES))} | 2.000 [2.000, 2.000] | 4.000 [4.000, 4.000] |"
+    )
+    lines = breakdown(costs, plants).splitlines()
+    assert len(lines) == 2 + len(GROUPS)
+    assert "| observer_pi × nmpc | arm × nmpc |" in lines[0]
