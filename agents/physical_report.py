@@ -231,9 +231,59 @@ def table(costs: dict[str, dict[str, list[float]]], names: list[str]) -> str:
     return "\n".join(lines)
 
 
+def _short(name: str) -> str:
+    return name.removeprefix("runs/physical/").removesuffix("/best")
+
+
+def per_family(costs: dict[str, dict[str, list[float]]], ref: str, names: list[str]) -> str:
+    """Markdown: families (and the held-out plants) down, ``names`` across, × ``ref``."""
+    lines = ["| family | " + " | ".join(f"{_short(n)} × {ref}" for n in names) + " |",
+             "|---|" + "---|" * len(names)]  # fmt: skip
+    for sc in [*SCENARIO_FAMILIES, PHYSICAL]:
+        cells = []
+        for n in names:
+            e = paired_ratio(np.array(costs[n][sc]), np.array(costs[ref][sc]))
+            cells.append(f"{e.value:.3f} [{e.ci_low:.3f}, {e.ci_high:.3f}]")
+        lines.append(f"| {sc} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def summary(costs: dict[str, dict[str, list[float]]]) -> str:
+    """Markdown, one row per policy: the mean over the families of the ratio to the
+    observer-PI, the worst family, on how many families the whole 95 % interval against the
+    challenger and against the nmpc lies below 1, and the held-out plants' ratios."""
+    fams = list(SCENARIO_FAMILIES)
+    lines = ["| policy | mean over families × observer_pi | worst family | families below "
+             "challenger | families below nmpc | held-out plants × observer_pi | × challenger "
+             "| × nmpc |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+
+    def ratio(n: str, ref: str, sc: str) -> Any:
+        return paired_ratio(np.array(costs[n][sc]), np.array(costs[ref][sc]))
+
+    for n in costs:
+        r = {f: ratio(n, "observer_pi", f).value for f in fams}
+        worst = max(fams, key=lambda f: r[f])
+        wins = [
+            "–" if ref == n or ref not in costs
+            else str(sum(ratio(n, ref, f).ci_high < 1 for f in fams))
+            for ref in ("challenger", "nmpc")
+        ]  # fmt: skip
+        plant = [
+            "–" if ref == n or ref not in costs
+            else "{0.value:.3f} [{0.ci_low:.3f}, {0.ci_high:.3f}]".format(ratio(n, ref, PHYSICAL))
+            for ref in ("observer_pi", "challenger", "nmpc")
+        ]  # fmt: skip
+        lines.append(f"| {_short(n)} | {np.mean(list(r.values())):.3f} | {worst} {r[worst]:.3f} "
+                     f"| {' | '.join(wins)} | {' | '.join(plant)} |")  # fmt: skip
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--policies", nargs="+", required=True)
+    p.add_argument("--policies", nargs="*", default=[])
+    p.add_argument(
+        "--tables", action="store_true", help="print the tables of the page from --out (no scoring)"
+    )
     p.add_argument("--episodes", type=int, default=32, help="per family (default: %(default)s)")
     p.add_argument("--plants", type=int, default=48, help="held-out plants (default: %(default)s)")
     p.add_argument("--out", type=Path, required=True, help="JSON of per-episode costs (merged)")
@@ -250,6 +300,14 @@ def main(argv: list[str] | None = None) -> None:
 
     pin_threads(1, 1)  # one core of the shared two, as training runs
     data: dict[str, Any] = json.loads(args.out.read_text()) if args.out.is_file() else {}
+    if args.tables:
+        costs = data["costs"]
+        arms = [n for n in costs if n not in ("observer_pi", "nmpc", "challenger")]
+        print(summary(costs), per_family(costs, "observer_pi", ["challenger", *arms, "nmpc"]),
+              per_family(costs, "nmpc", ["challenger", *arms]),
+              per_family(costs, "challenger", arms), breakdown(costs, held_out_plants(args.plants)),
+              sep="\n\n")  # fmt: skip
+        return
     data.setdefault("costs", {})
     data.setdefault("wall_s", {})
     data["seeds"] = {"families": f"train split {START}..{START + args.episodes - 1}",
