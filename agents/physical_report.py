@@ -196,7 +196,7 @@ def breakdown(
     """Markdown: each policy's paired ratio to ``ref`` on the held-out plants, by declaration."""
     declared = [declared_properties(p) for p in plants]
     names = [n for n in costs if n != ref]
-    lines = ["| plants | n | " + " | ".join(f"{n} × {ref}" for n in names) + " |",
+    lines = ["| plants | n | " + " | ".join(f"{_short(n)} × {ref}" for n in names) + " |",
              "|" + "---|" * (2 + len(names))]  # fmt: skip
     for group, test in GROUPS.items():
         mask = np.array([bool(test(d)) for d in declared])
