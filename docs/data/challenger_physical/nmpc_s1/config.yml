@@ -70,3 +70,10 @@ versions:
   torch_cpu_capability: AVX512
   commit: 5e0c08e7049ce789fddf1a928b89702a51d9d6f9
   modified: none
+labels_used: 64800
+num_timesteps: 64800
+iterations: 20
+label_clipped_fraction: 0.0748
+teacher_wall_s: 339.9
+wall_time_s: 551.6
+best_validation_ratio: 0.8575883711208181
