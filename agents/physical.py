@@ -1,6 +1,6 @@
 """The challenger on a declared physical distribution: features from the plant's datasheet.
 
-Two things (issue 28):
+Two things:
 
 **The** ``physical`` **design** (:class:`PhysicalDesign`) is the ``estimator`` design whose
 extended Kalman filter is configured, for every env the policy is deployed on, from that env's

@@ -1,4 +1,4 @@
-# The declared physical training distribution of the challenger (issue 28).
+# The declared physical training distribution of the challenger.
 #
 # Written from the physics of a sulfuric-acid alkylation reactor and from the scenario schema
 # (docs/scenarios.md) BEFORE any score on a held-out file; it is not to be tuned against the
@@ -18,21 +18,21 @@ name: physical
 description: an alkylation reactor of any dead time, lag, valve and sensor, under every upset the schema knows
 plant:
   # Transport delay of the analyser line: 0 (a thermocouple in the reactor) to 8 samples
-  # (80 s: a sample line of tens of metres at low flow); the brief's 0-8.
+  # (80 s: a sample line of tens of metres at low flow).
   delay_low: {randint: [0, 8]}             # [samples], the declared range's lower end
   # A datasheet gives the dead time within a sample or two (line flow varies with throughput).
   delay_width: {randint: [0, 2]}           # [samples], clipped at 8
   # Refrigeration (effluent refrigeration / compressor) lag: 0 (a direct coolant valve) to
-  # 120 s (a compressor and flash drum between the request and the coolant); the brief's 0-120.
+  # 120 s (a compressor and flash drum between the request and the coolant).
   lag_low: {uniform: [0.0, 120.0]}         # [s]
   lag_width: {uniform: [0.0, 30.0]}        # [s], clipped at 120
   # Coolant valve rate limit: none (a fast valve) or 0.05 to 0.5 K/s (a slow actuator, or an
-  # operator's move limit on the refrigeration section); the brief's "0.05 K/s to none".
+  # operator's move limit on the refrigeration section).
   # No limit on one plant in four: most valves are faster than a 10 s sample.
   rate_limit_none: 0.25                    # share of plants without a declared limit
   rate_limit_low: {loguniform: [0.05, 0.5]}   # [K/s], the declared range's lower end
   rate_limit_ratio: {uniform: [1.0, 2.0]}  # upper end / lower end (valve wear, air pressure)
-  # Sensor noise of a reactor thermocouple behind a transmitter: 0 to 0.3 K (the brief's 0-0.3).
+  # Sensor noise of a reactor thermocouple behind a transmitter: 0 to 0.3 K.
   noise_std: {uniform: [0.0, 0.3]}         # [K], declared and applied as one number
 scenario:
   # Start anywhere in the reactor's normal band around the 283 K operating point
