@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import agents.env.features  # noqa: F401  (registers the ``estimator`` design with DESIGNS)
+import agents.env.features
+import agents.env.physical  # noqa: F401  (registers the ``physical`` design with DESIGNS)
 from agents import moved
 from agents.files.policy import AgentPolicy, load_policy, read_run_config
 from alkyl_gym import yaml_io

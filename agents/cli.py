@@ -158,7 +158,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
         kind = registry.get(args.algo).kind if args.algo in registry.ALGORITHMS else "online"
         if args.dataset:
             kind = "offline"
-        if kind in ("online", "distill"):
+        if kind == "online" or (kind == "distill" and not _is_distribution(args.scenario)):
             # the mixture is parsed once, here, and passed down as a typed value
             args.scenario = check_scenario(args.scenario)
         if kind != "online":
@@ -187,6 +187,13 @@ def _main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def _is_distribution(scenario: str) -> bool:
+    """``--scenario`` names a plant distribution (DAgger over plants), not a mixture."""
+    from agents.imitation.physical import is_distribution
+
+    return is_distribution(scenario)
+
+
 def _main_dagger(args: Any, command: str) -> int:
     """train.py for DAgger: a privileged teacher labels the student's states (agents/imitation/dagger.py)."""
     from agents.imitation.dagger import train_dagger
@@ -207,6 +214,13 @@ def _main_dagger(args: Any, command: str) -> int:
     ):
         if value is not None:
             hp[key] = value
+    from agents.imitation.physical import is_distribution, train_physical
+
+    if is_distribution(args.scenario):
+        # a plant distribution (agents/data/physical_distribution.yaml): fresh plants each
+        # iteration, the teacher and the design built for each plant's env
+        train_physical(args.scenario, args.seed, args.out, args.name, hp, args.verbose, command)
+        return 0
     train_dagger(args.scenario, args.seed, args.out, args.name, hp, args.verbose, command)
     return 0
 

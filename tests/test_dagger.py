@@ -15,7 +15,7 @@ from agents import load_policy
 from agents.cli import main
 from agents.env.designs import make_design
 from agents.files.policy import read_run_config
-from agents.imitation.dagger import DEFAULTS, _fit, _Part, _rollout, _student_model
+from agents.imitation.dagger import DEFAULTS, TaughtPart, dagger_rollout, fit_student, student_model
 from tests.test_features import assert_acts_without_privileged_info
 
 
@@ -89,28 +89,28 @@ def test_the_teacher_drives_the_first_iteration() -> None:
     """With beta = 1 the applied actions are the teacher's: taught by the observer-PI, the
     residual design's own PI reproduces it, so every label is a zero residual."""
     design = make_design("residual")
-    parts = [_Part("load", 2, design, "observer_pi")]
-    model = _student_model("load", design, 0, 2)
+    parts = [TaughtPart("load", 2, design, "observer_pi")]
+    model = student_model("load", design, 0, 2)
     vn = model.get_vec_normalize_env()
-    X, Y, st = _rollout(parts, model, vn, 1.0, np.random.default_rng(0), [[5, 6]])
+    X, Y, st = dagger_rollout(parts, model, vn, 1.0, np.random.default_rng(0), [[5, 6]])
     assert st["labels"] == 2 * 360 and len(X) == len(Y) == 720
     np.testing.assert_allclose(Y, 0.0, atol=1e-4)
     # driven by the student instead (its untrained output is not zero), the labels are not
-    _, Y2, _ = _rollout(parts, model, vn, 0.0, np.random.default_rng(0), [[5, 6]])
+    _, Y2, _ = dagger_rollout(parts, model, vn, 0.0, np.random.default_rng(0), [[5, 6]])
     assert np.max(np.abs(Y2)) > 1e-3
 
 
 def test_the_regression_fits_the_labels() -> None:
     """The student's action mean learns a teacher's labels: far below their variance."""
     design = make_design("window")
-    parts = [_Part("load", 2, design, "observer_pi")]
-    model = _student_model("load", design, 0, 2)
+    parts = [TaughtPart("load", 2, design, "observer_pi")]
+    model = student_model("load", design, 0, 2)
     vn = model.get_vec_normalize_env()
-    X, Y, _ = _rollout(parts, model, vn, 1.0, np.random.default_rng(0), [[5, 6]])
+    X, Y, _ = dagger_rollout(parts, model, vn, 1.0, np.random.default_rng(0), [[5, 6]])
     Xn = ((X - X.mean(0)) / np.sqrt(X.var(0) + 1e-8)).astype(np.float32)
     opt = torch.optim.Adam(model.policy.parameters(), lr=1e-3)
     hp = {**DEFAULTS, "n_updates": 400}
-    loss = _fit(model, opt, Xn, Y, hp, np.random.default_rng(0))
+    loss = fit_student(model, opt, Xn, Y, hp, np.random.default_rng(0))
     assert loss < 0.05 * float(np.var(Y))
 
 
@@ -138,10 +138,10 @@ def test_the_teacher_learns_the_rate_limit_from_the_executed_requests() -> None:
     """Under a student, the NMPC teacher's learnt rate limit stays within the declared range
     (it compares the applied coolant with what was executed, not with its own ignored plan)."""
     design = make_design("residual")
-    parts = [_Part("cascade", 2, design, "nmpc_oracle")]
-    model = _student_model("cascade", design, 0, 2)
+    parts = [TaughtPart("cascade", 2, design, "nmpc_oracle")]
+    model = student_model("cascade", design, 0, 2)
     vn = model.get_vec_normalize_env()
-    _rollout(parts, model, vn, 0.0, np.random.default_rng(0), [[5, 6]])
+    dagger_rollout(parts, model, vn, 0.0, np.random.default_rng(0), [[5, 6]])
     teacher, tstate = parts[0].teacher, parts[0].teacher_state
     assert tstate is not None
     low = teacher.rate_limit  # the declared range's lower end, where the teacher starts

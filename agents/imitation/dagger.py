@@ -103,7 +103,7 @@ def check_settings(hp: dict[str, Any]) -> None:
         )
 
 
-class _Part:
+class TaughtPart:
     """One family's sub-envs: the env (with its info), the design's and the teacher's state."""
 
     def __init__(self, scenario: Any, n: int, design: Design, teacher: str) -> None:
@@ -126,7 +126,7 @@ class _Part:
             tstate[:, col] = self.env.config.action_to_coolant(action).ravel()
 
 
-def _student_model(scenario: str, design: Design, seed: int, n_envs: int) -> PPO:
+def student_model(scenario: str, design: Design, seed: int, n_envs: int) -> PPO:
     """A PPO model with ppo.yml's network on the design's spaces: the student's policy, in the
     form that ``train.py --algo ppo`` would fine-tune (a VecNormalize holds its statistics)."""
     hp = load_hyperparams("ppo", {})
@@ -155,8 +155,8 @@ def _action_mean(model: PPO, features: torch.Tensor) -> torch.Tensor:
     return policy.action_net(latent)
 
 
-def _rollout(
-    parts: list[_Part],
+def dagger_rollout(
+    parts: list[TaughtPart],
     model: PPO,
     vn: VecNormalize,
     beta: float,
@@ -203,7 +203,7 @@ def _rollout(
     return np.concatenate(X), np.concatenate(Y).astype(np.float32), stats
 
 
-def _fit(
+def fit_student(
     model: PPO,
     optimizer: torch.optim.Optimizer,
     X: np.ndarray,
@@ -250,7 +250,7 @@ def train_dagger(
         )
         sizes = [len(a) for a in np.array_split(np.arange(n_envs), len(scenarios))]
         parts = [
-            _Part(sc, k, make_design(design.describe()), str(hp["teacher"]))
+            TaughtPart(sc, k, make_design(design.describe()), str(hp["teacher"]))
             for sc, k in zip(scenarios, sizes)
         ]
     except (TypeError, ValueError) as exc:
@@ -260,7 +260,7 @@ def train_dagger(
         raise TrainingError(
             f"{iterations} iterations x {n_envs} envs pass the {SEED_STRIDE} training seeds of a run"
         )
-    model = _student_model(scenario, design, seed, n_envs)
+    model = student_model(scenario, design, seed, n_envs)
     vn = model.get_vec_normalize_env()
     assert vn is not None
     label = "-".join(Path(str(sc)).stem for sc in scenarios)
@@ -306,7 +306,7 @@ def train_dagger(
 
     for it in range(iterations):
         beta = float(hp["beta"]) * float(hp["beta_decay"]) ** it if it else float(hp["beta"])
-        X, Y, st = _rollout(parts, model, vn, beta, rng, episode_seeds(it))
+        X, Y, st = dagger_rollout(parts, model, vn, beta, rng, episode_seeds(it))
         X_all.append(X)
         Y_all.append(Y)
         used += int(st["labels"])
@@ -321,7 +321,7 @@ def train_dagger(
         rms.var = Xa.var(axis=0).astype(np.float64)
         rms.count = float(len(Xa))
         Xn = np.asarray(vn.normalize_obs(Xa), dtype=np.float32)
-        loss = _fit(model, optimizer, Xn, Ya, hp, rng)
+        loss = fit_student(model, optimizer, Xn, Ya, hp, rng)
         model.num_timesteps = steps
         for key, value in (
             ("dagger/iteration", it),

@@ -100,7 +100,9 @@ def reward_scales(scenario: Mixture, hp: dict[str, Any]) -> list[float] | None:
     from alkyl_gym.scenarios import episode_seeds
 
     seeds = episode_seeds("train", BALANCE_EPISODES, start=BALANCE_SEED_START)
-    costs = np.array([float(np.mean(c)) for c in ratio_base_costs(split_scenarios(scenario), seeds)])
+    costs = np.array(
+        [float(np.mean(c)) for c in ratio_base_costs(split_scenarios(scenario), seeds)]
+    )
     base = float(dict(hp["env_kwargs"] or {}).get("reward_scale", EnvConfig().reward_scale))
     return [base * c / float(np.mean(costs)) for c in costs]
 
