@@ -65,10 +65,10 @@ def declared_properties(env: Any) -> dict[str, Any]:
     of the declared delay and lag ranges, the lower end of the rate limit's), and the noise's
     middle. ``env`` may also be the Scenario itself; an env without a scenario (or None)
     declares nothing: 0, 0, None, 0."""
-    from baselines.nmpc import NMPC, _declared
+    from baselines.nmpc import NMPC, declared_support
 
     scenario = env if isinstance(env, Scenario) else getattr(getattr(env, "unwrapped", env), "scenario", None)  # fmt: skip
-    noise = _declared(scenario, "noise_std")
+    noise = declared_support(scenario, "noise_std")
     return {
         "delay": NMPC._resolve_delay("declared", scenario),
         "lag_tau": float(NMPC._resolve_lag("declared", scenario)),
