@@ -143,9 +143,9 @@ class NMPC(BaselinePolicy):
             "rate_limit": rate_limit,
         }
         self.horizon, self.moves = int(horizon), int(moves)
-        self.delay = self._resolve_delay(delay, scenario)
-        self.lag_tau = self._resolve_lag(lag_tau, scenario)
-        self.rate_limit = self._resolve_rate(rate_limit, scenario)
+        self.delay = self.resolve_delay(delay, scenario)
+        self.lag_tau = self.resolve_lag(lag_tau, scenario)
+        self.rate_limit = self.resolve_rate(rate_limit, scenario)
         # the highest limit the scenario allows: a move planned at the learnt limit is asked
         # for up to this, so that the actuator's cut shows the episode's own limit
         sup = declared_support(scenario, "rate_limit") if rate_limit == "declared" else None
@@ -166,7 +166,7 @@ class NMPC(BaselinePolicy):
 
     # --- information --------------------------------------------------------------------
     @staticmethod
-    def _resolve_delay(delay: int | str, scenario: Any) -> int:
+    def resolve_delay(delay: int | str, scenario: Any) -> int:
         if delay == "declared":
             sup = declared_support(scenario, "delay")
             return 0 if sup is None else round(0.5 * (sup[0] + sup[1]))
@@ -175,7 +175,7 @@ class NMPC(BaselinePolicy):
         return int(delay)
 
     @staticmethod
-    def _resolve_lag(lag_tau: float | str, scenario: Any) -> float:
+    def resolve_lag(lag_tau: float | str, scenario: Any) -> float:
         if lag_tau == "declared":
             sup = declared_support(scenario, "lag_tau")
             return 0.0 if sup is None else 0.5 * (sup[0] + sup[1])
@@ -184,7 +184,7 @@ class NMPC(BaselinePolicy):
         return float(lag_tau)
 
     @staticmethod
-    def _resolve_rate(rate: float | str | None, scenario: Any) -> float | None:
+    def resolve_rate(rate: float | str | None, scenario: Any) -> float | None:
         if rate is None:
             return None
         if rate == "declared":

@@ -4,7 +4,7 @@ the policy is deployed on, from that env's declared properties (as the ``nmpc`` 
 **The** ``physical`` **design** (:class:`PhysicalDesign`) is the ``estimator`` design whose
 extended Kalman filter is configured, for every env the policy is deployed on, from that env's
 *declared* properties, exactly as the non-privileged ``nmpc`` configures its own
-(:meth:`baselines.nmpc.NMPC._resolve_delay` and friends): the delay in the model is the middle
+(:meth:`baselines.nmpc.NMPC.resolve_delay` and friends): the delay in the model is the middle
 of the scenario's declared delay range, the lag the middle of its declared lag range. The
 policy also reads those declarations. :meth:`PhysicalDesign.for_env` builds the configured
 copy; :meth:`agents.policy.AgentPolicy.for_env` hands it on, and
@@ -70,9 +70,9 @@ def declared_properties(env: Any) -> dict[str, Any]:
     scenario = env if isinstance(env, Scenario) else getattr(getattr(env, "unwrapped", env), "scenario", None)  # fmt: skip
     noise = declared_support(scenario, "noise_std")
     return {
-        "delay": NMPC._resolve_delay("declared", scenario),
-        "lag_tau": float(NMPC._resolve_lag("declared", scenario)),
-        "rate_limit": NMPC._resolve_rate("declared", scenario),
+        "delay": NMPC.resolve_delay("declared", scenario),
+        "lag_tau": float(NMPC.resolve_lag("declared", scenario)),
+        "rate_limit": NMPC.resolve_rate("declared", scenario),
         "noise_std": 0.0 if noise is None else 0.5 * (noise[0] + noise[1]),
     }
 

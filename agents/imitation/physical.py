@@ -5,7 +5,7 @@ Two things:
 **The** ``physical`` **design** (:class:`PhysicalDesign`) is the ``estimator`` design whose
 extended Kalman filter is configured, for every env the policy is deployed on, from that env's
 *declared* properties, exactly as the non-privileged ``nmpc`` configures its own
-(:meth:`baselines.nmpc.NMPC._resolve_delay` and friends): the delay in the model is the middle
+(:meth:`baselines.nmpc.NMPC.resolve_delay` and friends): the delay in the model is the middle
 of the scenario's declared delay range, the lag the middle of its declared lag range. The
 policy also reads those declarations. :meth:`PhysicalDesign.for_env` builds the configured
 copy; :meth:`agents.policy.AgentPolicy.for_env` hands it on, and
