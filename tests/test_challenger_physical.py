@@ -209,10 +209,12 @@ def test_a_run_repeats_and_resumes(tmp_path) -> None:
     the same student to the bit; the run loads as a physical policy."""
     hp = {"n_envs": 1, "labels": 720, "n_updates": 20, "eval_every": 0, "history": 1}
     straight = train_physical(seed=3, out=tmp_path, name="straight", hyperparams=hp, verbose=0)
-    train_physical(seed=3, out=tmp_path, name="resumed", hyperparams={**hp, "labels": 360},
-                   verbose=0)  # fmt: skip
-    resumed = train_physical(seed=3, out=tmp_path, name="resumed", verbose=0,
-                             hyperparams={**hp, "resume": True})  # fmt: skip
+    train_physical(
+        seed=3, out=tmp_path, name="resumed", hyperparams={**hp, "labels": 360}, verbose=0
+    )
+    resumed = train_physical(
+        seed=3, out=tmp_path, name="resumed", verbose=0, hyperparams={**hp, "resume": True}
+    )
     assert resumed == tmp_path / "resumed"
     a, b = load_policy(straight), load_policy(resumed)
     assert isinstance(a.design, PhysicalDesign)

@@ -67,7 +67,11 @@ def declared_properties(env: Any) -> dict[str, Any]:
     declares nothing: 0, 0, None, 0."""
     from baselines.nmpc import NMPC, declared_support
 
-    scenario = env if isinstance(env, Scenario) else getattr(getattr(env, "unwrapped", env), "scenario", None)  # fmt: skip
+    scenario = (
+        env
+        if isinstance(env, Scenario)
+        else getattr(getattr(env, "unwrapped", env), "scenario", None)
+    )
     noise = declared_support(scenario, "noise_std")
     return {
         "delay": NMPC.resolve_delay("declared", scenario),
@@ -112,9 +116,19 @@ class PhysicalDesign(EstimatorDesign):
         noise_std: float = 0.0,
     ) -> None:
         super().__init__(
-            config, history, params, scale, base, observer_input, q_T, q_d, r, delay, lag_tau,
+            config,
+            history,
+            params,
+            scale,
+            base,
+            observer_input,
+            q_T,
+            q_d,
+            r,
+            delay,
+            lag_tau,
             bank,
-        )  # fmt: skip
+        )
         if rate_limit is not None and (
             isinstance(rate_limit, bool)
             or not isinstance(rate_limit, (int, float))

@@ -86,9 +86,15 @@ def load_distribution(path: str | Path = DISTRIBUTION_FILE) -> dict[str, Any]:
         raise ValueError(f"{path}: expected the keys name, description, plant, scenario")
     plant = dict(spec.get("plant") or {})
     need = {
-        "delay_low", "delay_width", "lag_low", "lag_width", "rate_limit_none",
-        "rate_limit_low", "rate_limit_ratio", "noise_std",
-    }  # fmt: skip
+        "delay_low",
+        "delay_width",
+        "lag_low",
+        "lag_width",
+        "rate_limit_none",
+        "rate_limit_low",
+        "rate_limit_ratio",
+        "noise_std",
+    }
     if set(plant) != need:
         raise ValueError(
             f"{path}: `plant` must hold exactly {sorted(need)}; missing "
@@ -246,8 +252,9 @@ def train_physical(
     hp = {**DEFAULTS, **dict(hyperparams or {})}
     unknown = sorted(set(hp) - set(DEFAULTS))
     if unknown:
-        raise TrainingError(f"the physical DAgger does not take {unknown}; its settings: "
-                            f"{', '.join(DEFAULTS)}")  # fmt: skip
+        raise TrainingError(
+            f"the physical DAgger does not take {unknown}; its settings: {', '.join(DEFAULTS)}"
+        )
     from agents.imitation.dagger import check_settings
 
     check_settings(
@@ -257,7 +264,9 @@ def train_physical(
     if isinstance(omd, bool) or not isinstance(omd, int) or omd < -1:
         raise TrainingError(f"`oracle_max_delay` must be an integer >= -1, got {omd!r}")
     if isinstance(seed, bool) or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
-        raise TrainingError(f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, got {seed!r}")  # fmt: skip
+        raise TrainingError(
+            f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, got {seed!r}"
+        )
     dist = load_distribution(distribution)
     n_envs = int(hp["n_envs"])
     pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))
@@ -268,8 +277,10 @@ def train_physical(
     n_steps = EnvConfig().n_steps
     iterations = math.ceil(int(hp["labels"]) / (n_envs * n_steps))
     if iterations * n_envs > SEED_STRIDE:
-        raise TrainingError(f"{iterations} iterations x {n_envs} plants pass the {SEED_STRIDE} "
-                            "training seeds of a run")  # fmt: skip
+        raise TrainingError(
+            f"{iterations} iterations x {n_envs} plants pass the {SEED_STRIDE} "
+            "training seeds of a run"
+        )
     model = student_model("nominal", design, seed, n_envs)
     vn = model.get_vec_normalize_env()
     assert vn is not None
@@ -281,16 +292,25 @@ def train_physical(
         run = new_run_folder(Path(out), label)
         ckpt = run / CHECKPOINT
     config: dict[str, Any] = {
-        "name": run.name, "algo": "dagger", "student": "ppo", "env_id": ENV_ID,
-        "scenario": str(distribution), "split": "train", "seed": int(seed),
+        "name": run.name,
+        "algo": "dagger",
+        "student": "ppo",
+        "env_id": ENV_ID,
+        "scenario": str(distribution),
+        "split": "train",
+        "seed": int(seed),
         "training_seeds": f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + iterations * n_envs - 1} (iteration i: {n_envs} plants, episode seeds from {seed * SEED_STRIDE} + {n_envs} i; plant k of iteration i drawn from default_rng([seed, i, k, attempt]))",
         "validation_seeds": f"train split {VALIDATION_SEED_START}..{VALIDATION_SEED_START + int(hp['eval_episodes']) - 1} of {hp['validation']}",
-        "history": int(hp["history"]), "design": jsonable(design.describe()),
-        "teacher": hp["teacher"], "label_budget": int(hp["labels"]),
+        "history": int(hp["history"]),
+        "design": jsonable(design.describe()),
+        "teacher": hp["teacher"],
+        "label_budget": int(hp["labels"]),
         "validation_score": hp["validation_score"],
         "normalize": {"norm_obs": True, "norm_reward": False},
-        "hyperparams": jsonable(hp), "command": command or "", "versions": versions(),
-    }  # fmt: skip
+        "hyperparams": jsonable(hp),
+        "command": command or "",
+        "versions": versions(),
+    }
     write_config(run, config)
     append_command(run, command)
     progress = run / "logs" / "progress.csv"
@@ -300,7 +320,9 @@ def train_physical(
         progress.replace(progress.parent / f"progress_{k}.csv")
     logger = configure(str(run / "logs"), ["csv"])
     model.set_logger(logger)
-    validation = ValidationCallback(run, str(hp["validation"]), {**hp, "eval_freq": 0}, design=design)  # fmt: skip
+    validation = ValidationCallback(
+        run, str(hp["validation"]), {**hp, "eval_freq": 0}, design=design
+    )
     validation.verbose = verbose
     validation.init_callback(model)
     optimizer = torch.optim.Adam(model.policy.parameters(), lr=float(hp["learning_rate"]))
@@ -347,18 +369,29 @@ def train_physical(
         steps = int(counts["steps"])
         model.num_timesteps = steps
         wall = time.perf_counter() - t0
-        for key, value in (("dagger/iteration", it), ("dagger/beta", beta), ("dagger/loss", loss),
-                           ("dagger/labels", counts["used"]), ("dagger/aggregate", len(Xa)),
-                           ("dagger/label_clipped", counts["clipped"] / max(steps, 1)),
-                           ("dagger/teacher_s", counts["teacher_s"]), ("time/wall_s", wall),
-                           ("time/total_timesteps", steps)):  # fmt: skip
+        for key, value in (
+            ("dagger/iteration", it),
+            ("dagger/beta", beta),
+            ("dagger/loss", loss),
+            ("dagger/labels", counts["used"]),
+            ("dagger/aggregate", len(Xa)),
+            ("dagger/label_clipped", counts["clipped"] / max(steps, 1)),
+            ("dagger/teacher_s", counts["teacher_s"]),
+            ("time/wall_s", wall),
+            ("time/total_timesteps", steps),
+        ):
             logger.record(key, value)
         logger.dump(steps)
         if verbose:
-            print(f"dagger {it + 1}/{iterations}: {counts['used']} labels, beta {beta:.2f}, "
-                  f"loss {loss:.4g}, {wall:.0f} s", flush=True)  # fmt: skip
+            print(
+                f"dagger {it + 1}/{iterations}: {counts['used']} labels, beta {beta:.2f}, "
+                f"loss {loss:.4g}, {wall:.0f} s",
+                flush=True,
+            )
         validation.num_timesteps = steps
-        if int(hp["eval_every"]) and ((it + 1) % int(hp["eval_every"]) == 0 or it == iterations - 1):  # fmt: skip
+        if int(hp["eval_every"]) and (
+            (it + 1) % int(hp["eval_every"]) == 0 or it == iterations - 1
+        ):
             validation.evaluate()
         counts["it"] = it + 1
         counts["wall_s"] = time.perf_counter() - t0
@@ -373,16 +406,23 @@ def train_physical(
     if validation.best == np.inf:
         save_model(model, run / "best")
     steps = int(counts["steps"])
-    config.update({
-        "labels_used": int(counts["used"]), "num_timesteps": steps, "iterations": iterations,
-        "label_clipped_fraction": round(counts["clipped"] / max(steps, 1), 4),
-        "teacher_wall_s": round(float(counts["teacher_s"]), 1), "wall_time_s": round(wall, 1),
-        best_key(hp): float(validation.best),
-    })  # fmt: skip
+    config.update(
+        {
+            "labels_used": int(counts["used"]),
+            "num_timesteps": steps,
+            "iterations": iterations,
+            "label_clipped_fraction": round(counts["clipped"] / max(steps, 1), 4),
+            "teacher_wall_s": round(float(counts["teacher_s"]), 1),
+            "wall_time_s": round(wall, 1),
+            best_key(hp): float(validation.best),
+        }
+    )
     write_config(run, config)
     if verbose:
-        print(f"{run}: {counts['used']} labels in {wall:.0f} s (teacher "
-              f"{counts['teacher_s']:.0f} s); best validation {validation.best:.4g}")  # fmt: skip
+        print(
+            f"{run}: {counts['used']} labels in {wall:.0f} s (teacher "
+            f"{counts['teacher_s']:.0f} s); best validation {validation.best:.4g}"
+        )
     return run
 
 

@@ -110,11 +110,15 @@ def reward_scales(scenario: Mixture, hp: dict[str, Any]) -> list[float] | None:
 def make_vec_env(scenario: Mixture, hp: dict[str, Any]) -> VecNormalize | VecMonitor:
     env: Any = VecMonitor(
         AlkylationSB3VecEnv(
-            int(hp["n_envs"]), scenario, split="train", design=design_spec(hp),
+            int(hp["n_envs"]),
+            scenario,
+            split="train",
+            design=design_spec(hp),
             reward_scales=reward_scales(scenario, hp),
-            privileged=bool(hp.get("privileged_critic", False)), **dict(hp["env_kwargs"] or {}),
+            privileged=bool(hp.get("privileged_critic", False)),
+            **dict(hp["env_kwargs"] or {}),
         )
-    )  # fmt: skip
+    )
     norm = hp["normalize"]
     if norm["norm_obs"] or norm["norm_reward"]:
         kw = {k: v for k, v in norm.items() if k not in ("norm_obs", "norm_reward")}
@@ -151,8 +155,13 @@ def train(
         verbose = options.get("verbose", verbose)
         callbacks = options.get("callbacks", callbacks)
     algo, seed, out, name, init, command = (
-        request.algo, request.seed, request.out, request.name, request.init, request.command,
-    )  # fmt: skip
+        request.algo,
+        request.seed,
+        request.out,
+        request.name,
+        request.init,
+        request.command,
+    )
     check_algo(algo)
     scenario = check_scenario(request.scenario)  # a Mixture: parsed once, here or at the CLI
     overrides = request.overrides()
@@ -181,7 +190,12 @@ def train(
             raise
     run = new_run_folder(Path(out), run_name)
     config = run_config(
-        run, algo, str(scenario), seed, int(hp["eval_episodes"]), command,
+        run,
+        algo,
+        str(scenario),
+        seed,
+        int(hp["eval_episodes"]),
+        command,
         training_seeds=f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + int(hp['n_envs']) - 1} (one per sub-env)",
         history=int(hp["history"]),
         design=_design_record(env),
@@ -190,7 +204,7 @@ def train(
         **_privileged_record(env),
         normalize=hp["normalize"],
         hyperparams=jsonable(hp),
-    )  # fmt: skip
+    )
     if loaded is not None and student is not None:
         config["init"] = {**loaded, **_student_record(student)}
     write_config(run, config)
@@ -251,8 +265,19 @@ def _init_overrides(algo: str, init: str | Path | None, overrides: dict[str, Any
 
 def _student_record(config: dict[str, Any]) -> dict[str, Any]:
     """What a fine-tuning run's config.yml says of the run it started from."""
-    keys = ("name", "algo", "student", "teacher", "label_budget", "labels_used", "seed",
-            "num_timesteps", "command", "wall_time_s", "teacher_wall_s")  # fmt: skip
+    keys = (
+        "name",
+        "algo",
+        "student",
+        "teacher",
+        "label_budget",
+        "labels_used",
+        "seed",
+        "num_timesteps",
+        "command",
+        "wall_time_s",
+        "teacher_wall_s",
+    )
     return {f"from_{k}": config[k] for k in keys if k in config}
 
 
@@ -354,9 +379,13 @@ def _learn(
     score_key = best_key(hp)
     best = float(config.get(score_key, np.inf))
     validation = ValidationCallback(
-        run, scenario, hp, best=best, design=_design_of_env(env),
+        run,
+        scenario,
+        hp,
+        best=best,
+        design=_design_of_env(env),
         at_start=reset and "init" in config,
-    )  # fmt: skip
+    )
     validation.verbose = verbose
     callbacks: list[BaseCallback] = [validation]
     if int(hp.get("critic_warmup", 0)) > 0:
@@ -367,9 +396,11 @@ def _learn(
         callbacks.append(
             CheckpointCallback(
                 max(int(hp["checkpoint_freq"]) // int(hp["n_envs"]), 1),
-                str(run / "checkpoints"), name_prefix="model", save_vecnormalize=True,
+                str(run / "checkpoints"),
+                name_prefix="model",
+                save_vecnormalize=True,
             )
-        )  # fmt: skip
+        )
     callbacks += list(extra_callbacks or ())
     t0 = time.perf_counter()
     interrupted = False

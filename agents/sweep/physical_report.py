@@ -138,16 +138,21 @@ def imitation_gap(run: str, teacher: str, plants: list[Any]) -> dict[str, Any]:
             if (term | trunc).any():
                 break
         env.close()
-        rows.append({
-            "plant": k, "rms_K": float(np.sqrt(np.mean(np.square(fit)))),
-            "rms_unclipped_K": float(np.sqrt(np.mean(np.square(full)))),
-            "clipped": clipped / len(fit), **declared_properties(plant),
-        })  # fmt: skip
+        rows.append(
+            {
+                "plant": k,
+                "rms_K": float(np.sqrt(np.mean(np.square(fit)))),
+                "rms_unclipped_K": float(np.sqrt(np.mean(np.square(full)))),
+                "clipped": clipped / len(fit),
+                **declared_properties(plant),
+            }
+        )
     return {
-        "teacher": teacher, "plants": rows,
+        "teacher": teacher,
+        "plants": rows,
         "rms_K": float(np.sqrt(np.mean([r["rms_K"] ** 2 for r in rows]))),
         "rms_unclipped_K": float(np.sqrt(np.mean([r["rms_unclipped_K"] ** 2 for r in rows]))),
-    }  # fmt: skip
+    }
 
 
 def timing(run: str, family: str = "delayed", steps: int = 360) -> dict[str, float]:
@@ -197,8 +202,10 @@ def breakdown(
     """Markdown: each policy's paired ratio to ``ref`` on the held-out plants, by declaration."""
     declared = [declared_properties(p) for p in plants]
     names = [n for n in costs if n != ref]
-    lines = ["| plants | n | " + " | ".join(f"{_short(n)} × {ref}" for n in names) + " |",
-             "|" + "---|" * (2 + len(names))]  # fmt: skip
+    lines = [
+        "| plants | n | " + " | ".join(f"{_short(n)} × {ref}" for n in names) + " |",
+        "|" + "---|" * (2 + len(names)),
+    ]
     for group, test in GROUPS.items():
         mask = np.array([bool(test(d)) for d in declared])
         cells = []
@@ -238,8 +245,10 @@ def _short(name: str) -> str:
 
 def per_family(costs: dict[str, dict[str, list[float]]], ref: str, names: list[str]) -> str:
     """Markdown: families (and the held-out plants) down, ``names`` across, × ``ref``."""
-    lines = ["| family | " + " | ".join(f"{_short(n)} × {ref}" for n in names) + " |",
-             "|---|" + "---|" * len(names)]  # fmt: skip
+    lines = [
+        "| family | " + " | ".join(f"{_short(n)} × {ref}" for n in names) + " |",
+        "|---|" + "---|" * len(names),
+    ]
     for sc in [*SCENARIO_FAMILIES, PHYSICAL]:
         cells = []
         for n in names:
@@ -254,9 +263,12 @@ def summary(costs: dict[str, dict[str, list[float]]]) -> str:
     observer-PI, the worst family, on how many families the whole 95 % interval against the
     challenger and against the nmpc lies below 1, and the held-out plants' ratios."""
     fams = list(SCENARIO_FAMILIES)
-    lines = ["| policy | mean over families × observer_pi | worst family | families below "
-             "challenger | families below nmpc | held-out plants × observer_pi | × challenger "
-             "| × nmpc |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "| policy | mean over families × observer_pi | worst family | families below "
+        "challenger | families below nmpc | held-out plants × observer_pi | × challenger "
+        "| × nmpc |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
 
     def ratio(n: str, ref: str, sc: str) -> Any:
         return paired_ratio(np.array(costs[n][sc]), np.array(costs[ref][sc]))
@@ -265,17 +277,21 @@ def summary(costs: dict[str, dict[str, list[float]]]) -> str:
         r = {f: ratio(n, "observer_pi", f).value for f in fams}
         worst = max(fams, key=lambda f: r[f])
         wins = [
-            "–" if ref == n or ref not in costs
+            "–"
+            if ref == n or ref not in costs
             else str(sum(ratio(n, ref, f).ci_high < 1 for f in fams))
             for ref in ("challenger", "nmpc")
-        ]  # fmt: skip
+        ]
         plant = [
-            "–" if ref == n or ref not in costs
+            "–"
+            if ref == n or ref not in costs
             else "{0.value:.3f} [{0.ci_low:.3f}, {0.ci_high:.3f}]".format(ratio(n, ref, PHYSICAL))
             for ref in ("observer_pi", "challenger", "nmpc")
-        ]  # fmt: skip
-        lines.append(f"| {_short(n)} | {np.mean(list(r.values())):.3f} | {worst} {r[worst]:.3f} "
-                     f"| {' | '.join(wins)} | {' | '.join(plant)} |")  # fmt: skip
+        ]
+        lines.append(
+            f"| {_short(n)} | {np.mean(list(r.values())):.3f} | {worst} {r[worst]:.3f} "
+            f"| {' | '.join(wins)} | {' | '.join(plant)} |"
+        )
     return "\n".join(lines)
 
 
@@ -304,16 +320,22 @@ def main(argv: list[str] | None = None) -> None:
     if args.tables:
         costs = data["costs"]
         arms = [n for n in costs if n not in ("observer_pi", "nmpc", "challenger")]
-        print(summary(costs), per_family(costs, "observer_pi", ["challenger", *arms, "nmpc"]),
-              per_family(costs, "nmpc", ["challenger", *arms]),
-              per_family(costs, "challenger", arms), breakdown(costs, held_out_plants(args.plants)),
-              sep="\n\n")  # fmt: skip
+        print(
+            summary(costs),
+            per_family(costs, "observer_pi", ["challenger", *arms, "nmpc"]),
+            per_family(costs, "nmpc", ["challenger", *arms]),
+            per_family(costs, "challenger", arms),
+            breakdown(costs, held_out_plants(args.plants)),
+            sep="\n\n",
+        )
         return
     data.setdefault("costs", {})
     data.setdefault("wall_s", {})
-    data["seeds"] = {"families": f"train split {START}..{START + args.episodes - 1}",
-                     "plants": f"plant k from default_rng([{PLANT_SEED} + k, attempt]), "
-                               f"episode seed {START} + k, k < {args.plants}"}  # fmt: skip
+    data["seeds"] = {
+        "families": f"train split {START}..{START + args.episodes - 1}",
+        "plants": f"plant k from default_rng([{PLANT_SEED} + k, attempt]), "
+        f"episode seed {START} + k, k < {args.plants}",
+    }
     plants = held_out_plants(args.plants)
     for name in args.policies:
         t0 = time.perf_counter()
