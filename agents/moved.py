@@ -15,7 +15,9 @@ import importlib.machinery
 import importlib.util
 import sys
 import warnings
+from collections.abc import Callable
 from types import CodeType, ModuleType
+from typing import Any
 
 #: old module path -> new module path
 MOVED: dict[str, str] = {
@@ -80,6 +82,22 @@ class MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         if spec is None or not isinstance(spec.loader, importlib.abc.InspectLoader):
             return None
         return spec.loader.get_code(spec.name)
+
+
+def forward_names(package: str, module: str) -> Callable[[str], Any]:
+    """A package's ``__getattr__`` that gives the names of the former module of the package's
+    name (``agents.sweep``, ``agents.offline``) from the module they moved to, with a warning."""
+
+    def __getattr__(name: str) -> Any:
+        target = importlib.import_module(module)
+        if name.startswith("__") or not hasattr(target, name):
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        warnings.warn(
+            f"{package}.{name} moved to {module}.{name}", DeprecationWarning, stacklevel=2
+        )
+        return getattr(target, name)
+
+    return __getattr__
 
 
 def install() -> None:

@@ -7,7 +7,6 @@ leaderboard's own path, on the default env, every ``eval_freq`` steps; it logs
 
 from __future__ import annotations
 
-import csv
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,6 +18,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.env.designs import Design, make_design
 from agents.env.mixture import Mixture, split_scenarios
+from agents.files.logs import append_row
 from agents.files.policy import BEST_DIR, MODEL_FILE, VECNORMALIZE_FILE, AgentPolicy
 from agents.files.safe_io import ObsNormalizer, write_safe
 from agents.imitation.privileged import deployable, deployable_model
@@ -26,6 +26,12 @@ from agents.online.hyperparams import VALIDATION_SEED_START, design_spec
 from agents.registry import ALGOS
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.scenarios import episode_seeds
+
+#: The columns of an online or distilled run's ``logs/validation.csv``.
+VALIDATION_HEADER = (
+    "timesteps", "mean_isec", "median_isec", "max_isec", "terminated", "best", "mean_ratio",
+    "wall_s", "worst_ratio", "family_ratios",
+)  # fmt: skip
 
 
 def validation_seeds(n: int) -> list[int]:
@@ -151,38 +157,22 @@ class ValidationCallback(BaseCallback):
         self.logger.record("eval/mean_ratio", ratio)
         self.logger.record("eval/best", self.best)
         self.logger.record("eval/terminated", res["terminated"])
-        new = not self.path.exists()
-        with self.path.open("a", newline="") as f:
-            w = csv.writer(f)
-            if new:
-                w.writerow(
-                    [
-                        "timesteps",
-                        "mean_isec",
-                        "median_isec",
-                        "max_isec",
-                        "terminated",
-                        "best",
-                        "mean_ratio",
-                        "wall_s",
-                        "worst_ratio",
-                        "family_ratios",
-                    ]
-                )
-            w.writerow(
-                [
-                    self.num_timesteps,
-                    f"{mean:.6g}",
-                    f"{res['median_isec']:.6g}",
-                    f"{res['max_isec']:.6g}",
-                    res["terminated"],
-                    int(improved),
-                    f"{ratio:.6g}",
-                    f"{wall:.1f}",
-                    f"{worst:.6g}",
-                    by_family,
-                ]
-            )
+        append_row(
+            self.path,
+            VALIDATION_HEADER,
+            [
+                self.num_timesteps,
+                f"{mean:.6g}",
+                f"{res['median_isec']:.6g}",
+                f"{res['max_isec']:.6g}",
+                res["terminated"],
+                int(improved),
+                f"{ratio:.6g}",
+                f"{wall:.1f}",
+                f"{worst:.6g}",
+                by_family,
+            ],
+        )
         if self.verbose:
             print(
                 f"validation @ {self.num_timesteps}: mean ISEC {mean:.1f}, ratio to the "

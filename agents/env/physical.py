@@ -47,8 +47,6 @@ import numpy as np
 
 from agents.env.designs import DESIGNS
 from agents.env.features import EstimatorDesign
-from alkyl_gym.env import EnvConfig
-from alkyl_gym.physics.params import ReactorParams
 from alkyl_gym.scenarios import Scenario
 
 #: Scales of the declared features: the ends of the distribution's ranges.
@@ -86,7 +84,7 @@ class PhysicalDesign(EstimatorDesign):
 
     Args:
         config, history, params, scale, base, observer_input, q_T, q_d, r, bank: as
-            :class:`~agents.features.EstimatorDesign` (the EKF's noise settings default to the
+            :class:`~agents.env.features.EstimatorDesign` (the EKF's noise settings default to the
             tuned ``nmpc``'s, so that the estimate is the teacher's own).
         delay, lag_tau: the declared delay [samples] and lag [s] the filter assumes (set by
             :meth:`for_env`; the defaults are a plant that declares none).
@@ -100,35 +98,12 @@ class PhysicalDesign(EstimatorDesign):
 
     def __init__(
         self,
-        config: EnvConfig | None = None,
-        history: int = 0,
-        params: ReactorParams | None = None,
-        scale: float = 2.0,
-        base: dict[str, Any] | None = None,
-        observer_input: str = "pi_share",
-        q_T: float | None = None,
-        q_d: float | None = None,
-        r: float | None = None,
-        delay: int = 0,
-        lag_tau: float = 0.0,
-        bank: list[dict[str, float]] | None = None,
+        *args: Any,
         rate_limit: float | None = None,
         noise_std: float = 0.0,
+        **kwargs: Any,
     ) -> None:
-        super().__init__(
-            config,
-            history,
-            params,
-            scale,
-            base,
-            observer_input,
-            q_T,
-            q_d,
-            r,
-            delay,
-            lag_tau,
-            bank,
-        )
+        super().__init__(*args, **kwargs)  # the estimator's settings, as it takes them
         if rate_limit is not None and (
             isinstance(rate_limit, bool)
             or not isinstance(rate_limit, (int, float))

@@ -84,9 +84,10 @@ CONFIG_SCHEMA: dict[str, type | tuple[type, ...]] = {
 
 def validation_seeds_record(episodes: int) -> str:
     """What a config says of its validation episodes (the seed plan's ``validation`` block)."""
-    from agents.online.hyperparams import VALIDATION_SEED_START
+    from alkyl_gym.scenarios import seed_block
 
-    return f"train split {VALIDATION_SEED_START}..{VALIDATION_SEED_START + int(episodes) - 1}"
+    start = seed_block("validation").start
+    return f"train split {start}..{start + int(episodes) - 1}"
 
 
 def run_config(

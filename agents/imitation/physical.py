@@ -1,42 +1,8 @@
-"""The challenger on a declared physical distribution: features from the plant's datasheet.
+"""The challenger on a declared physical distribution: DAgger over plants drawn from it.
 
-Two things:
-
-**The** ``physical`` **design** (:class:`PhysicalDesign`) is the ``estimator`` design whose
-extended Kalman filter is configured, for every env the policy is deployed on, from that env's
-*declared* properties, exactly as the non-privileged ``nmpc`` configures its own
-(:meth:`baselines.nmpc.NMPC.resolve_delay` and friends): the delay in the model is the middle
-of the scenario's declared delay range, the lag the middle of its declared lag range. The
-policy also reads those declarations. :meth:`PhysicalDesign.for_env` builds the configured
-copy; :meth:`agents.policy.AgentPolicy.for_env` hands it on, and
-:func:`alkyl_gym.evaluation.rollout` calls it before the first step, so validation, the
-leaderboard and ``evaluate.py`` all deploy the configured policy. What ``for_env`` reads:
-the scenario's declared ranges (``delay``, ``lag_tau``, ``rate_limit``, ``noise_std``: their
-support, never the episode's draws), the env's config (interval, coolant bounds: the action
-map and the observer-PI's clamp) and the nominal plant (``env.nominal_params``). Nothing of
-the episode: no true state, no true parameters, no future disturbance
-(``tests/test_challenger_physical.py`` scrambles those and gets the same actions).
-
-The feature vector (``obs_size = 3 (history + 1) + 2 + 4 + 4``), in order:
-
-====================  ===================================================================
-columns               what
-====================  ===================================================================
-``3 (history + 1)``   the window, newest first: measurement, setpoint, applied coolant (the
-                      env's own scaling; the setpoint as known so far)
-1                     the observer-PI's request, in action units
-1                     the observer-PI's η̂ over the nominal η at the setpoint
-1                     ``(T̂ − T_ref) / TEMP_SCALE``: the EKF's present temperature error (ahead
-                      of a delayed measurement, behind a lagged coolant)
-1                     ``d̂ / η_nom``: the EKF's heat-generation offset
-1                     ``η̂ / η_nom``: the EKF's heat generation
-1                     ``σ_d / η_nom``: the EKF's standard deviation of ``d``
-1                     declared delay (the middle of the range, as the NMPC's) / 8 samples
-1                     declared lag (the middle) / 120 s
-1                     declared rate limit: ``0.05 K/s / r_low`` (the lower end, as the
-                      NMPC's), 0 where none is declared
-1                     declared sensor noise (the middle of the range) / 0.3 K
-====================  ===================================================================
+The policy's design is ``physical`` (:mod:`agents.env.physical`: the estimator's features with
+its filter configured from each env's declared properties, as the ``nmpc`` configures its own;
+the feature vector is listed there).
 
 **The training distribution** is ``agents/data/physical_distribution.yaml``: a ``plant``
 level (each training plant's datasheet: declared delay, lag, rate limit and noise ranges) that

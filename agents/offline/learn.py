@@ -48,6 +48,7 @@ import torch
 from torch import nn
 
 from agents.env.designs import make_design
+from agents.files.logs import append_row
 from agents.offline.policy import (
     Actor,
     OfflinePolicy,
@@ -403,30 +404,16 @@ def train_offline(
 
 
 def _log_validation(run: Path, k: int, res: dict[str, Any], improved: bool, wall: float) -> None:
-    path = run / "logs" / "validation.csv"
-    new = not path.exists()
-    with path.open("a", newline="") as f:
-        w = csv.writer(f)
-        if new:
-            w.writerow(
-                [
-                    "updates",
-                    "mean_isec",
-                    "best",
-                    "mean_ratio",
-                    "wall_s",
-                    "worst_ratio",
-                    "family_ratios",
-                ]
-            )
-        w.writerow(
-            [
-                k,
-                f"{res['mean_isec']:.6g}",
-                int(improved),
-                f"{res['ratio']:.6g}",
-                f"{wall:.1f}",
-                f"{res['worst']:.6g}",
-                res["family_ratios"],
-            ]
-        )
+    append_row(
+        run / "logs" / "validation.csv",
+        ("updates", "mean_isec", "best", "mean_ratio", "wall_s", "worst_ratio", "family_ratios"),
+        [
+            k,
+            f"{res['mean_isec']:.6g}",
+            int(improved),
+            f"{res['ratio']:.6g}",
+            f"{wall:.1f}",
+            f"{res['worst']:.6g}",
+            res["family_ratios"],
+        ],
+    )

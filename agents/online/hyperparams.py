@@ -20,7 +20,7 @@ from agents.env.designs import DESIGNS
 from agents.env.mixture import Mixture
 from agents.registry import check_algo as _check_algo
 from alkyl_gym import ENV_ID, yaml_io
-from alkyl_gym.scenarios import RUN_SEED_STRIDE, RUN_SEEDS, resolve_scenario, seed_block
+from alkyl_gym.scenarios import RUN_SEED_STRIDE, resolve_scenario, run_seeds, seed_block
 from alkyl_gym.util import did_you_mean
 
 #: The tables (``<algo>.yml``) live in ``agents/hyperparams/``, beside the shipped agents.
@@ -218,10 +218,10 @@ def check_run_seed(seed: Any) -> None:
     """A run seed that the seed plan has training seeds for (:data:`alkyl_gym.scenarios.RUN_SEEDS`:
     its sub-envs draw the ``training`` block, never a dataset's, the validation's or the
     reward balance's episodes)."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed not in RUN_SEEDS:
-        raise TrainingError(
-            f"`seed` must be an integer in {RUN_SEEDS.start}..{RUN_SEEDS.stop - 1}, got {seed!r}"
-        )
+    try:
+        run_seeds(int(seed) if isinstance(seed, np.integer) else seed, 0)
+    except ValueError as exc:
+        raise TrainingError(str(exc)) from exc
 
 
 def check_scenario(scenario: Any) -> Mixture:
