@@ -118,7 +118,7 @@ def rollout(
         )
     elif env.num_envs != len(seeds):
         raise ValueError(f"env has {env.num_envs} sub-envs, got {len(seeds)} seeds")
-    # a policy configured from the env's declared properties (agents.physical's design) is
+    # a policy whose design reads the env's declared properties (a method `for_env`) is
     # configured for this env before its first step; it reads the declarations, not the episode
     configure = getattr(policy, "for_env", None)
     if callable(configure):

@@ -7,7 +7,7 @@ extended Kalman filter is configured, for every env the policy is deployed on, f
 (:meth:`baselines.nmpc.NMPC.resolve_delay` and friends): the delay in the model is the middle
 of the scenario's declared delay range, the lag the middle of its declared lag range. The
 policy also reads those declarations. :meth:`PhysicalDesign.for_env` builds the configured
-copy; :meth:`agents.policy.AgentPolicy.for_env` hands it on, and
+copy; :meth:`agents.files.policy.AgentPolicy.for_env` hands it on, and
 :func:`alkyl_gym.evaluation.rollout` calls it before the first step, so validation, the
 leaderboard and ``evaluate.py`` all deploy the configured policy. What ``for_env`` reads:
 the scenario's declared ranges (``delay``, ``lag_tau``, ``rate_limit``, ``noise_std``: their

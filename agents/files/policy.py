@@ -130,7 +130,7 @@ class AgentPolicy:
 
     def for_env(self, env: Any) -> AgentPolicy:
         """This policy configured for ``env``: a design with ``for_env`` (``physical``) is
-        rebuilt from the env's declared properties (:mod:`agents.physical`); any other design
+        rebuilt from the env's declared properties (:mod:`agents.env.physical`); any other design
         reads nothing of the env, and the policy is returned as it is.
         :func:`alkyl_gym.evaluation.rollout` calls this before the first step."""
         configure = getattr(self.design, "for_env", None)

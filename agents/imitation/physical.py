@@ -188,7 +188,7 @@ def _plants(
 
 def _set_statistics(vn: Any, X: np.ndarray) -> None:
     """The aggregate's statistics into the student's input normalisation (VecNormalize's
-    numbers, as :func:`agents.dagger.train_dagger` sets them)."""
+    numbers, as :func:`agents.imitation.dagger.train_dagger` sets them)."""
     rms = cast(RunningMeanStd, vn.obs_rms)
     rms.mean = X.mean(axis=0).astype(np.float64)
     rms.var = X.var(axis=0).astype(np.float64)
@@ -206,7 +206,7 @@ def train_physical(
 ) -> Path:
     """DAgger over fresh plants from ``distribution`` each iteration; returns the run folder.
 
-    The run folder is :func:`agents.dagger.train_dagger`'s (``config.yml``, ``logs/``,
+    The run folder is :func:`agents.imitation.dagger.train_dagger`'s (``config.yml``, ``logs/``,
     ``policy.pt`` + ``policy.json``, ``best/``) plus ``logs/plants.jsonl`` (every plant's
     declarations) and ``checkpoint/`` (the aggregate and the optimiser after the last
     iteration: ``resume=true`` continues from it, also with a larger label budget).
