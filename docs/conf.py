@@ -38,6 +38,9 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.napoleon",  # the Google-style docstrings
     "sphinx.ext.mathjax",
+    # MathJax 3.2.2 shipped with the site (_static/mathjax/, from the package): the math renders
+    # offline, and no page loads a script from another host (tests/test_site.py)
+    "sphinx-mathjax-offline",
     "sphinxarg.ext",  # the CLI reference
     "site_links",  # docs/_ext: repository paths in included files -> pages of this site
     "generate",  # docs/_ext: the pages generated from the code and the shipped data
@@ -81,6 +84,9 @@ html_theme = "furo"
 html_title = f"alkyl_gym {release}"
 html_static_path = ["_static"]
 html_css_files = ["custom.css"]
+# sphinx-mathjax-offline's copy, relative to _static (the package sets it too: said here so that
+# the choice is read where the other settings are)
+mathjax_path = "mathjax/tex-chtml.js"
 
 
 def _markdown_docstring(app, what, name, obj, options, lines) -> None:

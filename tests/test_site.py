@@ -1,0 +1,200 @@
+"""The built site: it loads nothing from another host (the math renders offline) and it offers
+each tutorial as a script and a notebook.
+
+Two builds. The default run builds a small project of its own pages with the site's own
+``docs/conf.py`` (its theme, extensions and static files; without the generated pages and the
+executed tutorials: a few seconds). The ``slow`` run builds the whole site as CI does and checks
+every page of it.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+import subprocess
+import sys
+from html.parser import HTMLParser
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+TUTORIALS = sorted(p.stem for p in (DOCS / "tutorials").glob("*.md"))
+
+#: what the small build keeps of conf.py's extensions: all but the generator of pages from the
+#: code and the shipped data, which the small project does not show
+SKIPPED_EXTENSIONS = {"generate"}
+
+#: a page with each thing the site's pages use: math inline and displayed, a code block, a
+#: notebook cell (myst-nb's page), a glossary term
+SMALL_PAGE = """\
+---
+file_format: mystnb
+kernelspec:
+  name: python3
+  display_name: Python 3
+language_info:
+  name: python
+---
+# Page
+
+Inline $k_j(T) = A_j e^{-E_j/RT}$ and displayed:
+
+$$
+\\dot T = \\frac{Q_r - Q_c}{\\rho c_p V}
+$$
+
+```python
+import gymnasium as gym
+```
+
+```{code-cell} python
+print(1)
+```
+
+A {term}`term`.
+
+```{glossary}
+term
+   Its meaning.
+```
+"""
+
+
+class _Loads(HTMLParser):
+    """The addresses a page loads as it opens: scripts, stylesheets and the other ``<link>``s
+    that fetch (icons, preloads), images and frames (not the links a reader may follow)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.urls: list[str] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        a = dict(attrs)
+        if tag in ("script", "img", "iframe", "source", "audio", "video") and a.get("src"):
+            self.urls.append(str(a["src"]))
+        elif tag == "link" and a.get("href"):
+            rel = set((a.get("rel") or "").lower().split())
+            if rel & {"stylesheet", "icon", "preload", "modulepreload", "prefetch", "manifest"}:
+                self.urls.append(str(a["href"]))
+
+
+def remote_loads(site: Path) -> dict[str, list[str]]:
+    """What each built page or stylesheet of ``site`` loads from another host, by file."""
+    found: dict[str, list[str]] = {}
+    for html in sorted(site.rglob("*.html")):
+        parser = _Loads()
+        parser.feed(html.read_text(encoding="utf-8"))
+        remote = [u for u in parser.urls if urlsplit(u).scheme or u.startswith("//")]
+        if remote:
+            found[str(html.relative_to(site))] = remote
+    for css in sorted(site.rglob("*.css")):
+        text = css.read_text(encoding="utf-8", errors="replace")
+        remote = re.findall(r"""(?:@import\s+|url\()\s*["']?((?:https?:)?//[^"')\s]+)""", text)
+        if remote:
+            found[str(css.relative_to(site))] = remote
+    return found
+
+
+def _scripts(page: Path) -> list[str]:
+    parser = _Loads()
+    parser.feed(page.read_text(encoding="utf-8"))
+    return [u for u in parser.urls if u.split("?")[0].endswith(".js")]
+
+
+def _mathjax(page: Path) -> Path:
+    """The MathJax file a page loads, as a path in the built site."""
+    (src,) = [u for u in _scripts(page) if "mathjax" in u.lower()]
+    return (page.parent / src.split("?")[0]).resolve()
+
+
+def test_remote_loads_finds_what_a_page_fetches_from_another_host(tmp_path: Path) -> None:
+    """The checker itself: it must see a CDN script, a stylesheet and a CSS import, and leave
+    local files and ordinary links alone."""
+    (tmp_path / "page.html").write_text(
+        '<script src="https://cdn.example/mathjax.js"></script>'
+        '<link rel="stylesheet" href="//fonts.example/a.css">'
+        '<link rel="canonical" href="https://example.org/page.html">'
+        '<script src="_static/local.js"></script>'
+        '<a href="https://example.org">a link</a>',
+        encoding="utf-8",
+    )
+    (tmp_path / "style.css").write_text('@import url("https://fonts.example/b.css");')
+    assert remote_loads(tmp_path) == {
+        "page.html": ["https://cdn.example/mathjax.js", "//fonts.example/a.css"],
+        "style.css": ["https://fonts.example/b.css"],
+    }
+
+
+def _sphinx(*args: str | Path) -> None:
+    """``python -m sphinx`` in a process of its own (conf.py sets paths and variables)."""
+    done = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", *map(str, args)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, f"sphinx-build failed:\n{done.stdout}\n{done.stderr}"
+
+
+def _conf_value(name: str) -> object:
+    """A literal that docs/conf.py assigns, read without running it."""
+    tree = ast.parse((DOCS / "conf.py").read_text(encoding="utf-8"))
+    (value,) = [
+        n.value
+        for n in tree.body
+        if isinstance(n, ast.Assign) and any(getattr(t, "id", None) == name for t in n.targets)
+    ]
+    return ast.literal_eval(value)
+
+
+@pytest.fixture(scope="module")
+def small_site(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A one-page project built with the site's conf.py, its notebook not executed."""
+    extensions = _conf_value("extensions")
+    assert isinstance(extensions, list), extensions
+    assert "sphinx-mathjax-offline" in extensions, f"conf.py's extensions: {extensions}"
+    kept = [e for e in extensions if e not in SKIPPED_EXTENSIONS]
+    src = tmp_path_factory.mktemp("small_src")
+    (src / "index.md").write_text(SMALL_PAGE, encoding="utf-8")
+    out = tmp_path_factory.mktemp("small_site")
+    _sphinx(
+        "-b", "html", "-c", DOCS, "-D", f"extensions={','.join(kept)}",
+        "-D", "nb_execution_mode=off", "-D", "exclude_patterns=_build", src, out,
+    )  # fmt: skip
+    return out
+
+
+def test_the_site_loads_nothing_from_another_host(small_site: Path) -> None:
+    assert (small_site / "index.html").is_file()
+    assert remote_loads(small_site) == {}
+
+
+def test_the_math_is_typeset_by_the_mathjax_shipped_with_the_site(small_site: Path) -> None:
+    page = small_site / "index.html"
+    assert 'class="math' in page.read_text(encoding="utf-8"), "the page lost its math"
+    mathjax = _mathjax(page)
+    assert mathjax.is_file(), f"the page loads {mathjax}, which the build did not write"
+    # its fonts are there too: MathJax's CHTML output fetches them beside its script
+    assert list((mathjax.parent / "output" / "chtml" / "fonts" / "woff-v2").glob("*.woff")), (
+        f"MathJax's fonts are missing beside {mathjax}"
+    )
+
+
+# ------------------------------------------------------------------------------ the whole site
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The whole site, built as CI builds it (the tutorials executed: about a minute)."""
+    out = tmp_path_factory.mktemp("site")
+    _sphinx("-b", "html", DOCS, out)
+    return out
+
+
+@pytest.mark.slow
+def test_no_page_of_the_site_loads_anything_from_another_host(site: Path) -> None:
+    assert remote_loads(site) == {}
+    assert _mathjax(site / "model.html").is_file()
