@@ -42,8 +42,11 @@ extensions = [
     # offline, and no page loads a script from another host (tests/test_site.py)
     "sphinx-mathjax-offline",
     "sphinxarg.ext",  # the CLI reference
+    "sphinx_copybutton",  # a copy button on every code block (not on the cells' outputs)
+    "sphinx_design",  # the families' gallery of cards
     "site_links",  # docs/_ext: repository paths in included files -> pages of this site
     "generate",  # docs/_ext: the pages generated from the code and the shipped data
+    "glossary_links",  # docs/_ext: a glossary term's first use on a page links to its entry
 ]
 
 source_suffix = {".md": "myst-nb", ".rst": "restructuredtext"}
@@ -69,6 +72,11 @@ nb_execution_timeout = 120
 nb_execution_raise_on_error = True
 nb_execution_show_tb = True
 nb_merge_streams = True
+
+# --- the copy button: prompts and the executed cells' outputs are not copied -------------------
+copybutton_prompt_text = r">>> |\.\.\. |\$ "
+copybutton_prompt_is_regexp = True
+copybutton_exclude = ".linenos, .gp, .go"
 
 # --- autodoc ----------------------------------------------------------------------------------
 autodoc_member_order = "bysource"

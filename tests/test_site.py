@@ -10,11 +10,13 @@ every page of it.
 from __future__ import annotations
 
 import ast
+import importlib.util
 import re
 import subprocess
 import sys
 from html.parser import HTMLParser
 from pathlib import Path
+from types import ModuleType
 from urllib.parse import urlsplit
 
 import pytest
@@ -28,7 +30,7 @@ TUTORIALS = sorted(p.stem for p in (DOCS / "tutorials").glob("*.md"))
 SKIPPED_EXTENSIONS = {"generate"}
 
 #: a page with each thing the site's pages use: math inline and displayed, a code block, a
-#: notebook cell (myst-nb's page), a glossary term
+#: notebook cell (myst-nb's page), a glossary and a term used twice, a card
 SMALL_PAGE = """\
 ---
 file_format: mystnb
@@ -54,12 +56,21 @@ import gymnasium as gym
 print(1)
 ```
 
-A {term}`term`.
+A {term}`term`. The ISEC is linked at its first use, not again (ISEC), nor as code: `ISEC`.
 
 ```{glossary}
 term
    Its meaning.
+
+ISEC
+   The cost.
 ```
+
+::::{grid} 2
+:::{grid-item-card} A card
+Its line.
+:::
+::::
 """
 
 
@@ -172,6 +183,19 @@ def test_the_site_loads_nothing_from_another_host(small_site: Path) -> None:
     assert remote_loads(small_site) == {}
 
 
+def test_the_code_blocks_have_a_copy_button(small_site: Path) -> None:
+    scripts = _scripts(small_site / "index.html")
+    (copybutton,) = [s for s in scripts if "copybutton" in s]
+    assert (small_site / copybutton.split("?")[0]).is_file()
+
+
+def test_a_glossary_term_links_to_its_entry_at_its_first_use_only(small_site: Path) -> None:
+    html = (small_site / "index.html").read_text(encoding="utf-8")
+    links = re.findall(r'<a class="reference internal" href="(#term-[^"]+)"', html)
+    assert links == ["#term-term", "#term-ISEC"], links
+    assert html.count("ISEC") >= 4, "the page lost its other uses of ISEC"
+
+
 def test_the_math_is_typeset_by_the_mathjax_shipped_with_the_site(small_site: Path) -> None:
     page = small_site / "index.html"
     assert 'class="math' in page.read_text(encoding="utf-8"), "the page lost its math"
@@ -181,6 +205,55 @@ def test_the_math_is_typeset_by_the_mathjax_shipped_with_the_site(small_site: Pa
     assert list((mathjax.parent / "output" / "chtml" / "fonts" / "woff-v2").glob("*.woff")), (
         f"MathJax's fonts are missing beside {mathjax}"
     )
+
+
+# ----------------------------------------------------------------- the front page and the gallery
+
+
+def _ext(name: str) -> ModuleType:
+    """A module of docs/_ext, imported by path (the site's extensions are not a package)."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, DOCS / "_ext" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_term_linked_on_first_use_is_an_entry_of_the_glossary() -> None:
+    links = _ext("glossary_links")
+    terms = links.glossary_terms((DOCS / "glossary.md").read_text(encoding="utf-8"))
+    assert {"ISEC", "SIMC", "EKF", "NMPC", "DAgger", "IQM", "STRATCO", "observer-PI"} <= set(terms)
+    assert set(links.LINKED) <= set(terms), set(links.LINKED) - set(terms)
+
+
+def test_the_index_links_the_glossary_and_keeps_the_research_logs_apart() -> None:
+    index = (DOCS / "index.md").read_text(encoding="utf-8")
+    assert "](glossary.md)" in index
+    trees = {}
+    for block in re.findall(r"^```\{toctree\}\n(.*?)^```", index, re.S | re.M):
+        options = dict(re.findall(r"^:(\w+):[ ]*(.*)$", block, re.M))
+        trees[options.get("caption")] = [x for x in block.splitlines() if x and x[0] != ":"]
+    logs = sorted(f"research/{p.stem}" for p in (DOCS / "research").glob("*.md"))
+    assert logs and sorted(trees["Research logs"]) == logs, trees
+    assert not set(logs) & set(trees["Results"])
+
+
+def test_the_families_index_is_a_gallery_of_one_card_per_family() -> None:
+    from alkyl_gym.scenarios import SCENARIO_FAMILIES
+
+    names = list(SCENARIO_FAMILIES)
+    page = _ext("generate").family_index(names)
+    cards = [c.split("\n:::\n")[0] for c in page.split(":::{grid-item-card} ")[1:]]
+    assert [c.split("\n")[0] for c in cards] == names, page
+    for name, card in zip(names, cards, strict=True):
+        options = dict(re.findall(r"^:([\w-]+): (.*)$", card, re.M))
+        image = DOCS / "families" / options["img-top"]
+        assert options["link"] == name and image.resolve().is_file(), (name, image)
+        line = card.rstrip().splitlines()[-1]
+        assert line.rstrip(".").lower() == SCENARIO_FAMILIES[name]["test"].description.lower()
 
 
 # ------------------------------------------------------------------------------ the whole site

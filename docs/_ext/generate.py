@@ -224,13 +224,27 @@ def family_page(name: str, lb: Any | None) -> str:
 
 
 def family_index(names: Sequence[str]) -> str:
+    """The families as a gallery: a card per family, its figure and its test split's line."""
+    from alkyl_gym.scenarios import SCENARIO_FAMILIES
+
     out = [
         "# Scenario families\n\n"
         "Each built-in family has a `train` and a held-out `test` split; the leaderboard scores "
         "every policy on `test`. How the families differ, and how to write one's own: "
-        "[Scenarios](../scenarios.md). One page per family:\n\n"
-        "```{toctree}\n:maxdepth: 1\n\n"
+        "[Scenarios](../scenarios.md). Each card opens the family's page: its splits, its first "
+        "test episode under the baselines and the best agent, and its rows of the leaderboard.\n\n"
+        "::::{grid} 1 2 3 3\n:gutter: 3\n\n"
     ]
+    for n in names:
+        line = SCENARIO_FAMILIES[n]["test"].description
+        figure = FAMILY_FIGURES / f"{n}.png"
+        image = f":img-top: ../figures/families/{n}.png\n:img-alt: a test episode of {n}\n"
+        out.append(
+            f":::{{grid-item-card}} {n}\n:link: {n}\n:link-type: doc\n"
+            + (image if figure.is_file() else "")
+            + f"\n{line[:1].upper() + line[1:]}.\n:::\n\n"
+        )
+    out.append("::::\n\n```{toctree}\n:hidden:\n:maxdepth: 1\n\n")
     out += [f"{n}\n" for n in names]
     out.append("```\n")
     return "".join(out)
