@@ -47,6 +47,7 @@ extensions = [
     "site_links",  # docs/_ext: repository paths in included files -> pages of this site
     "generate",  # docs/_ext: the pages generated from the code and the shipped data
     "glossary_links",  # docs/_ext: a glossary term's first use on a page links to its entry
+    "tutorial_downloads",  # docs/_ext: each tutorial as a .py script and a .ipynb (jupytext)
 ]
 
 source_suffix = {".md": "myst-nb", ".rst": "restructuredtext"}

@@ -256,6 +256,46 @@ def test_the_families_index_is_a_gallery_of_one_card_per_family() -> None:
         assert line.rstrip(".").lower() == SCENARIO_FAMILIES[name]["test"].description.lower()
 
 
+# --------------------------------------------------------------------- the tutorials' downloads
+
+
+@pytest.mark.parametrize("stem", TUTORIALS)
+def test_a_tutorial_converts_to_a_script_and_a_notebook_with_its_code(
+    stem: str, tmp_path: Path
+) -> None:
+    import jupytext
+    import nbformat
+
+    downloads = _ext("tutorial_downloads")
+    page = DOCS / "tutorials" / f"{stem}.md"
+    script, notebook = downloads.convert(page, tmp_path)
+    assert (script.name, notebook.name) == (f"{stem}.py", f"{stem}.ipynb")
+    code = [c.source for c in jupytext.read(page, fmt="md:myst").cells if c.cell_type == "code"]
+    assert code, f"{page} has no code cells"
+    nb = nbformat.read(notebook, as_version=4)
+    nbformat.validate(nb)
+    assert [c.source for c in nb.cells if c.cell_type == "code"] == code
+    assert nb.metadata.kernelspec.name == "python3"
+    text = script.read_text(encoding="utf-8")
+    compile(text, str(script), "exec")  # a script Python reads, the cells in order
+    positions = [text.index(c) for c in code]
+    assert positions == sorted(positions)
+
+
+def test_a_tutorial_page_offers_its_downloads_under_its_title() -> None:
+    downloads = _ext("tutorial_downloads")
+    source = ["---\nfile_format: mystnb\n---\n\n# A tutorial\n\nIts first line.\n"]
+    downloads._source_read(None, "tutorials/train_ppo", source)
+    lines = source[0].splitlines()
+    title = lines.index("# A tutorial")
+    assert lines[title + 2] == downloads.links("train_ppo").rstrip("\n")
+    assert "{download}`train_ppo.py </_generated/downloads/train_ppo.py>`" in lines[title + 2]
+    assert "{download}`train_ppo.ipynb </_generated/downloads/train_ppo.ipynb>`" in lines[title + 2]
+    other = ["# Not a tutorial\n"]
+    downloads._source_read(None, "env", other)
+    assert other == ["# Not a tutorial\n"]
+
+
 # ------------------------------------------------------------------------------ the whole site
 
 
@@ -271,3 +311,14 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_no_page_of_the_site_loads_anything_from_another_host(site: Path) -> None:
     assert remote_loads(site) == {}
     assert _mathjax(site / "model.html").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stem", TUTORIALS)
+def test_each_tutorial_page_links_its_script_and_its_notebook(site: Path, stem: str) -> None:
+    page = site / "tutorials" / f"{stem}.html"
+    hrefs = re.findall(r'class="reference download internal"[^>]*href="([^"]+)"', page.read_text())
+    names = sorted(Path(h).name for h in hrefs)
+    assert names == sorted([f"{stem}.ipynb", f"{stem}.py"]), hrefs
+    for href in hrefs:
+        assert (page.parent / href).resolve().is_file(), f"{page} links a missing {href}"
