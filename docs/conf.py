@@ -28,8 +28,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 import alkyl_gym  # noqa: E402
 
 project = "alkyl_gym"
-author = "the alkyl_gym authors"
-copyright = "the alkyl_gym authors"
+author = "alkyl_gym developers"
+copyright = "alkyl_gym developers"
 release = alkyl_gym.__version__
 version = release
 
@@ -48,6 +48,7 @@ extensions = [
     "generate",  # docs/_ext: the pages generated from the code and the shipped data
     "glossary_links",  # docs/_ext: a glossary term's first use on a page links to its entry
     "tutorial_downloads",  # docs/_ext: each tutorial as a .py script and a .ipynb (jupytext)
+    "field_docs",  # docs/_ext: a dataclass field's unit and meaning from its comment in the code
 ]
 
 source_suffix = {".md": "myst-nb", ".rst": "restructuredtext"}
@@ -82,7 +83,8 @@ copybutton_exclude = ".linenos, .gp, .go"
 # --- autodoc ----------------------------------------------------------------------------------
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
-autodoc_preserve_defaults = True  # ReactorParams(A=A_SI), not its 17 numbers
+autodoc_preserve_defaults = True  # the defaults as the source writes them (functions)
+# (a dataclass's generated __init__ has no source: docs/_ext/field_docs.py writes its signature)
 autodoc_inherit_docstrings = False  # Gymnasium's own docstrings are not this site's to check
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
@@ -121,6 +123,23 @@ def _absolute_values(app, what, name, obj, options, lines) -> None:
             lines[i] = "".join(parts)
 
 
+#: a page of the site named by its repository path in a docstring's running text
+_PAGE_PATH = re.compile(r"(?<![\w/`(\[.-])docs/([\w/]+)\.md(?![\w`)\]])")
+
+
+def _page_links(app, what, name, obj, options, lines) -> None:
+    """``docs/model.md`` in a docstring is a link to that page (its title) in the reference."""
+
+    def link(m: re.Match[str]) -> str:
+        return f":doc:`/{m[1]}`" if (DOCS / f"{m[1]}.md").is_file() else m[0]
+
+    for i, line in enumerate(lines):
+        parts = _LITERAL.split(line)
+        parts[::2] = [_PAGE_PATH.sub(link, p) for p in parts[::2]]
+        lines[i] = "".join(parts)
+
+
 def setup(app) -> None:
     app.connect("autodoc-process-docstring", _markdown_docstring)
     app.connect("autodoc-process-docstring", _absolute_values)
+    app.connect("autodoc-process-docstring", _page_links)

@@ -10,7 +10,9 @@ every page of it.
 from __future__ import annotations
 
 import ast
+import dataclasses
 import importlib.util
+import inspect
 import re
 import subprocess
 import sys
@@ -254,6 +256,69 @@ def test_the_families_index_is_a_gallery_of_one_card_per_family() -> None:
         assert options["link"] == name and image.resolve().is_file(), (name, image)
         line = card.rstrip().splitlines()[-1]
         assert line.rstrip(".").lower() == SCENARIO_FAMILIES[name]["test"].description.lower()
+
+
+# ------------------------------------------------------------------------- the API reference
+
+
+def test_the_api_reference_is_by_concept_the_env_first() -> None:
+    api = (DOCS / "api.rst").read_text(encoding="utf-8")
+    pages = re.findall(r"^   (api/\w+)$", api, re.M)
+    assert pages[0] == "api/env", pages
+    assert {"api/scenarios", "api/evaluation", "api/leaderboard", "api/physics"} <= set(pages)
+    assert {"api/baselines", "api/agents"} <= set(pages)
+    for page in pages:
+        assert (DOCS / f"{page}.rst").is_file(), page
+    physics = (DOCS / "api" / "physics.rst").read_text(encoding="utf-8")
+    objects = re.findall(r"^\.\. auto\w+:: (\w+)", physics, re.M)
+    assert objects[1] == "ReactorParams" and objects[-2:] == [
+        "IntegrationError",
+        "SteadyStateError",
+    ]
+
+
+def test_each_reactor_parameter_gets_its_unit_and_meaning_from_its_comment() -> None:
+    from alkyl_gym import EnvConfig, ReactorParams
+
+    fields = _ext("field_docs")
+    comments = fields.field_comments(ReactorParams)
+    assert set(comments) == {f.name for f in dataclasses.fields(ReactorParams)}
+    for name, text in comments.items():
+        assert re.match(r"^\[[^\]]+\] \S", text), f"{name}: {text!r} has no [unit] and meaning"
+    assert comments["theta"] == "[1/s] inverse residence time (20 min)"
+    lines = ["Every physical parameter.", ""]
+    fields._process_docstring(None, "class", "ReactorParams", ReactorParams, None, lines)
+    assert ":param theta: [1/s] inverse residence time (20 min)" in lines
+    assert ":param dt: [s] control interval" in _docstring(fields, EnvConfig)
+
+
+def test_a_dataclass_attributes_section_becomes_its_parameters() -> None:
+    from sphinx.ext.napoleon import Config, GoogleDocstring
+
+    from alkyl_gym.scenarios import Scenario
+
+    fields = _ext("field_docs")
+    lines = GoogleDocstring(inspect.getdoc(Scenario), Config(), what="class", obj=Scenario).lines()
+    fields._process_docstring(None, "class", "Scenario", Scenario, None, lines)
+    assert not [x for x in lines if x.startswith(".. attribute::")], "a field listed twice"
+    params = dict(re.findall(r"^:param (\w+): (.*)$", "\n".join(lines), re.M))
+    assert set(params) == {f.name for f in dataclasses.fields(Scenario)}
+    assert "[samples]" in params["delay"] and "[K/s]" in params["rate_limit"]
+
+
+def test_a_dataclass_signature_shows_the_defaults_as_the_source_writes_them() -> None:
+    from alkyl_gym import ReactorParams
+
+    fields = _ext("field_docs")
+    signature, _ = fields._process_signature(None, "class", "", ReactorParams, None, "", None)
+    assert signature.startswith("(theta=8.33e-4, T_in=283.0,"), signature
+    assert "A=tuple(A_SI.tolist())" in signature and len(signature) < 250, signature
+
+
+def _docstring(fields: ModuleType, cls: type) -> list[str]:
+    lines: list[str] = []
+    fields._process_docstring(None, "class", cls.__name__, cls, None, lines)
+    return lines
 
 
 # --------------------------------------------------------------------- the tutorials' downloads

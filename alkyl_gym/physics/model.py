@@ -38,14 +38,28 @@ def _coolant(u: float) -> float:
 
 
 def rhs(t: float, x: np.ndarray, u: float, params: ReactorParams = DEFAULT_PARAMS) -> np.ndarray:
-    """dx/dt (21,) of Eqs. 2, 3.a, 3.b. ``t`` is unused (the model is autonomous), kept for solve_ivp."""
+    """dx/dt (21,) of Eqs. 2, 3.a, 3.b.
+
+    Args:
+        t: time [s]; unused (the model is autonomous), kept for ``solve_ivp``.
+        x: the state (21,): the 20 concentrations [mol/m³], then the reactor temperature T [K].
+        u: the coolant temperature delivered to the jacket [K].
+        params: the plant's physical parameters.
+    """
     return _k.rhs_kernel(_state(x), _coolant(u), params.packed)
 
 
 def jacobian(
     t: float, x: np.ndarray, u: float, params: ReactorParams = DEFAULT_PARAMS
 ) -> np.ndarray:
-    """The analytic Jacobian d(rhs)/dx (21, 21), mass-transfer law included."""
+    """The analytic Jacobian d(rhs)/dx (21, 21), mass-transfer law included.
+
+    Args:
+        t: time [s]; unused, as for :func:`rhs`.
+        x: the state (21,): the 20 concentrations [mol/m³], then T [K].
+        u: the coolant temperature [K].
+        params: the plant's physical parameters.
+    """
     return _k.jac_kernel(_state(x), _coolant(u), params.packed)
 
 
