@@ -69,12 +69,12 @@ class AlkylationEnv(gym.Env):
     """Temperature control of a STRATCO H2SO4 alkylation reactor (isobutane + propylene).
 
     ## Description
-    The plant is the 21-state model of docs/model.md: Langley–Pike kinetics (17 reactions,
-    20 species, Arrhenius), a mass-transfer-limited isobutane feed, and an energy balance with
-    one lumped reaction enthalpy. The heat of reaction is what the controller does not know.
-    Every ``dt`` = 10 s the agent sets the coolant temperature delivered to the jacket; the
-    goal is to hold the reactor at its setpoint (283 K by default) within 1 K while the feed,
-    the kinetics and the sensor misbehave as the scenario says.
+    The plant is the 21-state model of the paper (docs/model.md): Langley–Pike kinetics
+    (17 reactions, 20 species, Arrhenius), a mass-transfer-limited isobutane feed, and an energy
+    balance with one lumped reaction enthalpy. The heat of reaction is what the controller does
+    not know. Every ``dt`` = 10 s the agent sets the coolant temperature delivered to the
+    jacket; the goal is to hold the reactor at its setpoint (283 K by default) within 1 K while
+    the feed, the kinetics and the sensor misbehave as the scenario says.
 
     ## Action Space
     ``Box(-1, 1, (1,), float32)``, mapped affinely onto the coolant bounds

@@ -25,6 +25,8 @@ os.environ["PYTHONPATH"] = os.pathsep.join(
 # the tutorials' kernels and the autodoc imports need no display
 os.environ.setdefault("MPLBACKEND", "Agg")
 
+from code_pages import PAGE_PATH  # noqa: E402  (docs/_ext)
+
 import alkyl_gym  # noqa: E402
 
 project = "alkyl_gym"
@@ -123,10 +125,6 @@ def _absolute_values(app, what, name, obj, options, lines) -> None:
             lines[i] = "".join(parts)
 
 
-#: a page of the site named by its repository path in a docstring's running text
-_PAGE_PATH = re.compile(r"(?<![\w/`(\[.-])docs/([\w/]+)\.md(?![\w`)\]])")
-
-
 def _page_links(app, what, name, obj, options, lines) -> None:
     """``docs/model.md`` in a docstring is a link to that page (its title) in the reference."""
 
@@ -135,7 +133,7 @@ def _page_links(app, what, name, obj, options, lines) -> None:
 
     for i, line in enumerate(lines):
         parts = _LITERAL.split(line)
-        parts[::2] = [_PAGE_PATH.sub(link, p) for p in parts[::2]]
+        parts[::2] = [PAGE_PATH.sub(link, p) for p in parts[::2]]
         lines[i] = "".join(parts)
 
 

@@ -258,6 +258,53 @@ def test_the_families_index_is_a_gallery_of_one_card_per_family() -> None:
         assert line.rstrip(".").lower() == SCENARIO_FAMILIES[name]["test"].description.lower()
 
 
+# ------------------------------------------------------------------------ smaller fixes (list 11)
+
+
+def test_a_family_table_keeps_the_columns_that_fit_a_page() -> None:
+    generate = _ext("generate")
+    table = generate.leaderboard_pages(generate.load_leaderboard())["leaderboard_load.md"]
+    narrow = generate.family_columns(table[table.index("|") :])
+    header = [c.strip() for c in narrow.splitlines()[0].strip("|").split(" | ")]
+    assert header == list(generate.FAMILY_COLUMNS)
+    rows = [line for line in narrow.splitlines() if line.startswith("|")]
+    assert len(rows) > 3 and all(r.count(" | ") == len(header) - 1 for r in rows)
+    with pytest.raises(ValueError, match=r"no column \['IAE'\]"):
+        generate.family_columns("| # | policy |\n| --- | --- |\n", ["policy", "IAE"])
+
+
+def test_a_page_named_by_its_path_in_the_env_docstring_is_a_link() -> None:
+    code_pages = _ext("code_pages")
+    text = "the model of the paper (docs/model.md), not `docs/model.md`, nor docs/no_page.md"
+    assert code_pages._page_links(text) == (
+        "the model of the paper ([The reactor model](../model.md)), not `docs/model.md`, "
+        "nor docs/no_page.md"
+    )
+
+
+def test_the_isec_tables_are_on_the_reproduction_page_where_its_links_go() -> None:
+    links = _ext("site_links")
+    target = links._rewrite_target("docs/figures/isec_table.md", ROOT, DOCS)
+    assert target == "reproduction.md#the-isec-tables"
+    page = (DOCS / "reproduction.md").read_text(encoding="utf-8")
+    assert "## The ISEC tables" in page and "{include} figures/isec_table.md" in page
+    assert "](docs/figures/isec_table.md)" in (ROOT / "REPRODUCTION.md").read_text()
+
+
+def test_the_isec_ratio_figure_of_nine_families_is_three_rows_of_three() -> None:
+    pytest.importorskip("matplotlib")
+    from alkyl_gym.leaderboard.plots import isec_ratio_figure
+
+    lb = _ext("generate").load_leaderboard()
+    fig = isec_ratio_figure(lb)
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(panels) == len(lb.meta["scenarios"]) == 9
+    rows = {round(ax.get_position().y0, 3) for ax in panels}
+    assert len(rows) == 3, rows
+    width, height = fig.get_size_inches()
+    assert height < 1.5 * width, (width, height)
+
+
 # ------------------------------------------------------------------------- the API reference
 
 

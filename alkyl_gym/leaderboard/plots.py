@@ -121,10 +121,12 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
     policies = [p for p in lb.meta["policies"] if p != base_name]
     privileged = {r["policy"]: r["privileged"] for r in lb.rows}
     labels = [f"{p} †" if privileged.get(p) else p for p in policies]
-    n_cols = 2 if len(scenarios) > 1 else 1
+    # three panels a row (the policies' names only on the first): nine families in three rows,
+    # a page's height rather than two and a half, and type that stays legible at page width
+    n_cols = min(len(scenarios), 3)
     n_rows = math.ceil(len(scenarios) / n_cols)
-    panel_h = 0.6 + 0.22 * max(len(policies), 1)
-    fig = _figure(8.0, 0.5 + panel_h * n_rows)
+    panel_h = 0.7 + 0.2 * max(len(policies), 1)
+    fig = _figure(3.0 + 2.4 * n_cols, 0.6 + panel_h * n_rows)
     axes = np.atleast_1d(fig.subplots(n_rows, n_cols, sharex=True, sharey=True, squeeze=False))
     by_key = {(r["policy"], r["scenario"]): r for r in lb.rows}
     colors = _colors(lb)
@@ -156,15 +158,16 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
                     xytext=(3, 0),
                     textcoords="offset points",
                     va="center",
-                    fontsize=6,
+                    fontsize=7,
                     color="0.3",
                 )
         ax.axvline(1.0, color="k", lw=1.0)
         ax.set_xscale("log")
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
         ax.grid(axis="x", which="both", color="0.9")
-        ax.set_title(scen, fontsize=9)
-        ax.set_yticks(range(len(policies)), labels, fontsize=8)
+        ax.set_title(scen, fontsize=10)
+        ax.set_yticks(range(len(policies)), labels, fontsize=9)
+        ax.tick_params(axis="x", labelsize=8)
         ax.set_ylim(len(policies) - 0.5, -0.5)
     lim = axes.flat[0].get_xlim()  # shared by every panel
     for k, scen in enumerate(scenarios):
@@ -182,7 +185,7 @@ def isec_ratio_figure(lb: Leaderboard) -> Figure:
             if has_bound
             else ""
         ),
-        fontsize=8,
+        fontsize=9,
     )
     fig.tight_layout()
     return fig

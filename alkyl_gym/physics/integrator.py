@@ -82,8 +82,17 @@ def advance(
 ) -> StepResult:
     """Advance one reactor from ``x`` over ``dt`` seconds with the coolant held at ``u`` [K].
 
-    ``h0`` is the first trial step (pass the previous ``h_next`` to warm-start); by default the
-    whole interval. Raises :class:`IntegrationError` on failure, ``ValueError`` on bad input.
+    Raises :class:`IntegrationError` on failure, ``ValueError`` on bad input.
+
+    Args:
+        x: the state (21,): the 20 concentrations [mol/m³], then T [K].
+        u: the held coolant [K].
+        params: the plant's physical parameters.
+        dt: the interval [s].
+        t_ref: the setpoint for the ISE integral [K].
+        options: error control.
+        h0: the first trial step [s] (pass the previous ``h_next`` to warm-start); by default
+            the whole interval.
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
     if x.shape != (N_STATES,):

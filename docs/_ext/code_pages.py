@@ -36,6 +36,26 @@ def _roles_to_myst(text: str) -> str:
     return re.sub(r":(func|class|meth|mod|attr|data|obj):`", r"{py:\1}`", text)
 
 
+#: a page of the site named by its repository path in running text (``docs/model.md``), not in
+#: code nor as a link's target (also conf.py's, for the API reference's docstrings)
+PAGE_PATH = re.compile(r"(?<![\w/`\[.-])(?<!\]\()docs/([\w/]+)\.md(?![\w`\]])")
+
+
+def _page_links(text: str) -> str:
+    """Repository paths of the site's pages in a docstring as links to those pages, titled as
+    they are (for a page generated into ``docs/_generated/``); other paths are left alone."""
+    docs = Path(__file__).resolve().parents[1]
+
+    def link(m: re.Match[str]) -> str:
+        page = docs / f"{m[1]}.md"
+        if not page.is_file():
+            return m[0]
+        title = page.read_text(encoding="utf-8").partition("\n")[0].lstrip("# ").strip()
+        return f"[{title}](../{m[1]}.md)"
+
+    return PAGE_PATH.sub(link, text)
+
+
 def _rst(doc: str | None, skip_summary: bool = False) -> str:
     """A reST docstring as a MyST block that Sphinx parses as reST (its tables, literal blocks
     and roles intact)."""
@@ -250,7 +270,7 @@ def env_page() -> str:
 
     doc = inspect.cleandoc(env.AlkylationEnv.__doc__ or "")
     summary, _, body = doc.partition("\n")
-    out = [f"{summary.strip()}\n", _roles_to_myst(body).strip() + "\n"]
+    out = [f"{summary.strip()}\n", _page_links(_roles_to_myst(body)).strip() + "\n"]
 
     out.append("\n## Registered ids\n")
     rows = []

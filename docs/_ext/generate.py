@@ -176,6 +176,46 @@ def leaderboard_pages(lb: Any) -> dict[str, str]:
 # ------------------------------------------------------------------ the scenario families
 
 
+#: The columns of a family's table on its page, of the 16 that ``leaderboard.md`` has: the
+#: ranking, the cost and its ratios, the regret, and the plant's spec (a page's width: at 16
+#: columns the table scrolled sideways on a 1600 px screen).
+FAMILY_COLUMNS = (
+    "#",
+    "policy",
+    "ISEC [K² s]",
+    "× observer_pi",
+    "score",
+    "regret [K² s]",
+    "headroom closed",
+    "time in ±1 K",
+    "settling [s]",
+    "ms / step",
+)
+
+
+def family_columns(table: str, columns: Sequence[str] = FAMILY_COLUMNS) -> str:
+    """The Markdown ``table`` (its first lines, up to a blank one) with only ``columns``."""
+    text, sep, rest = table.partition("\n\n")
+    lines = text.strip().splitlines()
+
+    def cells(line: str) -> list[str]:
+        return [c.strip() for c in line.strip().strip("|").split(" | ")]
+
+    header = cells(lines[0])
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise ValueError(
+            f"the leaderboard's family table has no column {missing} (it has {header}): "
+            "update FAMILY_COLUMNS in docs/_ext/generate.py"
+        )
+    keep = [header.index(c) for c in columns]
+    rows = [cells(line) for line in lines]
+    if any(len(r) != len(header) for r in rows):
+        raise ValueError(f"a row of the family table has not {len(header)} cells: {text}")
+    out = "\n".join("| " + " | ".join(r[i] for i in keep) + " |" for r in rows)
+    return out + sep + rest
+
+
 def family_page(name: str, lb: Any | None) -> str:
     import yaml
 
@@ -205,7 +245,12 @@ def family_page(name: str, lb: Any | None) -> str:
         )
         table = leaderboard_pages(lb)[f"leaderboard_{name}.md"]
         # the section opens with the family's description, which heads this page already
-        out.append(table[table.index("|") :] + "\n")
+        out.append(family_columns(table[table.index("|") :]) + "\n")
+        out.append(
+            "\nThe other columns (IAE, the largest error, violations, saturation, terminations) "
+            "are in `leaderboard.md` and `leaderboard.csv` of the run "
+            "([what each holds](../leaderboard.md)).\n"
+        )
     for split in ("train", "test"):
         text = yaml.safe_dump(
             splits[split].to_dict(),

@@ -3,9 +3,9 @@
 The terms are read from the page's ``{glossary}`` directives (one source); those in
 :data:`LINKED` are looked for in every other page's running text, in the order it reads, and
 their first occurrence becomes the reference that ``{term}`` would make (so Sphinx resolves it,
-and fails the build if the entry goes). Code, headings, links, math and signatures are left
-alone, and so is emphasis (the paper's title, quoted). Words too common to mean the term everywhere (``run``, ``design``, ``family``) are entries
-without being linked.
+and fails the build if the entry goes). Code, headings, links, math, tables, signatures and
+emphasis (the paper's title, quoted) are left alone. Words too common to mean the term
+everywhere (``run``, ``design``, ``family``) are entries without being linked.
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ _SKIPPED = (
     nodes.literal_block,
     nodes.title,
     nodes.emphasis,  # a title quoted in italics (the paper's) is no use of its words
+    nodes.table,  # a table's cells are data (a policy named `challenger`), not prose
     nodes.reference,
     nodes.math,
     nodes.math_block,

@@ -20,13 +20,17 @@ from typing import Any
 DOCS = Path(__file__).resolve().parents[1]
 ROOT = DOCS.parent
 
-#: Repository files outside ``docs/`` that a page of the site includes: file -> that page.
+#: Repository files that a page of the site includes (outside ``docs/``, or among its records
+#: under ``figures/``): file -> that page.
 INCLUDED = {
     ROOT / "README.md": DOCS / "index.md",
     ROOT / "REPRODUCTION.md": DOCS / "reproduction.md",
     ROOT / "BENCHMARKS.md": DOCS / "benchmarks.md",
     ROOT / "agents" / "README.md": DOCS / "agents.md",
+    DOCS / "figures" / "isec_table.md": DOCS / "reproduction.md",
 }
+#: The section of its page where an included file is shown, when it is not the page's top.
+ANCHORS = {DOCS / "figures" / "isec_table.md": "the-isec-tables"}
 
 #: Folders of ``docs/`` whose Markdown files are records, not pages (``exclude_patterns``).
 NOT_PAGES = {"data", "examples", "scripts", "_generated", "_build", "_ext", "_static"}
@@ -53,6 +57,7 @@ def _rewrite_target(target: str, source_dir: Path, page_dir: Path) -> str | None
             return None  # a file of the repository that is no page of the site
         return target  # let Sphinx report what does not exist
     new = Path(os.path.relpath(page, page_dir)).as_posix()
+    anchor = anchor or ANCHORS.get(resolved, "")
     return new + (f"#{anchor}" if anchor else "")
 
 

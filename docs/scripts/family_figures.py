@@ -144,21 +144,24 @@ def figure(family: str, data: dict[str, Any]) -> Any:
         drawn = True
     fixed = _fixed_values(data["values"], episode)
     if fixed:
-        ax_d.text(
-            0.99,
-            0.95,
-            fixed,
-            transform=ax_d.transAxes,
-            ha="right",
+        # in the right margin, beside the coolant, where no trace runs (inside the top panel it
+        # covered the steps it sits over: stress's propylene step)
+        ax_u.text(
+            1.01,
+            1.0,
+            "held fixed:\n" + fixed,
+            transform=ax_u.transAxes,
+            ha="left",
             va="top",
             fontsize=8,
-            bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9},
+            bbox={"boxstyle": "round", "fc": "white", "ec": "0.7"},
         )
     if drawn:
         ax_d.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         ax_d.axhline(0.0, color="0.8", lw=0.8, zorder=0)
-    elif not fixed:
-        ax_d.text(0.5, 0.5, "no disturbance", transform=ax_d.transAxes, ha="center", va="center")
+    else:
+        quiet = "nothing varies over the episode" if fixed else "no disturbance"
+        ax_d.text(0.5, 0.5, quiet, transform=ax_d.transAxes, ha="center", va="center")
     start = f"T0 = {data['initial_temperature']:.1f} K"
     ax_d.set_title(f"{family}/test, seed {data['seed']}: the scenario ({start})", fontsize=10)
     ax_d.set_ylabel("offset")
