@@ -81,6 +81,7 @@ nb_merge_streams = True
 copybutton_prompt_text = r">>> |\.\.\. |\$ "
 copybutton_prompt_is_regexp = True
 copybutton_exclude = ".linenos, .gp, .go"
+copybutton_selector = "div:not(.output) > div.highlight pre"  # myst-nb's outputs: div.output
 
 # --- autodoc ----------------------------------------------------------------------------------
 autodoc_member_order = "bysource"

@@ -243,6 +243,20 @@ def test_the_index_links_the_glossary_and_keeps_the_research_logs_apart() -> Non
     assert not set(logs) & set(trees["Results"])
 
 
+def test_the_front_pages_episode_runs_anywhere_and_prints_what_the_page_says(
+    tmp_path: Path,
+) -> None:
+    index = (DOCS / "index.md").read_text(encoding="utf-8")
+    section = index.split("## An episode\n", 1)[1].split("\n## ", 1)[0]
+    (code,) = re.findall(r"```python\n(.*?)```", section, re.S)
+    (said,) = re.findall(r"It prints `([^`]+)`", section)
+    done = subprocess.run(  # from a folder outside the checkout: the env library alone
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == said
+
+
 def test_the_families_index_is_a_gallery_of_one_card_per_family() -> None:
     from alkyl_gym.scenarios import SCENARIO_FAMILIES
 
