@@ -108,7 +108,20 @@ def rollout(
     env: AlkylationVectorEnv | None = None,
     **env_kwargs: Any,
 ) -> Rollout:
-    """Run one episode per seed, all in one vector env, with the policy acting deterministically."""
+    """Run one episode per seed, all in one vector env, with the policy acting deterministically.
+
+    Args:
+        policy: anything with Stable-Baselines3's ``predict(obs, state, episode_start,
+            deterministic) -> (action, state)``, called on the batch of observations.
+        scenario: what :func:`~alkyl_gym.scenarios.resolve_scenario` takes: ``None`` (nominal),
+            a family's name, a :class:`~alkyl_gym.scenarios.Scenario` or a scenario file's path.
+        split: the family's ``"train"`` or ``"test"`` split.
+        seeds: the episodes' seeds, one sub-env each.
+        config: the control problem's settings (the env's defaults if ``None``).
+        env: a vector env with one sub-env per seed to run in, instead of a new one.
+        **env_kwargs: the fields of :class:`~alkyl_gym.EnvConfig`, as ``gymnasium.make`` takes
+            them.
+    """
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("need at least one seed")

@@ -50,6 +50,17 @@ class AlkylationVectorEnv(gym.vector.VectorEnv):
     autoreset: ``reset(options={"reset_mask": mask})`` starts new episodes in the masked
     sub-envs, from their own RNG streams; stepping an ended sub-env raises; what TorchRL's
     ``GymWrapper`` prefers).
+
+    Args:
+        num_envs: the number of reactors.
+        scenario: what :func:`~alkyl_gym.scenarios.resolve_scenario` takes: ``None`` (nominal),
+            a family's name, a :class:`~alkyl_gym.scenarios.Scenario` or a scenario file's path.
+        split: the family's ``"train"`` or ``"test"`` split.
+        config: the control problem's settings; or pass its fields as keywords.
+        render_mode: ignored (the batched env does not render; Gymnasium passes it).
+        max_episode_steps: must equal ``episode_length / dt`` if given; set ``episode_length``.
+        autoreset_mode: ``"NextStep"``, ``"SameStep"`` or ``"Disabled"``, as above.
+        **kwargs: the fields of :class:`~alkyl_gym.EnvConfig`.
     """
 
     metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
