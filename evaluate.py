@@ -3,6 +3,7 @@
     python evaluate.py                                  # baselines + shipped agents, all families
     python evaluate.py --quick                          # smoke test: few episodes, two families
     python evaluate.py --policies observer_pi runs/sac_load/best --scenarios load --episodes 200
+    python evaluate.py --policies my_controller:make    # one's own: my_controller.py in this folder
     python evaluate.py --backend ray                    # the same jobs as Ray tasks (local)
     python evaluate.py --backend ray --address auto     # ... on the running Ray cluster
 
@@ -43,9 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--policies",
         nargs="+",
         metavar="NAME_OR_PATH",
-        help="baseline or shipped agent names, or model paths (default: all); the ratio base "
-        "(observer_pi) and the bound (clairvoyant) are always added; a model folder named "
-        "like a registered policy is shown as NAME_agent",
+        help="baseline or shipped agent names, model paths, or one's own controller as "
+        "MODULE:FACTORY or FILE.py:FACTORY (FACTORY(env=env) returns an object with SB3's "
+        "predict; MODULE is imported from the current folder; the row is named by the module) "
+        "(default: all); the ratio base (observer_pi) and the bound (clairvoyant) are always "
+        "added; a model folder named like a registered policy is shown as NAME_agent",
     )
     p.add_argument(
         "--scenarios", nargs="+", metavar="FAMILY", help="scenario families (default: all)"
@@ -184,8 +187,34 @@ def _main(argv: list[str] | None) -> int:
     return rc
 
 
+def register_user_policies(names: list[str] | None) -> list[str] | None:
+    """``names`` with each ``module:factory`` or ``file.py:factory`` registered and replaced by
+    its row's name (:func:`alkyl_gym.leaderboard.register_user_policy`).
+
+    Raises:
+        ValueError, FileNotFoundError: an entry that does not give a controller (the reason).
+    """
+    if names is None:
+        return None
+    out = []
+    for name in names:
+        if leaderboard.is_user_entry(name):
+            try:
+                name = leaderboard.register_user_policy(name)
+            except (ValueError, FileNotFoundError) as err:
+                raise type(err)(f"--policies {name}: {err}") from None
+        out.append(name)
+    return out
+
+
 def _run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     register_policies()
+    try:
+        args.policies = register_user_policies(args.policies)
+    except (ValueError, FileNotFoundError) as err:
+        # one line, as argparse's own errors end (no usage: the option was well-formed)
+        print(f"evaluate.py: error: {err}".replace("\n", " "), file=sys.stderr)
+        return 2
     try:
         plan = leaderboard.plan(
             args.policies, args.scenarios, args.episodes, quick=args.quick, trust=args.trust
