@@ -101,7 +101,11 @@ def test_a_module_is_found_in_the_current_folder(tmp_path, clean_path, monkeypat
         ("{tmp}/my_ctl.py:nope", "def make(env): pass\n", "module 'my_ctl' has no 'nope'"),
         ("{tmp}/my_absent.py:make", None, "no Python file at"),
         ("{tmp}/my_broken.py:make", "import no_such_dependency_x\n", "cannot import 'my_broken'"),
-        ("{tmp}/my_nopredict.py:make", "def make(env):\n    return 3\n", "must return a controller"),
+        (
+            "{tmp}/my_nopredict.py:make",
+            "def make(env):\n    return 3\n",
+            "must return a controller",
+        ),
         ("{tmp}/my_raises.py:make", "def make(env):\n    1 / 0\n", "ZeroDivisionError"),
         ("{tmp}/observer_pi.py:make", SAME_AS_OBSERVER_PI, "registered baseline 'observer_pi'"),
         ("{tmp}/json.py:make", SAME_AS_OBSERVER_PI, "rename the file"),

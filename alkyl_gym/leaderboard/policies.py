@@ -319,9 +319,7 @@ def register_user_policy(entry: str) -> str:
     try:
         policy = factory(env=AlkylationVectorEnv(num_envs=1))
     except Exception as err:
-        raise ValueError(
-            f"{module}:{attr}(env=env) failed: {type(err).__name__}: {err}"
-        ) from None
+        raise ValueError(f"{module}:{attr}(env=env) failed: {type(err).__name__}: {err}") from None
     if not callable(getattr(policy, "predict", None)):
         raise ValueError(
             f"{module}:{attr}(env=env) must return a controller with predict(observation, "
