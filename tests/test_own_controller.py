@@ -124,3 +124,19 @@ def test_a_bad_entry_exits_2_with_one_line(entry, source, message, tmp_path, cle
     assert err.startswith("evaluate.py: error: --policies ")
     assert err.strip().count("\n") == 0, err
     assert not out.exists()
+
+
+def test_an_agents_path_is_recorded_relative_to_the_repository(tmp_path, monkeypatch) -> None:
+    from alkyl_gym.leaderboard.record import recorded_path
+    from alkyl_gym.provenance import git
+
+    shipped = ROOT / "agents" / "trained" / "ppo_mixed"
+    assert recorded_path(str(shipped), ROOT) == "agents/trained/ppo_mixed"
+    if git("rev-parse", "--show-toplevel", cwd=ROOT):  # a checkout, not an unpacked archive
+        # from another folder: relative to the checkout that holds it
+        assert recorded_path(str(shipped), tmp_path) == "agents/trained/ppo_mixed"
+    outside = tmp_path / "runs" / "x"
+    outside.mkdir(parents=True)
+    assert recorded_path(str(outside), tmp_path) == "runs/x"
+    assert recorded_path(str(outside), ROOT) == str(outside)  # in no checkout: as given
+    assert recorded_path(None) is None

@@ -64,3 +64,35 @@ def test_the_patterns_catch_what_they_are_for() -> None:
 
 def test_nothing_points_outside_the_repository() -> None:
     assert _offences(_files()) == []
+
+
+#: An absolute path of the machine that wrote a file (POSIX ``/a/b/...`` or Windows ``C:\...``),
+#: not a URL's path, a unit (``K/s``) or a relative path (``agents/trained/x``).
+ABSOLUTE_PATH = re.compile(r"(?<![\w.~:/\\-])(/(?:[\w.+-]+/)+[\w.+-]*|[A-Za-z]:\\[\w.+-]+)")
+#: The shipped data: what a run wrote, copied into the repository.
+SHIPPED_DATA = ("docs/data", "agents/trained")
+TEXT_SUFFIXES = {".json", ".yml", ".yaml", ".txt", ".csv", ".md", ".log"}
+
+
+def test_the_absolute_path_pattern_tells_machine_paths_from_the_rest() -> None:
+    for text in ('"path": "/work/main/agents/trained/ppo_mixed"', "--out /tmp/cmp/x", r"C:\runs"):
+        assert ABSOLUTE_PATH.search(text), text
+    for text in (
+        '"path": "agents/trained/ppo_mixed"',
+        "https://minari.farama.org/main/api",
+        "1.2 K/s, 3/4",
+        "--out runs/cmp",
+    ):
+        assert not ABSOLUTE_PATH.search(text), text
+
+
+def test_shipped_data_holds_no_absolute_path() -> None:
+    found = []
+    for path in _files():
+        rel = path.relative_to(ROOT).as_posix()
+        if not rel.startswith(SHIPPED_DATA) or path.suffix not in TEXT_SUFFIXES:
+            continue
+        for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if m := ABSOLUTE_PATH.search(line):
+                found.append(f"{rel}:{n}: {m.group(1)}")
+    assert found == [], "paths of the machine that wrote them:\n" + "\n".join(found[:20])

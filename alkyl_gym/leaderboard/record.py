@@ -30,7 +30,7 @@ from alkyl_gym.metrics import (
     summarize,
     summary_columns,
 )
-from alkyl_gym.provenance import git_commit, modified_files, versions
+from alkyl_gym.provenance import git, git_commit, modified_files, versions
 from alkyl_gym.util import ENV_ID
 
 #: Columns of ``leaderboard.csv`` and of the rows of ``leaderboard.json``, in order.
@@ -253,6 +253,26 @@ def aggregate(
 # ------------------------------------------------------------------------------ the record
 
 
+def recorded_path(path: str | None, root: str | Path | None = None) -> str | None:
+    """An agent's path as the record keeps it: relative to the run's folder ``root`` (default
+    the current one) when it lies inside, else to the git checkout that holds it, else as given,
+    so that a shipped record names ``agents/trained/ppo_mixed``, never the machine it ran on."""
+    if path is None:
+        return None
+    where = Path(path).resolve()
+    try:
+        return where.relative_to(Path.cwd() if root is None else Path(root).resolve()).as_posix()
+    except ValueError:
+        pass
+    top = git("rev-parse", "--show-toplevel", cwd=where if where.is_dir() else where.parent)
+    if top:
+        try:
+            return where.relative_to(Path(top).resolve()).as_posix()
+        except ValueError:
+            pass
+    return str(path)
+
+
 def _meta(
     p: Plan,
     results: list[JobResult],
@@ -271,7 +291,7 @@ def _meta(
         spec.name: {
             "kind": spec.kind,
             "privileged": first[spec.name].privileged,
-            "path": spec.path,
+            "path": recorded_path(spec.path, cwd),
             "settings": first[spec.name].describe,
         }
         for spec in p.policies

@@ -50,7 +50,7 @@ hyperparams:
     - 128
     log_std_init: -1.0
 command: python train.py --algo ppo --scenario nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted
-  --design integral --history 4 --seed 0 --timesteps 200000 --n-envs 36 --out /tmp/cmp
+  --design integral --history 4 --seed 0 --timesteps 200000 --n-envs 36 --out runs/cmp
   --name integral_s0 --no-progress --hyperparams eval_freq=20000 eval_episodes=16
   validation_score=ratio checkpoint_freq=0
 versions:

@@ -55,7 +55,7 @@ hyperparams:
   numba_threads: 1
 command: 'python train.py --algo dagger --teacher nmpc_oracle --labels 32400 --scenario
   nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted --seed 2 --n-envs
-  9 --history 8 --design estimator --out /work/runs20 --name dagger_bank_s2 --hyperparams
+  9 --history 8 --design estimator --out runs20 --name dagger_bank_s2 --hyperparams
   ''design_kwargs={scale: 5.0, bank: [{q_d: 0.001}, {r: 0.3}]}'' eval_episodes=16
   eval_every=2'
 versions:

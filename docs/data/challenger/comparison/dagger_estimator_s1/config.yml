@@ -49,7 +49,7 @@ hyperparams:
   numba_threads: 1
 command: 'python train.py --algo dagger --teacher nmpc_oracle --labels 32400 --scenario
   nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted --seed 1 --n-envs
-  9 --history 8 --design estimator --out /work/runs20 --name dagger_estimator_s1 --hyperparams
+  9 --history 8 --design estimator --out runs20 --name dagger_estimator_s1 --hyperparams
   ''design_kwargs={scale: 5.0}'' eval_episodes=16 eval_every=2'
 versions:
   python: 3.11.7

@@ -44,7 +44,7 @@ hyperparams:
   numba_threads: 1
 command: 'python train.py --algo dagger --teacher nmpc_oracle --labels 32400 --scenario
   nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted --seed 0 --n-envs
-  9 --history 8 --design residual --out /work/runs20 --name dagger_residual_s0 --hyperparams
+  9 --history 8 --design residual --out runs20 --name dagger_residual_s0 --hyperparams
   ''design_kwargs={scale: 5.0}'' eval_episodes=16 eval_every=2'
 versions:
   python: 3.11.7

@@ -84,9 +84,9 @@ hyperparams:
     - 128
     - 128
     log_std_init: -2.0
-command: 'python train.py --algo ppo --init /work/runs20/dagger_estimator_s0 --scenario
+command: 'python train.py --algo ppo --init runs20/dagger_estimator_s0 --scenario
   nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted --seed 0 --timesteps
-  600000 --n-envs 36 --out /work/runs20 --name ft_estimator_s0 --no-progress --hyperparams
+  600000 --n-envs 36 --out runs20 --name ft_estimator_s0 --no-progress --hyperparams
   critic_warmup=100000 learning_rate=1e-4 ''policy_kwargs={net_arch: [128, 128], log_std_init:
   -2.0}'' eval_freq=100000 eval_episodes=16 validation_score=worst reward_balance=true
   checkpoint_freq=0'
@@ -104,8 +104,8 @@ versions:
   commit: 3add2426b26c25682f5f80291b7a57a2a2c923ff
   modified: none
 init:
-  path: /work/runs20/dagger_estimator_s0
-  model: /work/runs20/dagger_estimator_s0/best
+  path: runs20/dagger_estimator_s0
+  model: runs20/dagger_estimator_s0/best
   from_name: dagger_estimator_s0
   from_algo: dagger
   from_student: ppo
@@ -115,7 +115,7 @@ init:
   from_seed: 0
   from_command: 'python train.py --algo dagger --teacher nmpc_oracle --labels 32400
     --scenario nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted
-    --seed 0 --n-envs 9 --history 8 --design estimator --out /work/runs20 --name dagger_estimator_s0
+    --seed 0 --n-envs 9 --history 8 --design estimator --out runs20 --name dagger_estimator_s0
     --hyperparams ''design_kwargs={scale: 5.0}'' eval_episodes=16 eval_every=2'
   from_wall_time_s: 173.9
   from_teacher_wall_s: 99.8

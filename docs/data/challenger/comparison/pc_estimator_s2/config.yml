@@ -87,7 +87,7 @@ hyperparams:
     - 128
     log_std_init: -1.0
 command: 'python train.py --algo ppo --scenario nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted
-  --seed 2 --timesteps 600000 --n-envs 36 --history 8 --design estimator --out /work/runs20
+  --seed 2 --timesteps 600000 --n-envs 36 --history 8 --design estimator --out runs20
   --name pc_estimator_s2 --no-progress --hyperparams ''design_kwargs={scale: 5.0}''
   eval_freq=100000 eval_episodes=16 validation_score=worst reward_balance=true checkpoint_freq=0
   privileged_critic=true'
