@@ -75,6 +75,16 @@ def test_readme_table_is_the_shipped_leaderboards() -> None:
     )
 
 
+def test_readme_says_where_a_classical_controller_beats_the_best_agent() -> None:
+    generate = _module("generate")
+    sentence = generate.readme_headline(generate.load_leaderboard()).strip()
+    text = " ".join(README.read_text(encoding="utf-8").split())
+    assert sentence in text, (
+        "the README's sentence under its table differs from the shipped leaderboard's: paste "
+        f"`python docs/_ext/generate.py`'s last line:\n{sentence}"
+    )
+
+
 def test_the_docs_extra_installs_what_conf_py_loads() -> None:
     pyproject = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
     (extra,) = re.findall(r"^docs = \[(.*)\]$", pyproject, re.M)
