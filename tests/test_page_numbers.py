@@ -59,7 +59,9 @@ def record() -> dict[str, Any]:
 
 def _prose(path: Path) -> str:
     """A page's sentences: no code blocks, no HTML comments, no tables."""
-    text = re.sub(r"^(`{3,}|~{3,}).*?^\1\s*$", "", path.read_text(encoding="utf-8"), flags=re.M | re.S)
+    text = re.sub(
+        r"^(`{3,}|~{3,}).*?^\1\s*$", "", path.read_text(encoding="utf-8"), flags=re.M | re.S
+    )
     text = re.sub(r"<!--.*?-->", "", text, flags=re.S)
     return "\n".join(line for line in text.splitlines() if not line.lstrip().startswith("|"))
 
@@ -70,7 +72,9 @@ def ratio_claims(text: str, policies: set[str]) -> list[tuple[str, str, str]]:
     out = []
     for para in re.split(r"\n\s*\n", text):
         for m in RATIO.finditer(para):
-            named = [n for n in re.findall(r"`([\w@]+)(?: †)?`", para[: m.start()]) if n in policies]
+            named = [
+                n for n in re.findall(r"`([\w@]+)(?: †)?`", para[: m.start()]) if n in policies
+            ]
             if named and m[2] in SCENARIO_FAMILIES:
                 out.append((named[-1], m[2], m[1]))
     return out
