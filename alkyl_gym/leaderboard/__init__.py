@@ -39,14 +39,12 @@ from alkyl_gym.leaderboard.policies import (
     CachedEpisodes,
     PolicySpec,
     clear_registry,
-    is_user_entry,
     known_policies,
     load_entry,
     make_policy,
     policy_label,
     register_agent_loader,
     register_policy,
-    register_user_policy,
     resolve_policies,
     roles_of,
     use_providers,
@@ -67,6 +65,7 @@ from alkyl_gym.leaderboard.runner import (
     run_job,
     unstartable_seeds,
 )
+from alkyl_gym.leaderboard.user_policies import is_user_entry, register_user_policy
 from alkyl_gym.util import ENV_ID
 
 __all__ = [
