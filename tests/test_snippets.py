@@ -22,6 +22,10 @@ The marks, HTML comments that neither GitHub nor the site shows:
 - ``<!-- snippet: file NAME -->`` (the line before a block): written to ``NAME`` in the folder
   the page runs in, before its code runs (a scenario file the code loads).
 
+A page whose blocks, run or not, call the checkout's scripts or import its applications
+(``python evaluate.py``, ``import baselines``) says in its first lines that they run from the
+checkout.
+
 What runs: the ``python`` blocks and the tutorials' ``{code-cell}`` cells of a page, in order, as
 one script (one namespace, as a reader's session; a cell tagged ``remove-cell`` is the build's
 scaffolding and is left out), after its ``bash`` blocks. ``text``, ``yaml``, ``json`` and
@@ -224,23 +228,43 @@ CHECKOUT_PAGES = [p for p in PARSED if p.checkout]
 def test_a_page_that_needs_the_checkout_says_so_and_fails_clearly_outside(
     page: Page, library_only, tmp_path
 ) -> None:
-    text = page.path.read_text(encoding="utf-8")
-    body = re.sub(r"\A---\n.*?\n---\n", "", text, flags=re.S)  # front matter
-    body = re.sub(r"<!--.*?-->", "", body, flags=re.S)
-    head = " ".join(body.strip().splitlines()[1 : 1 + FIRST_LINES])
-    first = page.runnable(RUN)[0] if page.runnable(RUN) else None
-    if page.path == ROOT / "README.md" and first is not None:
-        # the front page: said in the section that shows the code
-        before = text.splitlines()[: first.line - 1]
-        start = max(i for i, line in enumerate(before) if line.startswith("#"))
-        head = " ".join(before[start:] + first.body.splitlines())
-    assert "checkout" in head, f"{page.name} needs the checkout but its first lines do not say so"
+    assert _says_checkout(page), f"{page.name} needs the checkout but its first lines do not say so"
     if not page.runnable(RUN):
         return
     done = _run_page(page, tmp_path, library_only)
     last = done.stderr.strip().splitlines()[-1] if done.stderr.strip() else ""
     assert done.returncode != 0, f"{page.name} runs outside the checkout: drop its mark"
     assert OUTSIDE.match(last), f"{page.name} outside the checkout fails with: {last!r}"
+
+
+#: code that runs only from the checkout: its scripts, its applications' modules
+CHECKOUT_CODE = re.compile(
+    r"python (evaluate\.py|train\.py|-m (baselines|agents|benchmarks))"
+    r"|^\s*(from|import) (baselines|agents)\b",
+    re.M,
+)
+
+
+def _says_checkout(page: Page) -> bool:
+    """Whether the page says it runs from the checkout in its first lines (the README: in the
+    section of its first runnable block, its front page being about the project)."""
+    text = page.path.read_text(encoding="utf-8")
+    body = re.sub(r"\A---\n.*?\n---\n", "", text, flags=re.S)  # front matter
+    body = re.sub(r"<!--.*?-->", "", body, flags=re.S)
+    head = " ".join(body.strip().splitlines()[1 : 1 + FIRST_LINES])
+    first = page.runnable(RUN)[0] if page.runnable(RUN) else None
+    if page.path == ROOT / "README.md" and first is not None:
+        before = text.splitlines()[: first.line - 1]
+        start = max(i for i, line in enumerate(before) if line.startswith("#"))
+        head = " ".join(before[start:] + first.body.splitlines())
+    return "checkout" in head
+
+
+@pytest.mark.parametrize(
+    "page", _params([p for p in PARSED if any(CHECKOUT_CODE.search(b.body) for b in p.blocks)])
+)
+def test_a_page_whose_commands_need_the_checkout_says_so_first(page: Page) -> None:
+    assert _says_checkout(page), f"{page.name}: its commands run from the checkout; say so first"
 
 
 @pytest.mark.parametrize("page", _params([p for p in PARSED if p.blocks]))
