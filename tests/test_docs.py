@@ -75,12 +75,12 @@ def test_readme_table_is_the_shipped_leaderboards() -> None:
     )
 
 
-def test_readme_says_where_a_classical_controller_beats_the_best_agent() -> None:
+def test_readme_sentences_under_its_table_are_the_shipped_leaderboards() -> None:
     generate = _module("generate")
     sentence = generate.readme_headline(generate.load_leaderboard()).strip()
     text = " ".join(README.read_text(encoding="utf-8").split())
     assert sentence in text, (
-        "the README's sentence under its table differs from the shipped leaderboard's: paste "
+        "the README's sentences under its table differ from the shipped leaderboard's: paste "
         f"`python docs/_ext/generate.py`'s last line:\n{sentence}"
     )
 

@@ -147,3 +147,18 @@ def test_the_results_summary_names_a_classical_controller_that_beats_the_best_ag
         assert (f"`{family}` ({ratio:.3f} against `{best['policy']}`'s" in headline) is said
     n = len(record["meta"]["scenarios"])
     assert f"each of the {NUMBER_WORDS[n]} families" in headline
+
+
+def test_the_readme_sentence_follows_the_head_to_head() -> None:
+    gen = _generate()
+    lb = gen.load_leaderboard()
+    for h in lb.head_to_head:
+        h["verdict"] = "RL loses"
+    assert "and the NMPC on none." in gen.readme_headline(lb) or "and the NMPC on none;" in (
+        gen.readme_headline(lb)
+    )
+    lb.head_to_head[0]["verdict"] = "RL wins"
+    lb.head_to_head[1]["verdict"] = "tie"
+    said = gen.readme_headline(lb)
+    assert f"the NMPC on one (a tie on `{lb.head_to_head[1]['scenario']}`)" in said
+    assert f"on {NUMBER_WORDS[len(lb.head_to_head) - 2]} of the" in said

@@ -32,9 +32,9 @@ def _names(items: Sequence[str]) -> str:
     return quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " and " + quoted[-1]
 
 
-def _span(values: Sequence[float]) -> str:
-    lo, hi = min(values), max(values)
-    return f"{lo:.3f}" if f"{lo:.3f}" == f"{hi:.3f}" else f"{lo:.3f}–{hi:.3f}"
+def _span(values: Sequence[float], digits: int = 3) -> str:
+    lo, hi = f"{min(values):.{digits}f}", f"{max(values):.{digits}f}"
+    return lo if lo == hi else f"{lo}–{hi}"
 
 
 def _ratios(lb: Any, policy: str) -> dict[str, dict[str, Any]]:
@@ -89,9 +89,34 @@ def classical_ahead(lb: Any) -> dict[str, dict[str, Any]]:
 
 
 def readme_headline(lb: Any) -> str:
-    """The README's sentence under its table: where a classical controller tuned per family does
-    better than the best agent (``tests/test_docs.py`` checks that the README holds it)."""
-    n = len(lb.meta["scenarios"])
+    """The README's sentences under its table: against whom RL wins, where the headroom to the
+    bound is closed, and where a classical controller tuned per family does better than the
+    best agent (``tests/test_docs.py`` checks that the README holds them)."""
+    fams = list(lb.meta["scenarios"])
+    n = len(fams)
+    best = {f: _ratios(lb, str(b))[f] for f in fams if (b := best_agent(lb, f))}
+    wins = [f for f, r in best.items() if r["isec_ratio_ci_high"] < 1]
+    verdicts = {h["scenario"]: h["verdict"] for h in lb.head_to_head}
+    rival_wins = [f for f, v in verdicts.items() if v == "RL wins"]
+    ties = [f for f, v in verdicts.items() if v == "tie"]
+    closed = sorted(
+        (f for f, r in best.items() if r.get("headroom_closed") is not None),
+        key=lambda f: -best[f]["headroom_closed"],
+    )
+    out = [
+        f"So RL beats the paper's controller on {'every family' if len(wins) == n else _of(len(wins), n) + ' families'}"
+        f" and the NMPC on {_count(len(rival_wins)) if rival_wins else 'none'}"
+        + (f" (a tie on {_names(ties)})" if ties else "")
+    ]
+    if len(closed) >= 4:
+        low = closed[-3:]
+        out[0] += (
+            f"; the best agent closes most of the headroom to the bound on `{closed[0]}` "
+            f"({100 * best[closed[0]]['headroom_closed']:.0f} %) and least on {_names(low)} "
+            f"({_span([100 * best[f]['headroom_closed'] for f in low], 0)} %)."
+        )
+    else:
+        out[0] += "."
     items = []
     for p, ahead in classical_ahead(lb).items():
         said = []
@@ -102,13 +127,14 @@ def readme_headline(lb: Any) -> str:
         if ahead["iqm"]:
             said.append("in the pooled IQM normalised score")
         items.append(f"`{p}` " + " and ".join(said))
-    if not items:
-        return "No classical controller tuned per family does better than the best agent.\n"
-    return (
+    out.append(
         "A classical controller tuned per family does better than the best agent: "
         + "; ".join(items)
-        + ".\n"
+        + "."
+        if items
+        else "No classical controller tuned per family does better than the best agent."
     )
+    return " ".join(out) + "\n"
 
 
 def results_summary(lb: Any) -> tuple[str, str]:
