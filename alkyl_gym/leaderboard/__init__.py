@@ -65,6 +65,7 @@ from alkyl_gym.leaderboard.runner import (
     run_job,
     unstartable_seeds,
 )
+from alkyl_gym.leaderboard.user_policies import is_user_entry, register_user_policy
 from alkyl_gym.util import ENV_ID
 
 __all__ = [
@@ -87,6 +88,7 @@ __all__ = [
     "PolicySpec",
     "aggregate",
     "clear_registry",
+    "is_user_entry",
     "known_policies",
     "load_entry",
     "make_policy",
@@ -94,6 +96,7 @@ __all__ = [
     "policy_label",
     "register_agent_loader",
     "register_policy",
+    "register_user_policy",
     "resolve_policies",
     "resolve_scenarios",
     "roles_of",

@@ -26,6 +26,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the site's extensions beside it
 
 from code_pages import checked_limits, env_page, scenario_reference  # noqa: F401
+from results_text import best_agent, readme_headline, results_summary
 from site_markdown import HEADER as _HEADER  # noqa: F401  (the pages' first line)
 from site_markdown import cell as _cell  # noqa: F401
 from site_markdown import table as _table
@@ -101,12 +102,6 @@ def _without_empty_columns(lines: list[str]) -> list[str]:
     return out[:-1]
 
 
-def best_agent(lb: Any, family: str) -> str | None:
-    """The agent with the lowest mean ISEC on ``family`` (the leaderboard's "best agent")."""
-    agents = [r for r in lb.rows if r["scenario"] == family and r["kind"] == "agent"]
-    return min(agents, key=lambda r: r["isec_mean"])["policy"] if agents else None
-
-
 def readme_table(lb: Any) -> str:
     """The README's one summary table: per family the best agent against the observer-PI
     (the "Who wins" verdict) and against ``nmpc@family`` on the NMPC's seeds (the head-to-head),
@@ -168,6 +163,7 @@ def leaderboard_pages(lb: Any) -> dict[str, str]:
     overview = [intro, *(f"## {t}\n\n{sections[t]}" for t in titles.values() if t)]
     pages = {"leaderboard_overview.md": "\n".join(overview)}
     pages["leaderboard_controllers.md"] = sections["Controllers"]
+    pages["leaderboard_headline.md"], pages["leaderboard_summary.md"] = results_summary(lb)
     for name in lb.meta["scenarios"]:
         pages[f"leaderboard_{name}.md"] = sections.get(name, "")
     return pages
@@ -380,6 +376,8 @@ def generate_all() -> None:
 if __name__ == "__main__":  # python docs/_ext/generate.py: the README's table, to paste
     sys.path.insert(0, str(ROOT))
     print(readme_table(load_leaderboard()), end="")
+    print()
+    print(readme_headline(load_leaderboard()), end="")
 
 
 def _builder_inited(app: Any) -> None:
