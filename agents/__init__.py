@@ -12,31 +12,13 @@ Training is ``python train.py --algo sac --scenario load --seed 0`` (see :mod:`a
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import agents.env.features
 import agents.env.physical  # noqa: F401  (registers the ``physical`` design with DESIGNS)
 from agents import moved
 from agents.files.policy import AgentPolicy, load_policy, read_run_config
-from alkyl_gym import yaml_io
+from agents.files.shipped import INDEX_FILE, TRAINED_DIR, shipped_agents
 
 moved.install()  # the flat layout's module paths (agents.training, ...) keep working
-
-#: Where the shipped agents live, and their index (name -> folder relative to it, and notes).
-TRAINED_DIR = Path(__file__).resolve().parent / "trained"
-INDEX_FILE = TRAINED_DIR / "index.yml"
-
-
-def shipped_agents() -> dict[str, Path]:
-    """The trained agents shipped in the repository: name -> run folder (for :func:`load_policy`).
-
-    Empty if none is shipped yet. The index is ``agents/trained/index.yml``.
-    """
-    if not INDEX_FILE.is_file():
-        return {}
-    index = yaml_io.load(INDEX_FILE.read_text()) or {}
-    agents = index.get("agents", {}) or {}
-    return {str(name): TRAINED_DIR / str(entry["path"]) for name, entry in agents.items()}
 
 
 def register_shipped() -> None:
@@ -53,6 +35,7 @@ def register_shipped() -> None:
 
 
 __all__ = [
+    "INDEX_FILE",
     "TRAINED_DIR",
     "AgentPolicy",
     "load_policy",

@@ -11,8 +11,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from agents import registry
-from agents.env.designs import DESIGNS
-from agents.online.hyperparams import (
+from agents.common.hyperparams import (
     HYPERPARAMS_DIR,
     SCRIPT_KEYS,
     SEED_STRIDE,
@@ -20,6 +19,7 @@ from agents.online.hyperparams import (
     check_scenario,
     parse_overrides,
 )
+from agents.env.designs import DESIGNS
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.scenarios import RUN_SEEDS, SCENARIO_FAMILIES
 
@@ -124,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--init",
         default=None,
         metavar="RUN",
-        help="ppo: start from this run's policy (a dagger student or a ppo run; its design and history are used) and fine-tune it; critic_warmup=N holds the actor still for the first N steps (agents/imitation/finetune.py)",
+        help="ppo: start from this run's policy (a dagger student or a ppo run; its design and history are used) and fine-tune it; critic_warmup=N holds the actor still for the first N steps (agents/online/finetune.py)",
     )
     p.add_argument(
         "--resume",

@@ -170,3 +170,11 @@ ALGOS: Mapping[str, Any] = _OnlineClasses()
 
 #: Each online algorithm's MLP policy name (read from the registry).
 MLP_POLICY = {a.name: a.policy for a in ALGORITHMS.values() if a.kind == "online"}
+
+
+def algo_name(model: Any) -> str:
+    """The :data:`ALGOS` key of ``model``'s algorithm (an SB3 model)."""
+    for name, cls in ALGOS.items():
+        if type(model) is cls:
+            return name
+    raise ValueError(f"{type(model).__name__} is not one of {', '.join(ALGOS)}")

@@ -9,7 +9,7 @@ import numpy as np
 from alkyl_gym.util import require
 
 if TYPE_CHECKING:
-    from alkyl_gym.env import EnvConfig
+    from alkyl_gym.config import EnvConfig
 
 
 def _figure(width: float = 6.4, height: float = 4.0):

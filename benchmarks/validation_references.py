@@ -2,7 +2,7 @@
 row compares with.
 
 Agents are selected on train-split validation seeds (900000 on, 16 per family by default, see
-``agents.env.callbacks``), never on test seeds. This scores baselines on those same seeds, per
+``agents.common.callbacks``), never on test seeds. This scores baselines on those same seeds, per
 family, as the validation does (mean ISEC with the termination penalty over the tuned
 observer-PI's on the same seeds), so that a run's ``logs/validation.csv`` can be read against
 the NMPC without looking at a test seed. Not used for selection.
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.env.callbacks import episode_costs, ratio_base_costs, validation_seeds
+from agents.common.callbacks import episode_costs, ratio_base_costs, validation_seeds
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.scenarios import SCENARIO_FAMILIES
 from baselines.registry import make_policy

@@ -225,7 +225,7 @@ def test_shipped_agents_load_and_control():
         policy = load_policy(run)
         config = yaml.safe_load((run / "config.yml").read_text())
         assert config["command"].startswith("python train.py"), name
-        # an SB3 agent's policy.pt, or an offline agent's actor.pt (agents/offline/policy.py)
+        # an SB3 agent's policy.pt, or an offline agent's actor.pt (agents/files/offline_policy.py)
         weights = run / "policy.pt" if (run / "policy.pt").is_file() else run / "actor.pt"
         assert weights.stat().st_size < 2_000_000, name
         # shipped in the format that loads without running code, and nothing pickled beside it
@@ -313,7 +313,7 @@ def test_help_shows_the_defaults(capsys):
 
 
 def test_hyperparameters_read_yaml_1_2_floats():
-    from agents.online.hyperparams import parse_overrides
+    from agents.common.hyperparams import parse_overrides
 
     hp = parse_overrides(["learning_rate=8e-4", "gamma=9.8e-1", "batch_size=64", "lr2=lin_1e-3"])
     assert hp == {"learning_rate": 8e-4, "gamma": 0.98, "batch_size": 64, "lr2": "lin_1e-3"}

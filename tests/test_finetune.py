@@ -1,4 +1,4 @@
-"""PPO fine-tuning of a distilled student (agents/imitation/finetune.py, ``train.py --algo ppo --init``):
+"""PPO fine-tuning of a distilled student (agents/online/finetune.py, ``train.py --algo ppo --init``):
 the warm start is exact, the critic warm-up holds the actor still, the student's input
 statistics stay frozen, and bad requests are refused before any folder is written."""
 
@@ -13,7 +13,7 @@ import torch
 from agents import load_policy
 from agents.cli import main
 from agents.files.policy import read_run_config
-from agents.imitation.finetune import ACTOR_PREFIXES, FrozenRunningMeanStd
+from agents.online.finetune import ACTOR_PREFIXES, FrozenRunningMeanStd
 
 #: Two families, so the mixture paths are exercised; cheap teacher and design.
 SCENARIO = "nominal,load"

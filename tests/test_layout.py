@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("old", sorted(moved.MOVED))
-def test_an_old_module_path_gives_the_module_at_its_new_path(old):
+def test_an_old_module_path_gives_the_names_at_its_new_path(old):
     new = importlib.import_module(moved.MOVED[old])
     moved._warned.discard(old)
     sys.modules.pop(old, None)
@@ -29,11 +29,69 @@ def test_an_old_module_path_gives_the_module_at_its_new_path(old):
         got = importlib.import_module(old)
         sys.modules.pop(old, None)
         importlib.import_module(old)  # a second import: no second warning
-    assert got is new
+    public = [n for n in vars(new) if not n.startswith("_")]
+    assert public and all(getattr(got, n) is getattr(new, n) for n in public)
+    # the module at the new path keeps its own name and spec (importlib.reload finds it)
+    assert new.__name__ == new.__spec__.name == moved.MOVED[old]
     deprecations = [w for w in caught if issubclass(w.category, DeprecationWarning)]
     assert len(deprecations) == (0 if old in moved.COMMANDS else 1), [
         str(w.message) for w in caught
     ]
+
+
+_OLD_IMPORTS = [
+    ("agents.training", "main", "agents.cli", "main"),
+    ("agents.datasets", "main", "agents.offline.datasets_cli", "main"),
+    ("agents.callbacks", "reference_costs", "agents.common.callbacks", "ratio_base_costs"),
+    ("agents.privileged", "SIGNALS", "agents.env.signals", "SIGNALS"),
+    ("agents.imitation.privileged", "PrivilegedSignals", "agents.env.signals", "PrivilegedSignals"),
+    ("agents.offline.policy", "load_offline", "agents.files.offline_policy", "load_offline"),
+]
+
+
+@pytest.mark.parametrize(("old", "name", "module", "attr"), _OLD_IMPORTS, ids=lambda v: str(v))
+def test_a_name_that_moved_on_is_found_through_its_old_path(old, name, module, attr):
+    """``from agents.training import main``: a name that left its module when the module moved
+    (to ``agents.cli``) is found through the old path all the same."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        got = getattr(importlib.import_module(old), name)
+    assert got is getattr(importlib.import_module(module), attr)
+    with warnings.catch_warnings(), pytest.raises(AttributeError, match="has no attribute 'nope'"):
+        warnings.simplefilter("ignore", DeprecationWarning)
+        importlib.import_module(old).nope
+
+
+def test_a_name_set_through_an_old_path_is_set_at_the_new_one(monkeypatch):
+    import agents.online.training as new
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import agents.training as old
+    marker = object()
+    monkeypatch.setattr(old, "check_algo", marker)
+    assert new.check_algo is marker
+    monkeypatch.undo()
+    assert new.check_algo is not marker
+
+
+def test_reloading_a_module_after_an_old_import_reloads_it_under_its_name():
+    """After ``import agents.designs``, ``importlib.reload(agents.env.designs)`` runs the module
+    again and keeps its name (in a fresh interpreter: a reload replaces the module's classes)."""
+    code = (
+        "import importlib, warnings\n"
+        "warnings.simplefilter('ignore', DeprecationWarning)\n"
+        "import agents.designs as old\n"
+        "import agents.env.designs as new\n"
+        "before = new.Design\n"
+        "got = importlib.reload(new)\n"
+        "print(got.__name__, got is new, new.Design is not before, old.Design is new.Design)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["agents.env.designs", "True", "True", "True"]
 
 
 def test_the_documented_commands_still_run():

@@ -11,9 +11,9 @@ import torch
 
 from agents import load_policy
 from agents.env.designs import make_design
+from agents.files.offline_policy import ACTOR_FILE, read_actor
 from agents.offline import datasets as D
 from agents.offline.learn import OfflineError, train_offline
-from agents.offline.policy import ACTOR_FILE, read_actor
 from agents.offline.transitions import episode_features
 from alkyl_gym.env import AlkylationEnv, PlantBatch
 

@@ -1,4 +1,4 @@
-"""The asymmetric actor-critic (agents/imitation/privileged.py): the critic reads the true plant, the actor
+"""The asymmetric actor-critic (agents/files/privileged.py): the critic reads the true plant, the actor
 and every saved policy only the design's features; a trained run deploys on a stripped info."""
 
 from __future__ import annotations
@@ -13,16 +13,11 @@ from stable_baselines3 import PPO
 
 from agents import load_policy
 from agents.cli import main
+from agents.env.signals import INFO_KEYS, SIGNALS, PrivilegedSignals
 from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.policy import read_run_config
+from agents.files.privileged import PrivilegedCriticPolicy, actor_only
 from agents.files.safe_io import ObsNormalizer, read_spec
-from agents.imitation.privileged import (
-    INFO_KEYS,
-    SIGNALS,
-    PrivilegedCriticPolicy,
-    PrivilegedSignals,
-    actor_only,
-)
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.physics.params import DEFAULT_PARAMS
 from tests.test_features import assert_acts_without_privileged_info

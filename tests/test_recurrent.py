@@ -13,7 +13,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from agents import load_policy
 from agents.cli import main
-from agents.env.callbacks import episode_costs, validation_seeds
+from agents.common.callbacks import episode_costs, validation_seeds
 from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.policy import read_run_config
 from alkyl_gym.env import AlkylationVectorEnv

@@ -16,14 +16,14 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents.common.hyperparams import VALIDATION_SEED_START, design_spec
 from agents.env.designs import Design, make_design
 from agents.env.mixture import Mixture, split_scenarios
 from agents.files.logs import append_row
 from agents.files.policy import BEST_DIR, MODEL_FILE, VECNORMALIZE_FILE, AgentPolicy
+from agents.files.privileged import deployable, deployable_model
 from agents.files.safe_io import ObsNormalizer, write_safe
-from agents.imitation.privileged import deployable, deployable_model
-from agents.online.hyperparams import VALIDATION_SEED_START, design_spec
-from agents.registry import ALGOS
+from agents.registry import algo_name
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.scenarios import episode_seeds
 
@@ -181,19 +181,11 @@ class ValidationCallback(BaseCallback):
         return score
 
 
-def algo_name(model: BaseAlgorithm) -> str:
-    """The :data:`~agents.registry.ALGOS` key of ``model``'s algorithm."""
-    for name, cls in ALGOS.items():
-        if type(model) is cls:
-            return name
-    raise ValueError(f"{type(model).__name__} is not one of {', '.join(ALGOS)}")
-
-
 def save_model(model: BaseAlgorithm, folder: Path) -> None:
     """Save ``model`` into ``folder`` twice: SB3's own ``model.zip`` + ``vecnormalize.pkl``
     (pickles, for ``train.py --resume``) and ``policy.pt`` + ``policy.json``, the files that
     load without running code (:mod:`agents.files.safe_io`), which evaluation reads. Of a privileged
-    critic (:mod:`agents.imitation.privileged`) these hold the actor alone, on the design's columns."""
+    critic (:mod:`agents.files.privileged`) these hold the actor alone, on the design's columns."""
     folder.mkdir(parents=True, exist_ok=True)
     model.save(folder / MODEL_FILE)
     vn = model.get_vec_normalize_env()

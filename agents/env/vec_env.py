@@ -13,7 +13,7 @@ first and ``history`` older frames after it, and the action is the coolant. The 
 applied to the plain ``history=0`` observation, runs the trained policy on the env as the
 leaderboard makes it (:class:`~agents.files.policy.AgentPolicy`, the state in ``predict``'s ``state``).
 
-With ``privileged=True`` (training an asymmetric actor-critic, :mod:`agents.imitation.privileged`) every
+With ``privileged=True`` (training an asymmetric actor-critic, :mod:`agents.files.privileged`) every
 row also carries the privileged signals of its reactor after the design's features, from the
 env's ``info``; only the critic reads them.
 """
@@ -30,7 +30,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 
 from agents.env.designs import Design, make_design
 from agents.env.mixture import split_scenarios
-from agents.imitation.privileged import SIGNALS, PrivilegedSignals
+from agents.env.signals import SIGNALS, PrivilegedSignals
 from alkyl_gym.env import AlkylationVectorEnv
 
 
@@ -48,7 +48,7 @@ class AlkylationSB3VecEnv(VecEnv):
             :class:`~agents.env.designs.Design`); None: the plain window of ``history`` frames.
         reward_scales: One ``reward_scale`` per scenario of a mixture (None: ``env_kwargs``'s
             for all), so that each family's rewards can be put on a common scale.
-        privileged: Append :data:`agents.imitation.privileged.SIGNALS` (the true plant, for a
+        privileged: Append :data:`agents.env.signals.SIGNALS` (the true plant, for a
             privileged critic) to each row after the design's features.
         env_kwargs: Further :class:`~alkyl_gym.env.EnvConfig` fields (``reward_scale``, ...);
             ``history`` of the env itself is always 0, the window replaces it.

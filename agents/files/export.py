@@ -3,7 +3,7 @@
 Writes the run's best model (or ``--final``) with its observation statistics into
 ``agents/trained/<name>/`` as ``policy.pt`` + ``policy.json`` (weights and numbers: loading them
 runs no code, :mod:`agents.files.safe_io`), with its config and validation log, and lists it in
-``agents/trained/index.yml``, which :func:`agents.shipped_agents` reads.
+``agents/trained/index.yml``, which :func:`agents.files.shipped.shipped_agents` reads.
 
 ``python -m agents.export --convert FOLDER --trust`` writes the same two files beside an SB3
 ``model.zip`` (a run of an older ``train.py``, an agent from elsewhere that you trust), after
@@ -21,9 +21,9 @@ from typing import Any
 
 import yaml
 
-from agents import INDEX_FILE, TRAINED_DIR
 from agents.files.policy import load_policy, model_files, read_run_config
 from agents.files.runs import export, write_agent
+from agents.files.shipped import INDEX_FILE, TRAINED_DIR
 from alkyl_gym import yaml_io
 
 

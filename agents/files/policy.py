@@ -26,6 +26,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.env.designs import Design, make_design
+from agents.files.privileged import PrivilegedCriticPolicy, deployable_model
 from agents.files.safe_io import (
     SPEC_FILE,
     WEIGHTS_FILE,
@@ -34,7 +35,6 @@ from agents.files.safe_io import (
     has_safe,
     load_safe,
 )
-from agents.imitation.privileged import PrivilegedCriticPolicy, deployable_model
 from agents.registry import ALGOS, lstm_of
 from alkyl_gym import yaml_io
 from alkyl_gym.env import EnvConfig
@@ -43,7 +43,7 @@ CONFIG_FILE = "config.yml"
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 BEST_DIR = "best"
-#: An offline agent's model file (agents/offline/policy.py's ACTOR_FILE).
+#: An offline agent's model file (agents/files/offline_policy.py's ACTOR_FILE).
 OFFLINE_ACTOR_FILE = "actor.pt"
 
 
@@ -246,7 +246,7 @@ def model_files(path: str | Path, best: bool = False) -> tuple[Path, Path]:
     else:
         run, model = path, (path / BEST_DIR / MODEL_FILE if best else path / MODEL_FILE)
     if not model.is_file() and (model.parent / OFFLINE_ACTOR_FILE).is_file():
-        # an offline agent's actor (agents/offline/policy.py), beside its policy.json
+        # an offline agent's actor (agents/files/offline_policy.py), beside its policy.json
         model = model.parent / OFFLINE_ACTOR_FILE
     return run, model
 
@@ -298,7 +298,7 @@ def _load_pickled(model_path: Path, algo: str, norm_obs: bool, run: Path) -> _Lo
         except Exception as exc:
             raise ValueError(f"corrupt normalisation file {str(stats_path)!r}: {exc}") from exc
     if isinstance(model.policy, PrivilegedCriticPolicy):
-        # the deployed policy is the actor alone, on the design's columns (agents/imitation/privileged.py)
+        # the deployed policy is the actor alone, on the design's columns (agents/files/privileged.py)
         frozen = None if normalizer is None else ObsNormalizer.from_vecnormalize(normalizer)
         actor, frozen = deployable_model(model, frozen)
         return _Loaded(algo, actor, frozen)
@@ -331,7 +331,7 @@ def load_policy(path: str | Path, best: bool = False, trust: bool = False) -> Ag
     algo = str(config.get("student", config["algo"]))
     if config.get("offline"):
         # an offline agent (agents/offline/learn.py): a state_dict and JSON, loaded without pickle
-        from agents.offline.policy import load_offline
+        from agents.files.offline_policy import load_offline
 
         name = str(config.get("name", run.name))
         return load_offline(model_path.parent, design_of(config), name)  # type: ignore[return-value]

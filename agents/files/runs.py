@@ -24,6 +24,7 @@ from agents.files.policy import (
     read_run_config,
 )
 from agents.files.safe_io import SavedModel, has_safe, write_safe
+from agents.registry import algo_name
 from alkyl_gym import provenance
 
 REPLAY_BUFFER_FILE = "replay_buffer.pkl"
@@ -170,7 +171,6 @@ def write_agent(model: str | Path, dest: str | Path, trust: bool = False) -> Pat
     SB3's pickles in another folder ``dest`` (an earlier export's) are removed; converted in
     place, a run keeps them (``train.py --resume`` reads them). ``trust``: the model is a pickle
     you trust."""
-    from agents.env.callbacks import algo_name
     from agents.files.policy import load_policy
 
     dest = Path(dest)
@@ -200,7 +200,7 @@ def export(run: str | Path, dest: str | Path, best: bool = True, trust: bool = F
     if config.get("offline"):
         # an offline run keeps its actor as actor.pt + policy.json (agents/offline/learn.py): weights
         # and numbers already, copied as they are
-        from agents.offline.policy import MODEL_FILES
+        from agents.files.offline_policy import MODEL_FILES
 
         src = run / BEST_DIR if best and (run / BEST_DIR / MODEL_FILES[0]).is_file() else run
         dest.mkdir(parents=True, exist_ok=True)

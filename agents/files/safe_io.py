@@ -31,7 +31,7 @@ import numpy as np
 WEIGHTS_FILE = "policy.pt"
 SPEC_FILE = "policy.json"
 #: ``policy.json``'s ``format`` field, for each kind of agent file (the one table of them: the
-#: SB3 agents' here, the offline actors' in :mod:`agents.offline.policy`)
+#: SB3 agents' here, the offline actors' in :mod:`agents.files.offline_policy`)
 FORMATS = {
     "sb3": "alkyl_gym-agent/1",
     "offline_actor": "alkyl_gym offline actor v1: action = tanh(mlp((x - obs_mean) / obs_std))",

@@ -19,7 +19,7 @@ Alkylation-v1:
   ent_coef: 0.0
   use_sde: false
   policy_kwargs: {net_arch: [128, 128], log_std_init: -1.0}
-  # true: an asymmetric actor-critic (agents/imitation/privileged.py): the critic also reads the true
+  # true: an asymmetric actor-critic (agents/files/privileged.py): the critic also reads the true
   # plant (heat generation, temperature, parameters) in training; the actor, and so the
   # deployed policy, only the design's features
   privileged_critic: false

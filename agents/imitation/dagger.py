@@ -10,7 +10,7 @@
    student every later one);
 2. **labels**: at every visited state the teacher, given the env's ``info`` (the true state,
    the interval's plant parameters, the true heat generation), says what it would do; its
-   coolant is turned into the design's action (:func:`agents.offline.transitions.design_action`: for the
+   coolant is turned into the design's action (:func:`agents.env.designs.design_action`: for the
    residual designs ``(u_teacher - u_PI) / scale``, clipped to [-1, 1]);
 3. **regression**: the student's action mean regresses the labels of *all* iterations so far
    (mean squared error, Adam), its inputs normalised by the aggregate's statistics.
@@ -21,7 +21,7 @@ policy (``agents/hyperparams/ppo.yml``'s network), saved as every run's model is
 (``policy.pt`` + ``policy.json``, and SB3's ``model.zip`` with its ``vecnormalize.pkl``), so
 :func:`agents.load_policy` loads it and PPO can fine-tune it. The run's ``config.yml`` records
 ``algo: dagger``, ``student: ppo``, the teacher, the label budget and the labels used, and the
-teacher's share of the wall time. Validation is the online agents' (:mod:`agents.env.callbacks`):
+teacher's share of the wall time. Validation is the online agents' (:mod:`agents.common.callbacks`):
 train-split seeds from 900000 on, after every ``eval_every`` iterations.
 
 The student reads what its design computes from the observation alone; the teacher's ``info``
@@ -42,19 +42,18 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.env.callbacks import ValidationCallback, save_model
-from agents.env.designs import Design, make_design
-from agents.env.mixture import split_scenarios
-from agents.env.vec_env import AlkylationSB3VecEnv
-from agents.files.runs import append_command, new_run_folder, run_config, write_config
-from agents.offline.transitions import design_action
-from agents.online.hyperparams import (
+from agents.common.callbacks import ValidationCallback, save_model
+from agents.common.hyperparams import (
     SEED_STRIDE,
     TrainingError,
     best_key,
     check_run_seed,
     load_hyperparams,
 )
+from agents.env.designs import Design, design_action, make_design
+from agents.env.mixture import split_scenarios
+from agents.env.vec_env import AlkylationSB3VecEnv
+from agents.files.runs import append_command, new_run_folder, run_config, write_config
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.util import jsonable, pin_threads
 

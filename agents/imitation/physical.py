@@ -26,9 +26,9 @@ import torch
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
+from agents.common.hyperparams import SEED_STRIDE, VALIDATION_SEED_START, TrainingError, best_key
 from agents.env.designs import make_design
 from agents.env.physical import DELAY_SCALE, LAG_SCALE, declared_properties
-from agents.online.hyperparams import SEED_STRIDE, VALIDATION_SEED_START, TrainingError, best_key
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.env import EnvConfig
 from alkyl_gym.scenarios import Scenario
@@ -211,7 +211,7 @@ def train_physical(
     declarations) and ``checkpoint/`` (the aggregate and the optimiser after the last
     iteration: ``resume=true`` continues from it, also with a larger label budget).
     """
-    from agents.env.callbacks import ValidationCallback, save_model
+    from agents.common.callbacks import ValidationCallback, save_model
     from agents.files.runs import append_command, new_run_folder, versions, write_config
     from agents.imitation.dagger import dagger_rollout, fit_student, student_model
 

@@ -40,7 +40,6 @@ import contextlib
 import json
 import os
 import shutil
-import sys
 import time
 import warnings
 from collections.abc import Iterator, Sequence
@@ -469,9 +468,3 @@ def _description(kind: str, family: str, seeds: Sequence[int], wall: float) -> s
 
 def folder_size(path: Path) -> int:
     return sum(f.stat().st_size for f in Path(path).rglob("*") if f.is_file())
-
-
-if __name__ == "__main__":  # python -m agents.offline.datasets: the command line of datasets_cli
-    from agents.offline.datasets_cli import main
-
-    sys.exit(main())

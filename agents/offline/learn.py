@@ -13,7 +13,7 @@ folder as the online agents do::
         logs/progress.csv           training losses   logs/validation.csv  validation scores
 
 Loading runs no code: ``torch.load(actor.pt, weights_only=True)`` and JSON
-(:mod:`agents.offline.policy`, which :func:`agents.load_policy` calls for these runs).
+(:mod:`agents.files.offline_policy`, which :func:`agents.load_policy` calls for these runs).
 
 The algorithms (:data:`OFFLINE_ALGOS`):
 
@@ -28,7 +28,7 @@ The algorithms (:data:`OFFLINE_ALGOS`):
 
 The design (:mod:`agents.env.designs`) sets what the actor sees and does, as for the online
 agents. A logged episode is run through the design to give the actor's inputs, and each
-logged action is inverted into the design's action (:func:`design_action`): for ``residual``
+logged action is inverted into the design's action (:func:`~agents.env.designs.design_action`): for ``residual``
 the residual on the observer-PI, ``(u_logged - u_PI) / scale``, with the design's PI fed its
 own share of the coolant, so that the deployed design replays the logged coolant exactly.
 On ``historian`` data that residual is zero at every step (the logger is that PI): an offline
@@ -47,19 +47,17 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.env.designs import make_design
+from agents.env.designs import design_action, make_design  # noqa: F401  (design_action: also by this name)
 from agents.files.logs import append_row
-from agents.offline.policy import (
+from agents.files.offline_policy import (
     Actor,
     OfflinePolicy,
     mlp,
     save_actor,
 )
-from agents.offline.transitions import (  # noqa: F401  (design_action: also by this name)
+from agents.offline.transitions import (
     OfflineError,
     Transitions,
-    design_action,
-    episode_features,
     expand_datasets,
     load_transitions,
 )
@@ -257,14 +255,14 @@ class Validator:
     """The actor on validation seeds of each family's train split, against the observer-PI."""
 
     def __init__(self, families: Sequence[str], episodes: int) -> None:
-        from agents.env.callbacks import ratio_base_costs, validation_seeds
+        from agents.common.callbacks import ratio_base_costs, validation_seeds
 
         self.families = list(families)
         self.seeds = validation_seeds(episodes)
         self.base_costs = [float(np.mean(c)) for c in ratio_base_costs(self.families, self.seeds)]
 
     def __call__(self, policy: OfflinePolicy) -> dict[str, Any]:
-        from agents.env.callbacks import episode_costs
+        from agents.common.callbacks import episode_costs
 
         costs = [episode_costs(policy, f, self.seeds)["mean_isec"] for f in self.families]
         ratios = [c / r for c, r in zip(costs, self.base_costs)]

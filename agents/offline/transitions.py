@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.env.designs import Design, IncrementalDesign, ResidualDesign
+from agents.env.designs import Design, design_action
 
 
 class OfflineError(ValueError):
@@ -36,22 +36,6 @@ class Transitions:
 
     def __len__(self) -> int:
         return int(self.obs.shape[0])
-
-
-def design_action(design: Design, state: np.ndarray, env_action: np.ndarray) -> np.ndarray:
-    """The design's action (N, 1) that reproduces ``env_action`` (N, 1), unclipped.
-
-    Called after :meth:`Design.observe` of the same step (the design's state then holds the
-    observer-PI's request, or the last applied coolant).
-    """
-    config = design.config
-    u = config.action_to_coolant(env_action)
-    memory = state[:, design.window_size :]
-    if isinstance(design, ResidualDesign):
-        return ((u - memory[:, design.pi._width]) / design.scale)[:, None]
-    if isinstance(design, IncrementalDesign):
-        return ((u - memory[:, 0]) / design.du_max)[:, None]
-    return np.asarray(env_action, dtype=np.float64).reshape(-1, 1)
 
 
 def episode_features(

@@ -1,3 +1,4 @@
-"""Online RL with Stable-Baselines3 and sb3-contrib: the hyperparameter tables
-(:mod:`~agents.online.hyperparams`, ``agents/hyperparams/<algo>.yml``) and the training loop
-(:mod:`~agents.online.training`: :func:`~agents.online.training.train` and ``resume``)."""
+"""Online RL with Stable-Baselines3 and sb3-contrib: the training loop
+(:mod:`~agents.online.training`: :func:`~agents.online.training.train` and ``resume``) and PPO
+fine-tuning of a student (:mod:`~agents.online.finetune`); the hyperparameter tables are
+shared with the other learners (:mod:`~agents.common.hyperparams`)."""

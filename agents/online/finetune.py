@@ -34,9 +34,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecNormalize
 
+from agents.common.hyperparams import TrainingError
 from agents.files.policy import read_run_config
 from agents.files.safe_io import has_safe, load_safe
-from agents.online.hyperparams import TrainingError
 
 #: The actor's parameters in SB3's ``ActorCriticPolicy`` (separate pi and vf networks).
 ACTOR_PREFIXES = ("mlp_extractor.policy_net.", "action_net.", "log_std")

@@ -33,22 +33,8 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from agents import registry
-from agents.env.callbacks import ValidationCallback, save_model
-from agents.env.designs import Design
-from agents.env.mixture import Mixture, split_scenarios
-from agents.env.vec_env import AlkylationSB3VecEnv
-from agents.files.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
-from agents.files.runs import (
-    REPLAY_BUFFER_FILE,
-    append_command,
-    export,
-    new_run_folder,
-    run_config,
-    versions,
-    write_config,
-)
-from agents.imitation.privileged import SIGNALS, PrivilegedCriticPolicy
-from agents.online.hyperparams import (
+from agents.common.callbacks import ValidationCallback, save_model
+from agents.common.hyperparams import (
     SEED_STRIDE,
     TrainingError,
     algo_kwargs,
@@ -60,6 +46,21 @@ from agents.online.hyperparams import (
     check_scenario,
     design_spec,
     load_hyperparams,
+)
+from agents.env.designs import Design
+from agents.env.mixture import Mixture, split_scenarios
+from agents.env.signals import SIGNALS
+from agents.env.vec_env import AlkylationSB3VecEnv
+from agents.files.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
+from agents.files.privileged import PrivilegedCriticPolicy
+from agents.files.runs import (
+    REPLAY_BUFFER_FILE,
+    append_command,
+    export,
+    new_run_folder,
+    run_config,
+    versions,
+    write_config,
 )
 from agents.online.request import LEGACY_ARGS, RUN_OPTIONS, TrainRequest
 from agents.registry import ALGOS
@@ -95,7 +96,7 @@ def reward_scales(scenario: Mixture, hp: dict[str, Any]) -> list[float] | None:
     """
     if not hp.get("reward_balance"):
         return None
-    from agents.env.callbacks import ratio_base_costs
+    from agents.common.callbacks import ratio_base_costs
     from alkyl_gym.env import EnvConfig
     from alkyl_gym.scenarios import episode_seeds
 
@@ -140,7 +141,7 @@ def train(
     """Train the run that ``request`` describes (train split) and write its folder; returns it.
 
     ``request.init`` names a run whose policy the model starts from (PPO: a DAgger student or a
-    PPO run, :mod:`agents.imitation.finetune`); its design and history are the run's.
+    PPO run, :mod:`agents.online.finetune`); its design and history are the run's.
 
     ``callbacks`` are further SB3 callbacks, run after the validation callback (which is
     ``callbacks[0]`` of the list SB3 sees: its ``last_score`` and ``n_validations`` say how
@@ -181,7 +182,7 @@ def train(
     env, model = _setup(algo, int(seed), scenario, hp)
     loaded = None
     if init is not None:
-        from agents.imitation.finetune import warm_start
+        from agents.online.finetune import warm_start
 
         try:
             loaded = warm_start(model, env, init)
@@ -250,7 +251,7 @@ def _init_overrides(algo: str, init: str | Path | None, overrides: dict[str, Any
             "--init starts from a student's actor-critic; `privileged_critic` (a critic with "
             "more inputs) cannot be combined with it"
         )
-    from agents.imitation.finetune import init_settings
+    from agents.online.finetune import init_settings
 
     settings = init_settings(init)
     for key in ("design", "history", "design_kwargs"):
@@ -389,7 +390,7 @@ def _learn(
     validation.verbose = verbose
     callbacks: list[BaseCallback] = [validation]
     if int(hp.get("critic_warmup", 0)) > 0:
-        from agents.imitation.finetune import CriticWarmup
+        from agents.online.finetune import CriticWarmup
 
         callbacks.append(CriticWarmup(int(hp["critic_warmup"])))
     if int(hp["checkpoint_freq"]) > 0:

@@ -3,7 +3,5 @@ their search space (:mod:`~agents.sweep.space`) and results table
 (:mod:`~agents.sweep.report`), and the comparison of finished runs
 (:mod:`~agents.sweep.compare`, ``python -m agents.compare``)."""
 
-from agents.moved import forward_names
-
-# the names of the former module agents.sweep (now agents.sweep.tune), with a warning
-__getattr__ = forward_names("agents.sweep", "agents.sweep.tune")
+# the names of the former module agents.sweep (now agents.sweep.tune) are given by
+# agents/moved.py, with a warning

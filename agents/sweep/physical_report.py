@@ -52,7 +52,8 @@ _LOADED: dict[str, Any] = {}
 def _make(name: str, env: AlkylationVectorEnv) -> Any:
     """A policy by name (a baseline, built for ``env``; a shipped agent) or run folder (loaded
     once; rollout configures it for each env)."""
-    from agents import load_policy, shipped_agents
+    from agents.files.policy import load_policy
+    from agents.files.shipped import shipped_agents
     from baselines.registry import POLICIES, make_policy
 
     if name in POLICIES:
@@ -104,8 +105,8 @@ def imitation_gap(run: str, teacher: str, plants: list[Any]) -> dict[str, Any]:
     range, as in DAgger's first iteration), and at every state the student's action is
     compared with the label. Per plant: the RMS of (student − label) [K] and of (student −
     the teacher's unclipped request) [K], the share of clipped labels, and the declarations."""
-    from agents import load_policy
-    from agents.offline.learn import design_action
+    from agents.env.designs import design_action
+    from agents.files.policy import load_policy
     from baselines.registry import POLICIES, make_policy
 
     student = load_policy(run)
@@ -158,7 +159,7 @@ def imitation_gap(run: str, teacher: str, plants: list[Any]) -> dict[str, Any]:
 def timing(run: str, family: str = "delayed", steps: int = 360) -> dict[str, float]:
     """Per-step ``predict`` time [ms] of RUN's student and of the ``nmpc`` in this process, on
     one env of ``family`` (the env's own step not counted), each driving its own episode."""
-    from agents import load_policy
+    from agents.files.policy import load_policy
     from alkyl_gym.util import pin_threads
     from baselines.registry import make_policy
 

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.online.hyperparams import (
+from agents.common.hyperparams import (
     HYPERPARAMS_DIR,
     TrainingError,
     check_algo,

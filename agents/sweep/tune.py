@@ -49,13 +49,13 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.cli import build_parser
-from agents.env.callbacks import save_model
-from agents.files.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
-from agents.files.runs import REPLAY_BUFFER_FILE, write_config
-from agents.online.hyperparams import (
+from agents.common.callbacks import save_model
+from agents.common.hyperparams import (
     best_key,
     parse_overrides,
 )
+from agents.files.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
+from agents.files.runs import REPLAY_BUFFER_FILE, write_config
 from agents.online.request import TrainRequest
 from agents.online.training import resume, train
 from agents.sweep.report import (
