@@ -20,6 +20,7 @@ from agents.common.hyperparams import (
     parse_overrides,
 )
 from agents.env.designs import DESIGNS
+from agents.env.mixture import Mixture
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.scenarios import RUN_SEEDS, SCENARIO_FAMILIES
 
@@ -221,7 +222,11 @@ def _main_dagger(args: Any, command: str) -> int:
         # iteration, the teacher and the design built for each plant's env
         train_physical(args.scenario, args.seed, args.out, args.name, hp, args.verbose, command)
         return 0
-    train_dagger(args.scenario, args.seed, args.out, args.name, hp, args.verbose, command)
+    try:
+        mixture = Mixture.parse(args.scenario)
+    except ValueError as exc:
+        raise TrainingError(f"cannot build the run: {exc}") from exc
+    train_dagger(mixture, args.seed, args.out, args.name, hp, args.verbose, command)
     return 0
 
 
@@ -244,11 +249,16 @@ def _main_offline(args: Any, command: str) -> int:
             f"--dataset is for the offline algorithms ({', '.join(OFFLINE_ALGOS)}), not {args.algo!r}"
         )
     try:
+        # the families whose datasets a kind (`historian`) names: `all`, or the mixture's parts
+        families = None if args.scenario == "all" else list(Mixture.parse(args.scenario))
+    except ValueError as exc:
+        raise TrainingError(str(exc)) from exc
+    try:
         train_offline(
             args.algo,
             args.dataset or [],
             args.dataset_root,
-            args.scenario,
+            families,
             args.seed,
             args.out,
             args.name,

@@ -13,6 +13,7 @@ import alkyl_gym
 from agents import load_policy, shipped_agents
 from agents.cli import main
 from agents.env.designs import Design
+from agents.env.mixture import Mixture
 from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.policy import AgentPolicy
 from agents.registry import ALGOS
@@ -72,7 +73,7 @@ def test_adapter_matches_dummy_vec_env_semantics():
 
 
 def test_adapter_window_and_mixture():
-    env = AlkylationSB3VecEnv(4, "nominal,startup", history=2, episode_length=30.0)
+    env = AlkylationSB3VecEnv(4, Mixture.parse("nominal,startup"), history=2, episode_length=30.0)
     assert env.observation_space.shape == (9,)
     assert env.get_attr("scenario")[0].name == "nominal"
     assert env.get_attr("scenario")[3].name == "startup"
@@ -322,14 +323,16 @@ def test_hyperparameters_read_yaml_1_2_floats():
 def test_reward_balance_puts_each_family_on_the_observer_pi_scale():
     from agents.online.training import load_hyperparams, reward_scales
 
-    assert reward_scales("nominal,startup", load_hyperparams("ppo")) is None
-    scales = reward_scales("nominal,startup", load_hyperparams("ppo", {"reward_balance": True}))
+    assert reward_scales(Mixture.parse("nominal,startup"), load_hyperparams("ppo")) is None
+    scales = reward_scales(
+        Mixture.parse("nominal,startup"), load_hyperparams("ppo", {"reward_balance": True})
+    )
     assert len(scales) == 2 and np.mean(scales) == pytest.approx(10.0)  # the config's scale
     assert scales[1] > 3 * scales[0]  # a startup costs the observer-PI several nominal episodes
-    env = AlkylationSB3VecEnv(2, "nominal,startup", reward_scales=scales)
+    env = AlkylationSB3VecEnv(2, Mixture.parse("nominal,startup"), reward_scales=scales)
     assert [p.config.reward_scale for p in env.parts] == pytest.approx(scales)
     with pytest.raises(ValueError, match="one scale per scenario"):
-        AlkylationSB3VecEnv(2, "nominal,startup", reward_scales=[1.0])
+        AlkylationSB3VecEnv(2, Mixture.parse("nominal,startup"), reward_scales=[1.0])
 
 
 @pytest.mark.parametrize(

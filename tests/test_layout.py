@@ -135,6 +135,27 @@ def test_the_mixture_is_parsed_once_and_keeps_its_text():
         Mixture.parse(" , ")
 
 
+def test_the_library_takes_a_mixture_and_splits_no_text():
+    """Below the command line a mixture is a Mixture: one scenario is a mixture of one, and a
+    text with commas is refused with what to call instead of being split again."""
+    from agents.common.callbacks import ValidationCallback
+    from agents.env.mixture import as_mixture
+    from agents.env.vec_env import AlkylationSB3VecEnv
+
+    m = Mixture.parse("nominal,load")
+    assert as_mixture(m) is m and as_mixture("load") == Mixture(("load",))
+    for call in (
+        lambda: AlkylationSB3VecEnv(2, "nominal,load"),
+        lambda: ValidationCallback(ROOT, "nominal,load", {"eval_freq": 0, "eval_episodes": 1}),
+        lambda: as_mixture(["nominal", "load"]),
+    ):
+        with pytest.raises(TypeError, match=r"Mixture.parse\("):
+            call()
+    env = AlkylationSB3VecEnv(2, m)
+    assert [str(s) for s in env.scenarios] == ["nominal", "load"]
+    env.close()
+
+
 def test_the_former_positional_train_call_warns_and_means_the_same_request(monkeypatch):
     from agents.online import training
 

@@ -122,12 +122,12 @@ def test_no_env_steps_in_training(
     calls = _count_steps(monkeypatch)
     hp = {"n_updates": 30, "batch_size": 64, "hidden": [32, 32], "eval_freq": 0}
     run = train_offline(
-        algo, ["historian", "step-tests"], root, FAMILY, out=tmp_path, hyperparams=hp
+        algo, ["historian", "step-tests"], root, [FAMILY], out=tmp_path, hyperparams=hp
     )
     assert calls[0] == 0
     # the counter counts: validation does step the env
     hp["eval_freq"], hp["eval_episodes"] = 30, 1
-    train_offline(algo, ["historian"], root, FAMILY, out=tmp_path, hyperparams=hp)
+    train_offline(algo, ["historian"], root, [FAMILY], out=tmp_path, hyperparams=hp)
     assert calls[0] > 0
     assert (run / "best" / ACTOR_FILE).is_file()
 
@@ -201,7 +201,7 @@ def test_refuses_pickled_actor_and_bad_args(root: Path, tmp_path: Path) -> None:
         "bc",
         ["historian"],
         root,
-        FAMILY,
+        [FAMILY],
         out=tmp_path,
         hyperparams={"n_updates": 5, "hidden": [8], "eval_freq": 0},
     )
@@ -218,6 +218,8 @@ def test_refuses_pickled_actor_and_bad_args(root: Path, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="bad normalisation"):
         read_actor(run)
     with pytest.raises(OfflineError, match="did you mean 'n_updates'"):
-        train_offline("bc", ["historian"], root, FAMILY, out=tmp_path, hyperparams={"n_update": 5})
+        train_offline(
+            "bc", ["historian"], root, [FAMILY], out=tmp_path, hyperparams={"n_update": 5}
+        )
     with pytest.raises(OfflineError, match="needs --dataset"):
-        train_offline("bc", [], root, FAMILY, out=tmp_path)
+        train_offline("bc", [], root, [FAMILY], out=tmp_path)

@@ -13,6 +13,7 @@ from stable_baselines3 import PPO
 
 from agents import load_policy
 from agents.cli import main
+from agents.env.mixture import Mixture
 from agents.env.signals import INFO_KEYS, SIGNALS, PrivilegedSignals
 from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.policy import read_run_config
@@ -28,7 +29,9 @@ HIDDEN = ("state", "params", "heat_generation", "temperature", "coolant", *INFO_
 
 
 def _model(design: str = "residual", n_envs: int = 3) -> tuple[PPO, AlkylationSB3VecEnv]:
-    env = AlkylationSB3VecEnv(n_envs, "nominal,uncertain,cascade", design=design, privileged=True)
+    env = AlkylationSB3VecEnv(
+        n_envs, Mixture.parse("nominal,uncertain,cascade"), design=design, privileged=True
+    )
     n_actor = env.design.obs_size
     kwargs = {"n_actor": n_actor, "net_arch": [32, 32], "log_std_init": -1.0}
     model = PPO(

@@ -18,7 +18,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.common.hyperparams import VALIDATION_SEED_START, design_spec
 from agents.env.designs import Design, make_design
-from agents.env.mixture import Mixture, split_scenarios
+from agents.env.mixture import Mixture, as_mixture
 from agents.files.logs import append_row
 from agents.files.policy import BEST_DIR, MODEL_FILE, VECNORMALIZE_FILE, AgentPolicy
 from agents.files.privileged import deployable, deployable_model
@@ -87,7 +87,7 @@ class ValidationCallback(BaseCallback):
     def __init__(
         self,
         run: Path,
-        scenario: Mixture | str,
+        scenario: Mixture,
         hp: dict[str, Any],
         best: float = np.inf,
         design: Design | None = None,
@@ -96,7 +96,7 @@ class ValidationCallback(BaseCallback):
         super().__init__()
         self.at_start = at_start
         self.run = run
-        self.scenario = scenario
+        self.scenario = as_mixture(scenario)
         self.design = design if design is not None else make_design(design_spec(hp))
         self.eval_freq = int(hp["eval_freq"])
         self.seeds = validation_seeds(int(hp["eval_episodes"]))
@@ -130,7 +130,7 @@ class ValidationCallback(BaseCallback):
         t0 = time.perf_counter()
         wall = t0 - self._t0  # training wall time so far, validations included
         policy = policy_of(self.model, self.design)
-        scenarios = split_scenarios(self.scenario)
+        scenarios = list(self.scenario)
         if self._base_costs is None:
             self._base_costs = ratio_base_costs(scenarios, self.seeds)
         # a mixture is scored by the mean over its scenarios, each on the same held-out seeds

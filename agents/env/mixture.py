@@ -3,7 +3,8 @@
 ``train.py --scenario nominal,load`` is parsed once, at the command line's boundary
 (:func:`agents.cli.main`), into a :class:`Mixture`; the run passes that value down (to the
 vectorised env, the validation, the reward balance, DAgger) and writes its text into
-``config.yml``, so no module splits the string again.
+``config.yml``, so no module splits the string again: the library takes a :class:`Mixture` or
+one scenario (:func:`as_mixture`) and refuses a text with commas.
 """
 
 from __future__ import annotations
@@ -54,6 +55,24 @@ class Mixture:
     def label(self) -> str:
         """The run folder's part for it (``nominal-load``; a file by its stem)."""
         return "-".join(Path(str(p)).stem for p in self.parts)
+
+
+def as_mixture(scenario: Any, what: str = "scenario") -> Mixture:
+    """``scenario`` as it is, if a :class:`Mixture`; a single part (a family name, a file, a
+    :class:`~alkyl_gym.scenarios.Scenario`) as a mixture of one. A text with commas is the
+    command line's to parse (:meth:`Mixture.parse`), never split here.
+
+    Raises:
+        TypeError: a text with a comma, or a list (parse it where it enters).
+    """
+    if isinstance(scenario, Mixture):
+        return scenario
+    if isinstance(scenario, (list, tuple)) or (isinstance(scenario, str) and "," in scenario):
+        raise TypeError(
+            f"`{what}` must be a Mixture or one scenario; parse a mixture's text where it "
+            f"enters (Mixture.parse({scenario!r})), got {scenario!r}"
+        )
+    return Mixture((scenario,))
 
 
 def split_scenarios(scenario: Any) -> list[Any]:

@@ -29,7 +29,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from agents.env.designs import Design, make_design
-from agents.env.mixture import split_scenarios
+from agents.env.mixture import Mixture, as_mixture
 from agents.env.signals import SIGNALS, PrivilegedSignals
 from alkyl_gym.env import AlkylationVectorEnv
 
@@ -40,8 +40,9 @@ class AlkylationSB3VecEnv(VecEnv):
     Args:
         num_envs: Number of reactors stepped together.
         scenario: Scenario name, object or file (see :func:`~alkyl_gym.scenarios.resolve_scenario`),
-            or a mixture: a list or a comma-separated string (``"nominal,load"``); the sub-envs
-            are then shared out in blocks, one block per scenario, in order.
+            or a mixture (a :class:`~agents.env.mixture.Mixture`, parsed where its text entered:
+            ``Mixture.parse("nominal,load")``); the sub-envs are then shared out in blocks, one
+            block per scenario, in order.
         split: ``"train"`` or ``"test"``.
         history: Older frames in the observation window (0: the env's own observation).
         design: The agent's design (:func:`agents.env.designs.make_design`'s name or record, or a
@@ -60,7 +61,7 @@ class AlkylationSB3VecEnv(VecEnv):
     def __init__(
         self,
         num_envs: int,
-        scenario: Any = None,
+        scenario: Mixture | Any = None,
         split: str = "train",
         history: int = 0,
         design: Design | str | dict[str, Any] | None = None,
@@ -71,7 +72,7 @@ class AlkylationSB3VecEnv(VecEnv):
         env_kwargs = dict(env_kwargs)
         if env_kwargs.pop("history", 0):
             raise ValueError("pass the window length as `history` of the adapter, not of the env")
-        scenarios = split_scenarios(scenario)
+        scenarios = list(as_mixture(scenario))
         if num_envs < len(scenarios):
             raise ValueError(
                 f"need at least one sub-env per scenario: {num_envs} sub-envs for {len(scenarios)} "

@@ -30,15 +30,18 @@ never reaches it.
 
 from __future__ import annotations
 
+import json
 import math
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, Protocol, cast
 
 import numpy as np
 import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.logger import configure
+from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -51,7 +54,7 @@ from agents.common.hyperparams import (
     load_hyperparams,
 )
 from agents.env.designs import Design, design_action, make_design
-from agents.env.mixture import split_scenarios
+from agents.env.mixture import Mixture, as_mixture
 from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.runs import append_command, new_run_folder, run_config, write_config
 from alkyl_gym.env import AlkylationVectorEnv
@@ -125,12 +128,13 @@ class TaughtPart:
             tstate[:, col] = self.env.config.action_to_coolant(action).ravel()
 
 
-def student_model(scenario: str, design: Design, seed: int, n_envs: int) -> PPO:
+def student_model(scenario: Mixture, design: Design, seed: int, n_envs: int) -> PPO:
     """A PPO model with ppo.yml's network on the design's spaces: the student's policy, in the
     form that ``train.py --algo ppo`` would fine-tune (a VecNormalize holds its statistics)."""
     hp = load_hyperparams("ppo", {})
+    mixture = as_mixture(scenario)
     venv = VecNormalize(
-        AlkylationSB3VecEnv(max(n_envs, len(split_scenarios(scenario))), scenario, design=design),
+        AlkylationSB3VecEnv(max(n_envs, len(mixture)), mixture, design=design),
         norm_obs=True,
         norm_reward=False,
         epsilon=EPSILON,
@@ -222,8 +226,261 @@ def fit_student(
     return float(loss.detach())
 
 
+def set_statistics(vn: VecNormalize, X: np.ndarray) -> None:
+    """The aggregate's statistics into the student's input normalisation (VecNormalize's
+    numbers, so that the saved model and a PPO fine-tuning read the same)."""
+    rms = cast(RunningMeanStd, vn.obs_rms)
+    rms.mean = X.mean(axis=0).astype(np.float64)
+    rms.var = X.var(axis=0).astype(np.float64)
+    rms.count = float(len(X))
+
+
+class PlantSource(Protocol):
+    """Where the DAgger loop's plants come from, iteration by iteration."""
+
+    def parts(self, it: int) -> tuple[list[TaughtPart], list[list[int]]]:
+        """Iteration ``it``'s sub-envs (each with its design and teacher) and episode seeds."""
+        ...
+
+    def done(self, parts: list[TaughtPart]) -> None:
+        """Called after the iteration's rollouts on ``parts``."""
+        ...
+
+    def rngs(self, it: int) -> tuple[np.random.Generator, np.random.Generator]:
+        """Iteration ``it``'s generators: the rollouts' (the teacher's share) and the fit's."""
+        ...
+
+    def close(self) -> None:
+        """Called once, after the last iteration."""
+        ...
+
+
+class FamilyPlants:
+    """The mixture's families: the same sub-envs every iteration (``n_envs`` shared out over
+    the families), iteration ``it``'s episodes seeded from ``seed * SEED_STRIDE + it * n_envs``
+    (an unseeded reset would draw its episodes from the OS's entropy, and the run would not
+    repeat); one generator, from the run seed, for the whole run."""
+
+    def __init__(
+        self, scenarios: Sequence[Any], n_envs: int, design: Design, teacher: str, seed: int
+    ) -> None:
+        self.sizes = [len(a) for a in np.array_split(np.arange(n_envs), len(scenarios))]
+        self._parts = [
+            TaughtPart(sc, k, make_design(design.describe()), teacher)
+            for sc, k in zip(scenarios, self.sizes)
+        ]
+        self.n_envs, self.seed = n_envs, seed
+        self.rng = np.random.default_rng(seed)
+
+    def parts(self, it: int) -> tuple[list[TaughtPart], list[list[int]]]:
+        start = self.seed * SEED_STRIDE + it * self.n_envs
+        seeds = [
+            [start + sum(self.sizes[:k]) + j for j in range(n)] for k, n in enumerate(self.sizes)
+        ]
+        return self._parts, seeds
+
+    def done(self, parts: list[TaughtPart]) -> None:
+        """The sub-envs serve the next iteration too."""
+
+    def rngs(self, it: int) -> tuple[np.random.Generator, np.random.Generator]:
+        return self.rng, self.rng
+
+    def close(self) -> None:
+        for part in self._parts:
+            part.env.close()
+
+
+#: The loop's counters, as a checkpoint's ``state.json`` holds them.
+COUNTS = ("it", "used", "steps", "clipped", "teacher_s", "wall_s")
+
+
+@dataclass
+class Loop:
+    """One DAgger run's moving parts: the student and its optimiser, the validation, the
+    aggregate so far and the counters."""
+
+    model: PPO
+    vn: VecNormalize
+    optimizer: torch.optim.Optimizer
+    validation: ValidationCallback
+    logger: Logger
+    counts: dict[str, Any] = field(default_factory=lambda: dict.fromkeys(COUNTS, 0))
+    X: np.ndarray | None = None
+    Y: np.ndarray | None = None
+
+
+def _start(
+    run: Path, model: PPO, design: Design, validation_on: Mixture, hp: dict[str, Any], verbose: int
+) -> Loop:
+    """The logger, the validation (after iterations, not every ``eval_freq`` steps) and the
+    optimiser of a run whose student is ``model``."""
+    vn = model.get_vec_normalize_env()
+    assert vn is not None
+    logger = configure(str(run / "logs"), ["csv"])
+    model.set_logger(logger)
+    validation = ValidationCallback(run, validation_on, {**hp, "eval_freq": 0}, design=design)
+    validation.verbose = verbose
+    validation.init_callback(model)
+    optimizer = torch.optim.Adam(model.policy.parameters(), lr=float(hp["learning_rate"]))
+    return Loop(model, vn, optimizer, validation, logger)
+
+
+def _iterate(loop: Loop, source: PlantSource, it: int, hp: dict[str, Any]) -> tuple[float, float]:
+    """Iteration ``it``: the rollouts with the teacher's share ``beta_it``, their labels added to
+    the aggregate, the student fitted to all of it; returns (beta, the last loss)."""
+    beta = float(hp["beta"]) * float(hp["beta_decay"]) ** it if it else float(hp["beta"])
+    parts, seeds = source.parts(it)
+    rollout_rng, fit_rng = source.rngs(it)
+    X, Y, st = dagger_rollout(parts, loop.model, loop.vn, beta, rollout_rng, seeds)
+    source.done(parts)
+    c = loop.counts
+    c["used"] += int(st["labels"])
+    c["steps"] += int(st["kept"])
+    c["clipped"] += int(st["clipped"])
+    c["teacher_s"] += float(st["teacher_s"])
+    loop.X = X if loop.X is None else np.concatenate([loop.X, X])
+    loop.Y = Y if loop.Y is None else np.concatenate([loop.Y, Y])
+    set_statistics(loop.vn, loop.X)
+    Xn = np.asarray(loop.vn.normalize_obs(loop.X), dtype=np.float32)
+    loss = fit_student(loop.model, loop.optimizer, Xn, loop.Y, hp, fit_rng)
+    loop.model.num_timesteps = int(c["steps"])
+    return beta, loss
+
+
+def _log(loop: Loop, it: int, beta: float, loss: float, wall: float) -> None:
+    """Iteration ``it``'s row of ``logs/progress.csv``."""
+    c, steps = loop.counts, int(loop.counts["steps"])
+    assert loop.X is not None
+    for key, value in (
+        ("dagger/iteration", it),
+        ("dagger/beta", beta),
+        ("dagger/loss", loss),
+        ("dagger/labels", c["used"]),
+        ("dagger/aggregate", len(loop.X)),
+        ("dagger/label_clipped", c["clipped"] / max(steps, 1)),
+        ("dagger/teacher_s", c["teacher_s"]),
+        ("time/wall_s", wall),
+        ("time/total_timesteps", steps),
+    ):
+        loop.logger.record(key, value)
+    loop.logger.dump(steps)
+
+
+def save_checkpoint(loop: Loop, ckpt: Path) -> None:
+    """The aggregate, the student and the optimiser after the last iteration, and the counters:
+    what :func:`load_checkpoint` continues from."""
+    assert loop.X is not None and loop.Y is not None
+    ckpt.mkdir(exist_ok=True)
+    np.savez(ckpt / "aggregate.npz", X=loop.X, Y=loop.Y)
+    torch.save(loop.model.policy.state_dict(), ckpt / "policy.pt")
+    torch.save(loop.optimizer.state_dict(), ckpt / "optimizer.pt")
+    state = {"counts": loop.counts, "best": loop.validation.best}
+    (ckpt / "state.json").write_text(json.dumps(state))
+
+
+def load_checkpoint(loop: Loop, ckpt: Path) -> None:
+    """The state :func:`save_checkpoint` wrote, into ``loop``."""
+    state = json.loads((ckpt / "state.json").read_text())
+    loop.counts.update(state["counts"])
+    loop.validation.best = float(state["best"])
+    data = np.load(ckpt / "aggregate.npz")
+    loop.X, loop.Y = data["X"], data["Y"]
+    set_statistics(loop.vn, loop.X)  # the next rollout's student reads them
+    loop.model.policy.load_state_dict(torch.load(ckpt / "policy.pt", weights_only=True))
+    loop.optimizer.load_state_dict(torch.load(ckpt / "optimizer.pt", weights_only=True))
+
+
+def _finish(
+    run: Path, config: dict[str, Any], loop: Loop, hp: dict[str, Any], iterations: int, wall: float
+) -> None:
+    """The final model (and as the best one if no validation ran) and the run's totals."""
+    save_model(loop.model, run)
+    if loop.validation.best == np.inf:
+        save_model(loop.model, run / "best")
+    c, steps = loop.counts, int(loop.counts["steps"])
+    config.update(
+        {
+            "labels_used": int(c["used"]),
+            "num_timesteps": steps,
+            "iterations": iterations,
+            "label_clipped_fraction": round(c["clipped"] / max(steps, 1), 4),
+            "teacher_wall_s": round(float(c["teacher_s"]), 1),
+            "wall_time_s": round(wall, 1),
+            best_key(hp): float(loop.validation.best),
+        }
+    )
+    write_config(run, config)
+
+
+def run_dagger(
+    source: PlantSource,
+    run: Path,
+    config: dict[str, Any],
+    model: PPO,
+    design: Design,
+    hp: dict[str, Any],
+    iterations: int,
+    validation_on: Mixture,
+    verbose: int = 1,
+    checkpoint: Path | None = None,
+    resume: bool = False,
+) -> Path:
+    """The DAgger loop: ``iterations`` times, rollouts on the ``source``'s plants, labels, the
+    student fitted to the aggregate, validation on ``validation_on`` every ``eval_every``
+    iterations (and after the last); the run's files written into ``run``. With
+    ``checkpoint``, the state after each iteration is kept there (``resume``: continued)."""
+    loop = _start(run, model, design, validation_on, hp, verbose)
+    if resume and checkpoint is not None:
+        load_checkpoint(loop, checkpoint)
+        if verbose:
+            print(f"resuming {run} at iteration {loop.counts['it']}")
+    t0 = time.perf_counter() - float(loop.counts["wall_s"])
+    every = int(hp["eval_every"])
+    for it in range(int(loop.counts["it"]), iterations):
+        beta, loss = _iterate(loop, source, it, hp)
+        wall = time.perf_counter() - t0
+        _log(loop, it, beta, loss, wall)
+        if verbose:
+            used = loop.counts["used"]
+            print(
+                f"dagger {it + 1}/{iterations}: {used} labels, beta {beta:.2f}, "
+                f"loss {loss:.4g}, {wall:.0f} s",
+                flush=True,
+            )
+        loop.validation.num_timesteps = int(loop.counts["steps"])
+        if every and ((it + 1) % every == 0 or it == iterations - 1):
+            loop.validation.evaluate()
+        loop.counts["it"] = it + 1
+        loop.counts["wall_s"] = time.perf_counter() - t0
+        if checkpoint is not None:
+            save_checkpoint(loop, checkpoint)
+    loop.logger.close()
+    source.close()
+    wall = time.perf_counter() - t0
+    _finish(run, config, loop, hp, iterations, wall)
+    if verbose:
+        c, v = loop.counts, loop.validation
+        print(
+            f"{run}: {c['used']} labels, {c['steps']} steps in {wall:.0f} s (teacher "
+            f"{c['teacher_s']:.0f} s); best validation {v.score_by} {v.best:.4g}"
+        )
+    return run
+
+
+def count_iterations(hp: dict[str, Any], n_steps: int, what: str = "envs") -> int:
+    """How many iterations spend the label budget; a TrainingError if they pass the run's
+    training seeds."""
+    n_envs = int(hp["n_envs"])
+    iterations = math.ceil(int(hp["labels"]) / (n_envs * n_steps))
+    if iterations * n_envs > SEED_STRIDE:
+        raise TrainingError(
+            f"{iterations} iterations x {n_envs} {what} pass the {SEED_STRIDE} training seeds of a run"
+        )
+    return iterations
+
+
 def train_dagger(
-    scenario: str = "nominal",
+    scenario: Mixture,
     seed: int = 0,
     out: str | Path = "runs",
     name: str | None = None,
@@ -231,15 +488,16 @@ def train_dagger(
     verbose: int = 1,
     command: str | None = None,
 ) -> Path:
-    """Run DAgger on ``scenario``'s train split and write a run folder; returns its path."""
+    """Run DAgger on the mixture ``scenario``'s train split and write a run folder; returns its
+    path."""
+    scenario = as_mixture(scenario)
     hp = {**DEFAULTS, **dict(hyperparams or {})}
     check_settings(hp)
     check_run_seed(seed)
-    scenarios = split_scenarios(scenario)
     n_envs = int(hp["n_envs"])
-    if n_envs < len(scenarios):
+    if n_envs < len(scenario):
         raise TrainingError(
-            f"need at least one sub-env per family: n_envs={n_envs} for {len(scenarios)}"
+            f"need at least one sub-env per family: n_envs={n_envs} for {len(scenario)}"
         )
     pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))
     torch.manual_seed(seed)
@@ -247,23 +505,13 @@ def train_dagger(
         design = make_design(
             {"name": hp["design"], **dict(hp["design_kwargs"] or {})}, history=int(hp["history"])
         )
-        sizes = [len(a) for a in np.array_split(np.arange(n_envs), len(scenarios))]
-        parts = [
-            TaughtPart(sc, k, make_design(design.describe()), str(hp["teacher"]))
-            for sc, k in zip(scenarios, sizes)
-        ]
+        source = FamilyPlants(list(scenario), n_envs, design, str(hp["teacher"]), seed)
     except (TypeError, ValueError) as exc:
         raise TrainingError(f"cannot build the run: {exc}") from exc
-    iterations = math.ceil(int(hp["labels"]) / (n_envs * parts[0].env.config.n_steps))
-    if iterations * n_envs > SEED_STRIDE:
-        raise TrainingError(
-            f"{iterations} iterations x {n_envs} envs pass the {SEED_STRIDE} training seeds of a run"
-        )
+    iterations = count_iterations(hp, source.parts(0)[0][0].env.config.n_steps)
     model = student_model(scenario, design, seed, n_envs)
-    vn = model.get_vec_normalize_env()
-    assert vn is not None
-    label = "-".join(Path(str(sc)).stem for sc in scenarios)
-    run = new_run_folder(Path(out), name or f"dagger_{label}_s{seed}")
+    run = new_run_folder(Path(out), name or f"dagger_{scenario.label}_s{seed}")
+    first, last = seed * SEED_STRIDE, seed * SEED_STRIDE + iterations * n_envs - 1
     config = run_config(
         run,
         "dagger",
@@ -271,7 +519,7 @@ def train_dagger(
         seed,
         int(hp["eval_episodes"]),
         command,
-        training_seeds=f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + iterations * n_envs - 1} (iteration i: {n_envs} episodes from {seed * SEED_STRIDE} + {n_envs} i)",
+        training_seeds=f"{first}..{last} (iteration i: {n_envs} episodes from {first} + {n_envs} i)",
         student="ppo",
         history=int(hp["history"]),
         design=jsonable(design.describe()),
@@ -283,90 +531,14 @@ def train_dagger(
     )
     write_config(run, config)
     append_command(run, command)
-    logger = configure(str(run / "logs"), ["csv"])
-    model.set_logger(logger)
-    # validation runs after iterations (below), not every `eval_freq` steps
-    validation = ValidationCallback(run, scenario, {**hp, "eval_freq": 0}, design=design)
-    validation.verbose = verbose
-    validation.init_callback(model)
-    rng = np.random.default_rng(seed)
-    optimizer = torch.optim.Adam(model.policy.parameters(), lr=float(hp["learning_rate"]))
-    X_all: list[np.ndarray] = []
-    Y_all: list[np.ndarray] = []
-    used = steps = clipped = 0
-    teacher_s = 0.0
-    t0 = time.perf_counter()
-
-    def episode_seeds(it: int) -> list[list[int]]:
-        """Iteration ``it``'s episode seeds, one per sub-env (an unseeded reset would draw
-        its episodes from the OS's entropy, and the run would not repeat)."""
-        start = seed * SEED_STRIDE + it * n_envs
-        return [[start + sum(sizes[:k]) + j for j in range(n)] for k, n in enumerate(sizes)]
-
-    for it in range(iterations):
-        beta = float(hp["beta"]) * float(hp["beta_decay"]) ** it if it else float(hp["beta"])
-        X, Y, st = dagger_rollout(parts, model, vn, beta, rng, episode_seeds(it))
-        X_all.append(X)
-        Y_all.append(Y)
-        used += int(st["labels"])
-        steps += int(st["kept"])
-        clipped += int(st["clipped"])
-        teacher_s += float(st["teacher_s"])
-        Xa, Ya = np.concatenate(X_all), np.concatenate(Y_all)
-        # the aggregate's statistics normalise the student's input (VecNormalize's numbers, so
-        # that the saved model and a PPO fine-tuning read the same)
-        rms = cast(RunningMeanStd, vn.obs_rms)
-        rms.mean = Xa.mean(axis=0).astype(np.float64)
-        rms.var = Xa.var(axis=0).astype(np.float64)
-        rms.count = float(len(Xa))
-        Xn = np.asarray(vn.normalize_obs(Xa), dtype=np.float32)
-        loss = fit_student(model, optimizer, Xn, Ya, hp, rng)
-        model.num_timesteps = steps
-        for key, value in (
-            ("dagger/iteration", it),
-            ("dagger/beta", beta),
-            ("dagger/loss", loss),
-            ("dagger/labels", used),
-            ("dagger/aggregate", len(Xa)),
-            ("dagger/label_clipped", clipped / max(steps, 1)),
-            ("dagger/teacher_s", teacher_s),
-            ("time/wall_s", time.perf_counter() - t0),
-            ("time/total_timesteps", steps),
-        ):
-            logger.record(key, value)
-        logger.dump(steps)
-        if verbose:
-            print(f"dagger {it + 1}/{iterations}: {used} labels, beta {beta:.2f}, loss {loss:.4g}")
-        validation.num_timesteps = steps
-        if int(hp["eval_every"]) and (
-            (it + 1) % int(hp["eval_every"]) == 0 or it == iterations - 1
-        ):
-            validation.evaluate()
-    logger.close()
-    wall = time.perf_counter() - t0
-    save_model(model, run)
-    if validation.best == np.inf:
-        save_model(model, run / "best")
-    config.update(
-        {
-            "labels_used": used,
-            "num_timesteps": steps,
-            "iterations": iterations,
-            "label_clipped_fraction": round(clipped / max(steps, 1), 4),
-            "teacher_wall_s": round(teacher_s, 1),
-            "wall_time_s": round(wall, 1),
-            best_key(hp): float(validation.best),
-        }
-    )
-    write_config(run, config)
-    for part in parts:
-        part.env.close()
-    if verbose:
-        print(
-            f"{run}: {used} labels, {steps} steps in {wall:.0f} s (teacher {teacher_s:.0f} s); "
-            f"best validation {validation.score_by} {validation.best:.4g}"
-        )
-    return run
+    return run_dagger(source, run, config, model, design, hp, iterations, scenario, verbose)
 
 
-__all__ = ["DEFAULTS", "check_settings", "train_dagger"]
+__all__ = [
+    "DEFAULTS",
+    "FamilyPlants",
+    "PlantSource",
+    "check_settings",
+    "run_dagger",
+    "train_dagger",
+]

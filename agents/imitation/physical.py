@@ -8,27 +8,33 @@ the feature vector is listed there).
 level (each training plant's datasheet: declared delay, lag, rate limit and noise ranges) that
 :func:`draw_plant` draws into one :class:`~alkyl_gym.scenarios.Scenario`, over a ``scenario``
 level in the scenario schema (disturbances, setpoint moves, kinetics) that the env draws per
-episode. :func:`train_physical` runs DAgger (:mod:`agents.imitation.dagger`'s pieces) over fresh plants
-every iteration, the teacher built for each plant's env (``nmpc``: it reads what the student
-reads; ``nmpc_oracle``: it reads the truth).
+episode. :func:`train_physical` runs the one DAgger loop (:func:`agents.imitation.dagger.run_dagger`)
+over fresh plants every iteration (:class:`PhysicalPlants`, its source of plants), the teacher
+built for each plant's env (``nmpc``: it reads what the student reads; ``nmpc_oracle``: it
+reads the truth).
 """
 
 from __future__ import annotations
 
 import json
-import math
-import time
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import torch
-from stable_baselines3.common.logger import configure
-from stable_baselines3.common.running_mean_std import RunningMeanStd
 
-from agents.common.hyperparams import SEED_STRIDE, VALIDATION_SEED_START, TrainingError, best_key
+from agents.common.hyperparams import SEED_STRIDE, VALIDATION_SEED_START, TrainingError
 from agents.env.designs import make_design
+from agents.env.mixture import Mixture
 from agents.env.physical import DELAY_SCALE, LAG_SCALE, declared_properties
+from agents.files.runs import append_command, new_run_folder, versions, write_config
+from agents.imitation.dagger import (
+    TaughtPart,
+    check_settings,
+    count_iterations,
+    run_dagger,
+    student_model,
+)
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.env import EnvConfig
 from alkyl_gym.scenarios import Scenario
@@ -156,7 +162,6 @@ def _plants(
 ) -> tuple[list[Any], list[list[int]], list[dict[str, Any]]]:
     """Iteration ``it``'s parts: ``n`` plants, one env each, with the design and the teacher
     built for each; the episode seeds; the plants' declarations (for the log)."""
-    from agents.imitation.dagger import TaughtPart
     from alkyl_gym.physics.model import SteadyStateError
 
     parts, seeds, record = [], [], []
@@ -186,43 +191,50 @@ def _plants(
     return parts, seeds, record
 
 
-def _set_statistics(vn: Any, X: np.ndarray) -> None:
-    """The aggregate's statistics into the student's input normalisation (VecNormalize's
-    numbers, as :func:`agents.imitation.dagger.train_dagger` sets them)."""
-    rms = cast(RunningMeanStd, vn.obs_rms)
-    rms.mean = X.mean(axis=0).astype(np.float64)
-    rms.var = X.var(axis=0).astype(np.float64)
-    rms.count = float(len(X))
+class PhysicalPlants:
+    """Fresh plants from the distribution every iteration, one env each (:func:`_plants`), their
+    declarations appended to ``log``; the envs closed after the iteration's rollouts; the
+    rollouts' and the fit's generators from ``(seed, iteration)``."""
+
+    def __init__(
+        self,
+        dist: dict[str, Any],
+        seed: int,
+        hp: dict[str, Any],
+        design: Any,
+        log: Path,
+    ) -> None:
+        self.dist, self.seed, self.design, self.log = dist, seed, design, log
+        self.n_envs, self.teacher = int(hp["n_envs"]), str(hp["teacher"])
+        self.oracle_max_delay = int(hp["oracle_max_delay"])
+
+    def parts(self, it: int) -> tuple[list[TaughtPart], list[list[int]]]:
+        parts, seeds, record = _plants(
+            self.dist, self.seed, it, self.n_envs, self.design, self.teacher, self.oracle_max_delay
+        )
+        with self.log.open("a") as fh:
+            for row in record:
+                fh.write(json.dumps({"iteration": it, **jsonable(row)}) + "\n")
+        return parts, seeds
+
+    def done(self, parts: list[TaughtPart]) -> None:
+        for part in parts:
+            part.env.close()
+
+    def rngs(self, it: int) -> tuple[np.random.Generator, np.random.Generator]:
+        return np.random.default_rng([self.seed, 2, it]), np.random.default_rng([self.seed, 1, it])
+
+    def close(self) -> None:
+        """Each iteration's envs are closed already."""
 
 
-def train_physical(
-    distribution: str | Path = DISTRIBUTION_FILE,
-    seed: int = 0,
-    out: str | Path = "runs",
-    name: str | None = None,
-    hyperparams: dict[str, Any] | None = None,
-    verbose: int = 1,
-    command: str | None = None,
-) -> Path:
-    """DAgger over fresh plants from ``distribution`` each iteration; returns the run folder.
-
-    The run folder is :func:`agents.imitation.dagger.train_dagger`'s (``config.yml``, ``logs/``,
-    ``policy.pt`` + ``policy.json``, ``best/``) plus ``logs/plants.jsonl`` (every plant's
-    declarations) and ``checkpoint/`` (the aggregate and the optimiser after the last
-    iteration: ``resume=true`` continues from it, also with a larger label budget).
-    """
-    from agents.common.callbacks import ValidationCallback, save_model
-    from agents.files.runs import append_command, new_run_folder, versions, write_config
-    from agents.imitation.dagger import dagger_rollout, fit_student, student_model
-
-    hp = {**DEFAULTS, **dict(hyperparams or {})}
+def check_physical_settings(hp: dict[str, Any], seed: Any) -> None:
+    """A TrainingError for a setting out of range, before anything is built or written."""
     unknown = sorted(set(hp) - set(DEFAULTS))
     if unknown:
         raise TrainingError(
             f"the physical DAgger does not take {unknown}; its settings: {', '.join(DEFAULTS)}"
         )
-    from agents.imitation.dagger import check_settings
-
     check_settings(
         {k: v for k, v in hp.items() if k not in ("validation", "resume", "oracle_max_delay")}
     )
@@ -233,31 +245,20 @@ def train_physical(
         raise TrainingError(
             f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, got {seed!r}"
         )
-    dist = load_distribution(distribution)
-    n_envs = int(hp["n_envs"])
-    pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))
-    torch.manual_seed(seed)
-    design = make_design(
-        {"name": hp["design"], **dict(hp["design_kwargs"] or {})}, history=int(hp["history"])
-    )
-    n_steps = EnvConfig().n_steps
-    iterations = math.ceil(int(hp["labels"]) / (n_envs * n_steps))
-    if iterations * n_envs > SEED_STRIDE:
-        raise TrainingError(
-            f"{iterations} iterations x {n_envs} plants pass the {SEED_STRIDE} "
-            "training seeds of a run"
-        )
-    model = student_model("nominal", design, seed, n_envs)
-    vn = model.get_vec_normalize_env()
-    assert vn is not None
-    label = name or f"dagger_physical_{hp['teacher']}_s{seed}"
-    run = Path(out) / label
-    ckpt = run / CHECKPOINT
-    resume = bool(hp["resume"]) and (ckpt / "state.json").is_file()
-    if not resume:
-        run = new_run_folder(Path(out), label)
-        ckpt = run / CHECKPOINT
-    config: dict[str, Any] = {
+
+
+def _physical_config(
+    run: Path,
+    distribution: str | Path,
+    seed: int,
+    hp: dict[str, Any],
+    design: Any,
+    iterations: int,
+    command: str | None,
+) -> dict[str, Any]:
+    """The run's ``config.yml`` before training (the totals are added at the end)."""
+    n_envs, first = int(hp["n_envs"]), seed * SEED_STRIDE
+    return {
         "name": run.name,
         "algo": "dagger",
         "student": "ppo",
@@ -265,7 +266,7 @@ def train_physical(
         "scenario": str(distribution),
         "split": "train",
         "seed": int(seed),
-        "training_seeds": f"{seed * SEED_STRIDE}..{seed * SEED_STRIDE + iterations * n_envs - 1} (iteration i: {n_envs} plants, episode seeds from {seed * SEED_STRIDE} + {n_envs} i; plant k of iteration i drawn from default_rng([seed, i, k, attempt]))",
+        "training_seeds": f"{first}..{first + iterations * n_envs - 1} (iteration i: {n_envs} plants, episode seeds from {first} + {n_envs} i; plant k of iteration i drawn from default_rng([seed, i, k, attempt]))",
         "validation_seeds": f"train split {VALIDATION_SEED_START}..{VALIDATION_SEED_START + int(hp['eval_episodes']) - 1} of {hp['validation']}",
         "history": int(hp["history"]),
         "design": jsonable(design.describe()),
@@ -277,119 +278,69 @@ def train_physical(
         "command": command or "",
         "versions": versions(),
     }
-    write_config(run, config)
-    append_command(run, command)
+
+
+def _run_folder(out: Path, label: str, resume: bool) -> tuple[Path, bool]:
+    """The run folder (a new one, or ``out/label`` to resume if its checkpoint is there) and
+    whether the run resumes. Resumed, SB3's CSV logger starts ``progress.csv`` afresh: the rows
+    so far move to ``progress_<k>.csv``."""
+    run = out / label
+    if not (resume and (run / CHECKPOINT / "state.json").is_file()):
+        return new_run_folder(out, label), False
     progress = run / "logs" / "progress.csv"
-    if resume and progress.is_file():
-        # SB3's CSV logger starts its file afresh: the rows so far move to progress_<k>.csv
+    if progress.is_file():
         k = 1 + len(list(progress.parent.glob("progress_*.csv")))
         progress.replace(progress.parent / f"progress_{k}.csv")
-    logger = configure(str(run / "logs"), ["csv"])
-    model.set_logger(logger)
-    validation = ValidationCallback(
-        run, str(hp["validation"]), {**hp, "eval_freq": 0}, design=design
+    return run, True
+
+
+def train_physical(
+    distribution: str | Path = DISTRIBUTION_FILE,
+    seed: int = 0,
+    out: str | Path = "runs",
+    name: str | None = None,
+    hyperparams: dict[str, Any] | None = None,
+    verbose: int = 1,
+    command: str | None = None,
+) -> Path:
+    """DAgger (:func:`agents.imitation.dagger.run_dagger`) over fresh plants from
+    ``distribution`` each iteration; returns the run folder.
+
+    The run folder is :func:`agents.imitation.dagger.train_dagger`'s (``config.yml``, ``logs/``,
+    ``policy.pt`` + ``policy.json``, ``best/``) plus ``logs/plants.jsonl`` (every plant's
+    declarations) and ``checkpoint/`` (the aggregate and the optimiser after the last
+    iteration: ``resume=true`` continues from it, also with a larger label budget).
+    """
+    hp = {**DEFAULTS, **dict(hyperparams or {})}
+    check_physical_settings(hp, seed)
+    dist = load_distribution(distribution)
+    pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))
+    torch.manual_seed(seed)
+    design = make_design(
+        {"name": hp["design"], **dict(hp["design_kwargs"] or {})}, history=int(hp["history"])
     )
-    validation.verbose = verbose
-    validation.init_callback(model)
-    optimizer = torch.optim.Adam(model.policy.parameters(), lr=float(hp["learning_rate"]))
-    X_all: list[np.ndarray] = []
-    Y_all: list[np.ndarray] = []
-    counts = {"it": 0, "used": 0, "steps": 0, "clipped": 0, "teacher_s": 0.0, "wall_s": 0.0}
-    if resume:
-        state = json.loads((ckpt / "state.json").read_text())
-        counts.update(state["counts"])
-        validation.best = float(state["best"])
-        data = np.load(ckpt / "aggregate.npz")
-        X_all, Y_all = [data["X"]], [data["Y"]]
-        _set_statistics(vn, data["X"])  # the next rollout's student reads them
-        model.policy.load_state_dict(torch.load(ckpt / "policy.pt", weights_only=True))
-        optimizer.load_state_dict(torch.load(ckpt / "optimizer.pt", weights_only=True))
-        if verbose:
-            print(f"resuming {run} at iteration {counts['it']}")
-    t0 = time.perf_counter() - float(counts["wall_s"])
-    plants_log = run / "logs" / "plants.jsonl"
-    for it in range(int(counts["it"]), iterations):
-        beta = float(hp["beta"]) * float(hp["beta_decay"]) ** it if it else float(hp["beta"])
-        parts, seeds, record = _plants(
-            dist, seed, it, n_envs, design, str(hp["teacher"]), int(hp["oracle_max_delay"])
-        )
-        with plants_log.open("a") as fh:
-            for row in record:
-                fh.write(json.dumps({"iteration": it, **jsonable(row)}) + "\n")
-        X, Y, st = dagger_rollout(
-            parts, model, vn, beta, np.random.default_rng([seed, 2, it]), seeds
-        )
-        for part in parts:
-            part.env.close()
-        X_all.append(X)
-        Y_all.append(Y)
-        counts["used"] += int(st["labels"])
-        counts["steps"] += int(st["kept"])
-        counts["clipped"] += int(st["clipped"])
-        counts["teacher_s"] += float(st["teacher_s"])
-        Xa, Ya = np.concatenate(X_all), np.concatenate(Y_all)
-        X_all, Y_all = [Xa], [Ya]
-        _set_statistics(vn, Xa)
-        Xn = np.asarray(vn.normalize_obs(Xa), dtype=np.float32)
-        loss = fit_student(model, optimizer, Xn, Ya, hp, np.random.default_rng([seed, 1, it]))
-        steps = int(counts["steps"])
-        model.num_timesteps = steps
-        wall = time.perf_counter() - t0
-        for key, value in (
-            ("dagger/iteration", it),
-            ("dagger/beta", beta),
-            ("dagger/loss", loss),
-            ("dagger/labels", counts["used"]),
-            ("dagger/aggregate", len(Xa)),
-            ("dagger/label_clipped", counts["clipped"] / max(steps, 1)),
-            ("dagger/teacher_s", counts["teacher_s"]),
-            ("time/wall_s", wall),
-            ("time/total_timesteps", steps),
-        ):
-            logger.record(key, value)
-        logger.dump(steps)
-        if verbose:
-            print(
-                f"dagger {it + 1}/{iterations}: {counts['used']} labels, beta {beta:.2f}, "
-                f"loss {loss:.4g}, {wall:.0f} s",
-                flush=True,
-            )
-        validation.num_timesteps = steps
-        if int(hp["eval_every"]) and (
-            (it + 1) % int(hp["eval_every"]) == 0 or it == iterations - 1
-        ):
-            validation.evaluate()
-        counts["it"] = it + 1
-        counts["wall_s"] = time.perf_counter() - t0
-        ckpt.mkdir(exist_ok=True)
-        np.savez(ckpt / "aggregate.npz", X=Xa, Y=Ya)
-        torch.save(model.policy.state_dict(), ckpt / "policy.pt")
-        torch.save(optimizer.state_dict(), ckpt / "optimizer.pt")
-        (ckpt / "state.json").write_text(json.dumps({"counts": counts, "best": validation.best}))
-    logger.close()
-    wall = time.perf_counter() - t0
-    save_model(model, run)
-    if validation.best == np.inf:
-        save_model(model, run / "best")
-    steps = int(counts["steps"])
-    config.update(
-        {
-            "labels_used": int(counts["used"]),
-            "num_timesteps": steps,
-            "iterations": iterations,
-            "label_clipped_fraction": round(counts["clipped"] / max(steps, 1), 4),
-            "teacher_wall_s": round(float(counts["teacher_s"]), 1),
-            "wall_time_s": round(wall, 1),
-            best_key(hp): float(validation.best),
-        }
-    )
+    iterations = count_iterations(hp, EnvConfig().n_steps, "plants")
+    model = student_model(Mixture.parse("nominal"), design, seed, int(hp["n_envs"]))
+    label = name or f"dagger_physical_{hp['teacher']}_s{seed}"
+    run, resume = _run_folder(Path(out), label, bool(hp["resume"]))
+    config = _physical_config(run, distribution, seed, hp, design, iterations, command)
     write_config(run, config)
-    if verbose:
-        print(
-            f"{run}: {counts['used']} labels in {wall:.0f} s (teacher "
-            f"{counts['teacher_s']:.0f} s); best validation {validation.best:.4g}"
-        )
-    return run
+    append_command(run, command)
+    source = PhysicalPlants(dist, seed, hp, design, run / "logs" / "plants.jsonl")
+    validation_on = Mixture.parse(str(hp["validation"]))
+    return run_dagger(
+        source,
+        run,
+        config,
+        model,
+        design,
+        hp,
+        iterations,
+        validation_on,
+        verbose,
+        checkpoint=run / CHECKPOINT,
+        resume=resume,
+    )
 
 
 __all__ = [

@@ -278,7 +278,7 @@ def train_offline(
     algo: str,
     datasets: Sequence[str],
     root: str | Path = "datasets",
-    families: str = "all",
+    families: Sequence[str] | None = None,
     seed: int = 0,
     out: str | Path = "runs",
     name: str | None = None,
@@ -290,7 +290,8 @@ def train_offline(
 ) -> Path:
     """Train ``algo`` (:data:`OFFLINE_ALGOS`) on the named datasets; returns the run folder.
 
-    No env is stepped during the gradient updates; validation (every ``eval_freq`` updates,
+    A dataset named by its kind (``historian``) is taken for each of ``families`` (None:
+    every family). No env is stepped during the gradient updates; validation (every ``eval_freq`` updates,
     on ``eval_episodes`` train-split validation seeds of every family in the data) does step
     one, as the online agents' does.
 

@@ -180,13 +180,21 @@ def _episodes(ds: Any, ident: str) -> list[Any]:
 # --- training --------------------------------------------------------------------------------
 
 
-def expand_datasets(datasets: Sequence[str], families: str = "all") -> list[str]:
-    """Dataset ids: an id as given, a kind (``historian``) for each of ``families`` (a
-    comma-separated list or ``all``)."""
+def expand_datasets(datasets: Sequence[str], families: Sequence[str] | None = None) -> list[str]:
+    """Dataset ids: an id as given, a kind (``historian``) for each of ``families`` (a list of
+    family names; None: every family).
+
+    Raises:
+        TypeError: ``families`` is a text (the command line parses ``nominal,load`` or ``all``).
+    """
     from agents.offline.datasets import dataset_id
     from alkyl_gym.scenarios import SCENARIO_FAMILIES
 
-    fams = list(SCENARIO_FAMILIES) if families == "all" else str(families).split(",")
+    if isinstance(families, str):
+        raise TypeError(
+            f"`families` must be a list of family names or None (every family), got {families!r}"
+        )
+    fams = list(SCENARIO_FAMILIES) if families is None else [str(f) for f in families]
     out: list[str] = []
     for d in datasets:
         out += [str(d)] if "/" in str(d) else [dataset_id(f, str(d)) for f in fams]

@@ -48,7 +48,7 @@ from agents.common.hyperparams import (
     load_hyperparams,
 )
 from agents.env.designs import Design
-from agents.env.mixture import Mixture, split_scenarios
+from agents.env.mixture import Mixture, as_mixture
 from agents.env.signals import SIGNALS
 from agents.env.vec_env import AlkylationSB3VecEnv
 from agents.files.policy import MODEL_FILE, VECNORMALIZE_FILE, read_run_config
@@ -102,7 +102,7 @@ def reward_scales(scenario: Mixture, hp: dict[str, Any]) -> list[float] | None:
 
     seeds = episode_seeds("train", BALANCE_EPISODES, start=BALANCE_SEED_START)
     costs = np.array(
-        [float(np.mean(c)) for c in ratio_base_costs(split_scenarios(scenario), seeds)]
+        [float(np.mean(c)) for c in ratio_base_costs(list(as_mixture(scenario)), seeds)]
     )
     base = float(dict(hp["env_kwargs"] or {}).get("reward_scale", EnvConfig().reward_scale))
     return [base * c / float(np.mean(costs)) for c in costs]

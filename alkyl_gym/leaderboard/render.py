@@ -213,13 +213,11 @@ def _verdict(lb: Leaderboard, scen: str) -> dict[str, Any]:
     return out
 
 
-def to_markdown(lb: Leaderboard) -> str:
-    """``leaderboard.md``: who wins per family, the ISEC ratio matrix and a table per family."""
-    n = names_of(lb)
-    m = lb.meta
-    scenarios = list(m["scenarios"])
+def _header(lb: Leaderboard) -> list[str]:
+    """The title, the run's record (episodes, seeds, commit, wall time) and how to read ISEC."""
+    n, m = names_of(lb), lb.meta
     seeds = m["seeds"]
-    lines = [
+    return [
         f"# Leaderboard: {m['env_id']}, test splits",
         "",
         f"{m['episodes']} episodes per policy and family (test seeds {seeds[0]}–{seeds[-1]}, the "
@@ -234,77 +232,101 @@ def to_markdown(lb: Leaderboard) -> str:
         "generation: a bound on what is reachable, not a competitor.",
         "",
         *_bound_note(lb),
-        "## Who wins",
-        "",
     ]
-    has_agents = any(r["kind"] == "agent" for r in lb.rows)
+
+
+def _who_wins_head(lb: Leaderboard, has_agents: bool) -> list[str]:
+    """The heading and the header of the "Who wins" table (with agents or without)."""
+    n = names_of(lb)
     if has_agents:
-        lines += [
+        return [
+            "## Who wins",
+            "",
             f"| family | best RL agent | its ISEC | × {n.base} | × {n.paper} | verdict | "
             f"its regret | headroom closed | {n.base}'s regret | best non-privileged |",
             "|---|---|---|---|---|---|---|---|---|---|",
         ]
-    else:
-        lines += [
-            f"| family | best non-privileged | its ISEC | × {n.base} | its regret | "
-            f"headroom closed | {n.base}'s regret |",
-            "|---|---|---|---|---|---|---|",
-        ]
+    return [
+        "## Who wins",
+        "",
+        f"| family | best non-privileged | its ISEC | × {n.base} | its regret | "
+        f"headroom closed | {n.base}'s regret |",
+        "|---|---|---|---|---|---|---|",
+    ]
+
+
+def _who_wins_row(lb: Leaderboard, scen: str, has_agents: bool) -> tuple[str | None, str | None]:
+    """One family's row of the "Who wins" table and its sentence (None where there is none)."""
+    n = names_of(lb)
+    v = _verdict(lb, scen)
+    best = v["best"]
+    best_txt = "–" if best is None else f"{best['policy']} ({fmt(best['isec_ratio'], True)}×)"
+    ref_row = next((r for r in lb.rows if r["scenario"] == scen and r["policy"] == n.base), None)
+    ref_regret = "–" if ref_row is None else fmt_regret_ci(ref_row)
+    if not has_agents:
+        if best is None:
+            return None, None
+        return (
+            f"| {scen} | {best['policy']} | {fmt_ci(best, 'isec')} | "
+            f"{fmt_ci(best, 'isec', True)} | {fmt_regret_ci(best)} | {fmt_headroom(best, n)} | "
+            f"{ref_regret} |"
+        ), None
+    a = v["agent"]
+    if a is None:
+        return f"| {scen} | – | – | – | – | no agent | – | – | {ref_regret} | {best_txt} |", None
+    vp = v.get("vs_paper")
+    vp_txt = (
+        "–"
+        if vp is None
+        else f"{fmt(vp.value, True)} [{fmt(vp.ci_low, True, vp.value)}, "
+        f"{fmt(vp.ci_high, True, vp.value)}]"
+    )
+    row = (
+        f"| {scen} | {a['policy']} | {fmt_ci(a, 'isec')} | {fmt_ci(a, 'isec', True)} | "
+        f"{vp_txt} | **{v['verdict']}** | {fmt_regret_ci(a)} | {fmt_headroom(a, n)} | {ref_regret} | "
+        f"{best_txt} |"
+    )
+    return row, _who_wins_sentence(lb, scen, v)
+
+
+def _who_wins_sentence(lb: Leaderboard, scen: str, v: dict[str, Any]) -> str:
+    """The sentence under the "Who wins" table for one family's best agent (verdict ``v``)."""
+    n = names_of(lb)
+    a, vp = v["agent"], v.get("vs_paper")
+    ref = next((r for r in lb.rows if r["scenario"] == scen and r["policy"] == n.base), None)
+    ref_txt = "" if ref is None else f" against {fmt(ref['isec_mean'])} for {n.base}"
+    how = {
+        "RL wins": "RL wins",
+        "RL loses": "RL loses",
+        "tie": "no clear winner (the interval spans 1)",
+    }.get(v["verdict"], v["verdict"])
+    paper_txt = (
+        ""
+        if vp is None
+        else f" Against the paper's own tuning ({n.paper}) it scores {fmt(vp.value, True)}× "
+        f"({fmt(vp.ci_low, True, vp.value)}–{fmt(vp.ci_high, True, vp.value)})."
+    )
+    return (
+        f"- **{scen}**: {how}. The best agent, {a['policy']}, scores ISEC "
+        f"{fmt(a['isec_mean'])}{ref_txt}: {fmt(a['isec_ratio'], True)}× "
+        f"(95 % CI {fmt(a['isec_ratio_ci_low'], True, a['isec_ratio'])}–"
+        f"{fmt(a['isec_ratio_ci_high'], True, a['isec_ratio'])})."
+        f"{paper_txt}"
+    )
+
+
+def _who_wins(lb: Leaderboard) -> list[str]:
+    """The "Who wins" section: per family the best agent against the observer-PI (or the best
+    classical controller when no agent took part), the sentences and how to read them."""
+    has_agents = any(r["kind"] == "agent" for r in lb.rows)
+    lines = _who_wins_head(lb, has_agents)
     sentences = []
-    for scen in scenarios:
-        v = _verdict(lb, scen)
-        best = v["best"]
-        best_txt = "–" if best is None else f"{best['policy']} ({fmt(best['isec_ratio'], True)}×)"
-        ref_row = next(
-            (r for r in lb.rows if r["scenario"] == scen and r["policy"] == n.base), None
-        )
-        ref_regret = "–" if ref_row is None else fmt_regret_ci(ref_row)
-        if not has_agents:
-            if best is not None:
-                lines.append(
-                    f"| {scen} | {best['policy']} | {fmt_ci(best, 'isec')} | "
-                    f"{fmt_ci(best, 'isec', True)} | {fmt_regret_ci(best)} | {fmt_headroom(best, n)} | "
-                    f"{ref_regret} |"
-                )
-            continue
-        a = v["agent"]
-        if a is None:
-            lines.append(
-                f"| {scen} | – | – | – | – | no agent | – | – | {ref_regret} | {best_txt} |"
-            )
-            continue
-        vp = v.get("vs_paper")
-        vp_txt = (
-            "–"
-            if vp is None
-            else f"{fmt(vp.value, True)} [{fmt(vp.ci_low, True, vp.value)}, "
-            f"{fmt(vp.ci_high, True, vp.value)}]"
-        )
-        lines.append(
-            f"| {scen} | {a['policy']} | {fmt_ci(a, 'isec')} | {fmt_ci(a, 'isec', True)} | "
-            f"{vp_txt} | **{v['verdict']}** | {fmt_regret_ci(a)} | {fmt_headroom(a, n)} | {ref_regret} | "
-            f"{best_txt} |"
-        )
-        ref = next((r for r in lb.rows if r["scenario"] == scen and r["policy"] == n.base), None)
-        ref_txt = "" if ref is None else f" against {fmt(ref['isec_mean'])} for {n.base}"
-        how = {
-            "RL wins": "RL wins",
-            "RL loses": "RL loses",
-            "tie": "no clear winner (the interval spans 1)",
-        }.get(v["verdict"], v["verdict"])
-        paper_txt = (
-            ""
-            if vp is None
-            else f" Against the paper's own tuning ({n.paper}) it scores {fmt(vp.value, True)}× "
-            f"({fmt(vp.ci_low, True, vp.value)}–{fmt(vp.ci_high, True, vp.value)})."
-        )
-        sentences.append(
-            f"- **{scen}**: {how}. The best agent, {a['policy']}, scores ISEC "
-            f"{fmt(a['isec_mean'])}{ref_txt}: {fmt(a['isec_ratio'], True)}× "
-            f"(95 % CI {fmt(a['isec_ratio_ci_low'], True, a['isec_ratio'])}–"
-            f"{fmt(a['isec_ratio_ci_high'], True, a['isec_ratio'])})."
-            f"{paper_txt}"
-        )
+    for scen in lb.meta["scenarios"]:
+        row, sentence = _who_wins_row(lb, scen, has_agents)
+        if row is not None:
+            lines.append(row)
+        if sentence is not None:
+            sentences.append(sentence)
     if sentences:
         lines += ["", *sentences]
     if has_agents:
@@ -316,10 +338,14 @@ def to_markdown(lb: Leaderboard) -> str:
         )
     else:
         note = "No RL agent took part in this run: the table names the best classical controller."
-    lines += [
-        "",
-        note,
-        "",
+    return [*lines, "", note, ""]
+
+
+def _ratio_matrix(lb: Leaderboard) -> list[str]:
+    """Every policy's ISEC ratio to the ratio base, one column per family."""
+    n = names_of(lb)
+    scenarios = list(lb.meta["scenarios"])
+    lines = [
         f"## ISEC relative to {n.base} (lower is better)",
         "",
         "| policy | " + " | ".join(scenarios) + " |",
@@ -338,38 +364,48 @@ def to_markdown(lb: Leaderboard) -> str:
             label = _label(r)
             cells.append(fmt_ci(r, "isec", True))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    lines += ["", *_across(lb), *_versus_rival(lb), *_contender(lb), "## Per family"]
-    for scen in scenarios:
-        rec = m["scenarios"][scen]
-        desc = rec["spec"].get("description", "")
-        lines += [
-            "",
-            f"### {scen}",
-            "",
-            *([desc, ""] if desc else []),
-            f"| # | policy | ISEC [K² s] | × {n.base} | score | regret [K² s] | "
-            "headroom closed | IAE [K s] | max abs error [K] | time in ±1 K | violated | "
-            f"outside ±1 K after {STARTUP_WINDOW:.0f} s | settling [s] | saturated | "
-            "terminated | ms / step |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-        ]
-        rank = 0
-        for r in (r for r in lb.rows if r["scenario"] == scen):
-            if r["kind"] == "cached":  # on its own seed subset: not ranked
-                shown = f"– | {_label(r)} ({r['episodes']} episodes)"
-            else:
-                rank += 1
-                shown = f"{rank} | {_label(r)}"
-            lines.append(
-                f"| {shown} | {fmt_ci(r, 'isec')} | {fmt_ci(r, 'isec', True)} | {fmt_score(r, n)} | "
-                f"{fmt_regret_ci(r)} | {fmt_headroom(r, n)} | "
-                f"{fmt(r['iae_mean'])} | {fmt(r['max_abs_error_mean'])} | "
-                f"{100 * r['time_in_band_mean']:.0f} % | {_violated(r)} | "
-                f"{_after_startup(r)} | {fmt(r['settling_time_mean'])} | "
-                f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % | "
-                f"{_ms(lb, r)} |"
-            )
-    lines += ["", "## Controllers", "", "| policy | kind | settings |", "|---|---|---|"]
+    return [*lines, ""]
+
+
+def _family_table(lb: Leaderboard, scen: str) -> list[str]:
+    """One family's table: every policy ranked by ISEC (a cached row unranked), all metrics."""
+    n = names_of(lb)
+    desc = lb.meta["scenarios"][scen]["spec"].get("description", "")
+    lines = [
+        "",
+        f"### {scen}",
+        "",
+        *([desc, ""] if desc else []),
+        f"| # | policy | ISEC [K² s] | × {n.base} | score | regret [K² s] | "
+        "headroom closed | IAE [K s] | max abs error [K] | time in ±1 K | violated | "
+        f"outside ±1 K after {STARTUP_WINDOW:.0f} s | settling [s] | saturated | "
+        "terminated | ms / step |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    rank = 0
+    for r in (r for r in lb.rows if r["scenario"] == scen):
+        if r["kind"] == "cached":  # on its own seed subset: not ranked
+            shown = f"– | {_label(r)} ({r['episodes']} episodes)"
+        else:
+            rank += 1
+            shown = f"{rank} | {_label(r)}"
+        lines.append(
+            f"| {shown} | {fmt_ci(r, 'isec')} | {fmt_ci(r, 'isec', True)} | {fmt_score(r, n)} | "
+            f"{fmt_regret_ci(r)} | {fmt_headroom(r, n)} | "
+            f"{fmt(r['iae_mean'])} | {fmt(r['max_abs_error_mean'])} | "
+            f"{100 * r['time_in_band_mean']:.0f} % | {_violated(r)} | "
+            f"{_after_startup(r)} | {fmt(r['settling_time_mean'])} | "
+            f"{100 * r['saturated_mean']:.0f} % | {100 * r['terminated_mean']:.0f} % | "
+            f"{_ms(lb, r)} |"
+        )
+    return lines
+
+
+def _controllers(lb: Leaderboard) -> list[str]:
+    """The controllers table (kind, settings, model path), then the seeds skipped and the
+    integrator failures, if any."""
+    m = lb.meta
+    lines = ["", "## Controllers", "", "| policy | kind | settings |", "|---|---|---|"]
     for name, rec in m["policies"].items():
         kind = rec["kind"] + (", privileged †" if rec["privileged"] else "")
         settings = ", ".join(f"{k}={fmt_setting(v)}" for k, v in (rec["settings"] or {}).items())
@@ -385,7 +421,12 @@ def to_markdown(lb: Leaderboard) -> str:
     if m.get("integrator_failures"):
         lines += ["", "Integrator failures (episodes cut short):", ""]
         lines += [f"- {k}: {len(v)}× {v[0]}" for k, v in m["integrator_failures"].items()]
-    lines += [
+    return lines
+
+
+def _columns_note() -> list[str]:
+    """What the columns other than ISEC are, and where the full record is."""
+    return [
         "",
         "Columns other than ISEC are episode means. Settling: the time after which |T − T_ref| "
         "stays within 0.5 K (the episode length if it never does). Outside ±1 K after "
@@ -399,6 +440,23 @@ def to_markdown(lb: Leaderboard) -> str:
         "`leaderboard.json`.",
         "",
     ]
+
+
+def to_markdown(lb: Leaderboard) -> str:
+    """``leaderboard.md``: who wins per family, the ISEC ratio matrix and a table per family,
+    one builder per section."""
+    lines = [
+        *_header(lb),
+        *_who_wins(lb),
+        *_ratio_matrix(lb),
+        *_across(lb),
+        *_versus_rival(lb),
+        *_contender(lb),
+        "## Per family",
+    ]
+    for scen in lb.meta["scenarios"]:
+        lines += _family_table(lb, scen)
+    lines += [*_controllers(lb), *_columns_note()]
     return "\n".join(lines)
 
 
