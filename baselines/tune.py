@@ -31,6 +31,7 @@ import json
 import math
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -199,6 +200,122 @@ def _key(point: dict[str, Any]) -> str:
     return json.dumps(point, sort_keys=True)
 
 
+@dataclass
+class _Grid:
+    """Every (controller, point) of a search and its numbers per family, filled family by family."""
+
+    every: list[tuple[str, dict[str, Any]]]
+    families: list[str]
+    scores: np.ndarray  # (points, families) mean episode ISEC
+    failures: np.ndarray  # (points, families) episodes terminated or failed
+    tail_std: np.ndarray  # (points,) nominal: the coolant's std over the tail
+    tail_err: np.ndarray  # (points,) nominal: the largest error over the tail
+
+    @classmethod
+    def of(cls, controllers: Sequence[str], families: list[str]) -> _Grid:
+        every = [(c, p) for c in controllers for p in _points(c, family=True)]
+        n, k = len(every), len(families)
+        return cls(
+            every,
+            families,
+            np.full((n, k), np.nan),
+            np.zeros((n, k), dtype=np.int64),
+            np.full(n, np.nan),
+            np.full(n, np.nan),
+        )
+
+
+def _score_family(
+    grid: _Grid,
+    f: int,
+    seeds: Sequence[int],
+    n_episodes: int,
+    cfg: EnvConfig,
+    model: dict[str, Any],
+    bar: Any,
+) -> None:
+    """Every point of ``grid`` on family ``f``, in one batched rollout: a point that is its robust
+    twin on this family is not run again but copied."""
+    from alkyl_gym.scenarios import resolve_scenario
+
+    fam, every = grid.families[f], grid.every
+    index = {(c, _key(p)): i for i, (c, p) in enumerate(every)}
+    n_tail = max(1, round(TAIL / cfg.dt))
+    scenario = resolve_scenario(fam, "train")
+    run = [i for i, (c, p) in enumerate(every) if not _redundant(c, p, scenario)]
+    bar.set_postfix_str(f"{fam}: {len(run)} points x {n_episodes} episodes")
+    env = AlkylationVectorEnv(
+        num_envs=len(run) * n_episodes, scenario=fam, split="train", config=cfg
+    )
+    policies = [_build(every[i][0], every[i][1], cfg, model, env) for i in run]
+    ro = rollout(StackedPolicy(policies, n_episodes), seeds=list(seeds) * len(run), env=env)
+    cost = np.nansum(ro.traces["isec"] + ro.traces["penalty"], axis=1)
+    bad = ro.terminated | ro.failed
+    grid.scores[run, f] = cost.reshape(len(run), n_episodes).mean(axis=1)
+    grid.failures[run, f] = bad.reshape(len(run), n_episodes).sum(axis=1)
+    if fam == "nominal":
+        u = ro.traces["coolant"][:, -n_tail:].reshape(len(run), n_episodes, n_tail)
+        e = np.abs(ro.traces["temperature"] - ro.traces["setpoint"])[:, -n_tail:]
+        grid.tail_std[run] = np.nanmean(np.nanstd(u, axis=2), axis=1)
+        grid.tail_err[run] = np.nanmax(e.reshape(len(run), n_episodes, n_tail), axis=(1, 2))
+    for i, (c, p) in enumerate(every):
+        if i not in run:  # the same controller as its robust twin on this family
+            j = index[(c, _key(_robust_twin(c, p)))]
+            grid.scores[i, f], grid.failures[i, f] = grid.scores[j, f], grid.failures[j, f]
+            grid.tail_std[i], grid.tail_err[i] = grid.tail_std[j], grid.tail_err[j]
+
+
+def _row(grid: _Grid, i: int, cfg: EnvConfig) -> dict[str, Any]:
+    """Point ``i``'s row of the tables: its settings and scores per family."""
+    c, p = grid.every[i]
+    families = grid.families
+    r: dict[str, Any] = {
+        "params": p,
+        "mean_isec": float(grid.scores[i].mean()),
+        "isec": {fam: float(grid.scores[i, f]) for f, fam in enumerate(families)},
+        "terminated_or_failed": {fam: int(grid.failures[i, f]) for f, fam in enumerate(families)},
+    }
+    if "nominal" in families:
+        r["nominal_tail_coolant_std"] = float(grid.tail_std[i])
+        r["nominal_tail_max_abs_error"] = float(grid.tail_err[i])
+    if c == "observer_pi":
+        r["sampled_spectral_radius"] = sampled_spectral_radius(p["Kc"], p["L"], cfg.dt)
+    return r
+
+
+def _best(
+    grid: _Grid, controllers: Sequence[str], cfg: EnvConfig
+) -> tuple[dict[str, list[dict[str, Any]]], dict[str, list[dict[str, Any]]], dict[str, Any]]:
+    """The robust points' tables, the per-family grids' tables, and what they choose: the best
+    robust setting of each controller (``defaults``), the best per family, the paper's row."""
+    every, families = grid.every, grid.families
+    tables: dict[str, list[dict[str, Any]]] = {c: [] for c in controllers}
+    for c in controllers:
+        for i, (cc, p) in enumerate(every):
+            if cc == c and _is_robust(c, p):
+                r = _row(grid, i, cfg)
+                r["params"] = {k: v for k, v in r["params"].items() if k in GRID[c]}
+                tables[c].append(r)
+    family_tables: dict[str, list[dict[str, Any]]] = {
+        c: [_row(grid, i, cfg) for i, (cc, _) in enumerate(every) if cc == c]
+        for c in controllers
+        if c in FAMILY_GRID
+    }
+    defaults = {
+        c: dict(min(tables[c], key=lambda r: r["mean_isec"])["params"]) for c in controllers
+    }
+    per_family: dict[str, dict[str, dict[str, Any]]] = {}
+    for c, rows in family_tables.items():
+        per_family[c] = {}
+        for fam in families:
+            best = min(rows, key=lambda r: r["isec"][fam])
+            per_family[c][fam] = {"params": dict(best["params"]), "isec": best["isec"][fam]}
+    paper_params = {k: PAPER_SETTINGS[k] for k in ("Kc", "L", "eta_hat0")}
+    paper = next((r for r in tables.get("observer_pi", []) if r["params"] == paper_params), None)
+    chosen = {"defaults": defaults, "per_family": per_family, "paper_settings": paper}
+    return tables, family_tables, chosen
+
+
 def tune(
     families: Sequence[str] | None = None,
     n_episodes: int = 8,
@@ -215,8 +332,6 @@ def tune(
     ``--seed-start 0``)."""
     from tqdm import tqdm
 
-    from alkyl_gym.scenarios import resolve_scenario
-
     cfg = config or EnvConfig()
     families = list(families or SCENARIO_FAMILIES)
     controllers = list(controllers or [c for c in GRID if c not in EXPENSIVE])
@@ -226,88 +341,13 @@ def tune(
     start = seed_block("tuning").start if seed_start is None else int(seed_start)
     seeds = episode_seeds("train", n_episodes, start=start)
     model = identify_fopdt(cfg, DEFAULT_PARAMS)
-    every = [(c, p) for c in controllers for p in _points(c, family=True)]
-    index = {(c, _key(p)): i for i, (c, p) in enumerate(every)}
-    scores = np.full((len(every), len(families)), np.nan)
-    failures = np.zeros((len(every), len(families)), dtype=np.int64)
-    tail_std = np.full(len(every), np.nan)
-    tail_err = np.full(len(every), np.nan)
-    n_tail = max(1, round(TAIL / cfg.dt))
+    grid = _Grid.of(controllers, families)
     bar = tqdm(total=len(families), desc="tuning", unit="family", disable=not progress)
-    for f, fam in enumerate(families):
-        scenario = resolve_scenario(fam, "train")
-        run = [i for i, (c, p) in enumerate(every) if not _redundant(c, p, scenario)]
-        bar.set_postfix_str(f"{fam}: {len(run)} points x {n_episodes} episodes")
-        env = AlkylationVectorEnv(
-            num_envs=len(run) * n_episodes, scenario=fam, split="train", config=cfg
-        )
-        policies = [_build(every[i][0], every[i][1], cfg, model, env) for i in run]
-        ro = rollout(StackedPolicy(policies, n_episodes), seeds=list(seeds) * len(run), env=env)
-        cost = np.nansum(ro.traces["isec"] + ro.traces["penalty"], axis=1)
-        bad = ro.terminated | ro.failed
-        scores[run, f] = cost.reshape(len(run), n_episodes).mean(axis=1)
-        failures[run, f] = bad.reshape(len(run), n_episodes).sum(axis=1)
-        if fam == "nominal":
-            u = ro.traces["coolant"][:, -n_tail:].reshape(len(run), n_episodes, n_tail)
-            e = np.abs(ro.traces["temperature"] - ro.traces["setpoint"])[:, -n_tail:]
-            tail_std[run] = np.nanmean(np.nanstd(u, axis=2), axis=1)
-            tail_err[run] = np.nanmax(e.reshape(len(run), n_episodes, n_tail), axis=(1, 2))
-        for i, (c, p) in enumerate(every):
-            if i not in run:  # the same controller as its robust twin on this family
-                j = index[(c, _key(_robust_twin(c, p)))]
-                scores[i, f], failures[i, f] = scores[j, f], failures[j, f]
-                tail_std[i], tail_err[i] = tail_std[j], tail_err[j]
+    for f in range(len(families)):
+        _score_family(grid, f, seeds, n_episodes, cfg, model, bar)
         bar.update()
     bar.close()
-
-    def row(i: int) -> dict[str, Any]:
-        c, p = every[i]
-        r: dict[str, Any] = {
-            "params": p,
-            "mean_isec": float(scores[i].mean()),
-            "isec": {fam: float(scores[i, f]) for f, fam in enumerate(families)},
-            "terminated_or_failed": {fam: int(failures[i, f]) for f, fam in enumerate(families)},
-        }
-        if "nominal" in families:
-            r["nominal_tail_coolant_std"] = float(tail_std[i])
-            r["nominal_tail_max_abs_error"] = float(tail_err[i])
-        if c == "observer_pi":
-            r["sampled_spectral_radius"] = sampled_spectral_radius(p["Kc"], p["L"], cfg.dt)
-        return r
-
-    robust = {
-        c: [i for i, (cc, p) in enumerate(every) if cc == c and _is_robust(c, p)]
-        for c in controllers
-    }
-    tables: dict[str, list[dict[str, Any]]] = {c: [] for c in controllers}
-    for c in controllers:
-        for i in robust[c]:
-            r = row(i)
-            r["params"] = {k: v for k, v in r["params"].items() if k in GRID[c]}
-            tables[c].append(r)
-    family_tables: dict[str, list[dict[str, Any]]] = {
-        c: [row(i) for i, (cc, _) in enumerate(every) if cc == c]
-        for c in controllers
-        if c in FAMILY_GRID
-    }
-    defaults: dict[str, dict[str, Any]] = {}
-    for c in controllers:
-        best = min(tables[c], key=lambda r: r["mean_isec"])
-        defaults[c] = dict(best["params"])
-    per_family: dict[str, dict[str, dict[str, Any]]] = {}
-    for c, rows in family_tables.items():
-        per_family[c] = {}
-        for fam in families:
-            best = min(rows, key=lambda r: r["isec"][fam])
-            per_family[c][fam] = {"params": dict(best["params"]), "isec": best["isec"][fam]}
-    paper = next(
-        (
-            r
-            for r in tables.get("observer_pi", [])
-            if r["params"] == {k: PAPER_SETTINGS[k] for k in ("Kc", "L", "eta_hat0")}
-        ),
-        None,
-    )
+    tables, family_tables, chosen = _best(grid, controllers, cfg)
     return {
         "dt": cfg.dt,
         "families": families,
@@ -315,12 +355,12 @@ def tune(
         "seeds": list(seeds),
         "objective": "mean over families of the mean episode ISEC (sum of info isec + penalty)",
         "step_test_model": model,
-        "defaults": {k: v for k, v in defaults.items() if v},
+        "defaults": {k: v for k, v in chosen["defaults"].items() if v},
         "best_mean_isec": {
             c: min(r["mean_isec"] for r in tables[c]) for c in controllers if tables[c]
         },
-        "per_family": per_family,
-        "paper_settings": paper,
+        "per_family": chosen["per_family"],
+        "paper_settings": chosen["paper_settings"],
         "grid": {c: GRID[c] for c in controllers},
         "family_grid": {c: FAMILY_GRID[c] for c in controllers if c in FAMILY_GRID},
         "tables": tables,

@@ -27,6 +27,7 @@ import pstats
 import time
 import tracemalloc
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -315,33 +316,13 @@ def _pf(ok: bool) -> str:
     return "PASS" if ok else "FAIL"
 
 
-def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer repeats and steps")
-    ap.add_argument("--json", metavar="PATH", help="also write every figure to this JSON file")
-    ap.add_argument("--no-latency", action="store_true", help="skip the subprocess latency runs")
-    args = ap.parse_args(argv)
-
-    repeats = 3 if args.quick else 7
-    n_ref = 20 if args.quick else 40
-    n_single = 300 if args.quick else 1000
-    params = DEFAULT_PARAMS
-    wall0 = time.perf_counter()
-    x0 = model.steady_state(U_NOMINAL, params)
-    rng = np.random.default_rng(0)
-    us = _coolants(rng, max(n_ref, n_single))
-    advance(x0, 270.0, params, DT)  # first-call costs out of the timings
-    numpy_model.rhs(0.0, x0, 270.0, params)
-
-    report: dict = {"machine": machine(), "engine": provenance()}
-    report.update(quick=args.quick, repeats=repeats)
-    print(f"machine: {report['machine']}")
-    print(f"engine: {report['engine']}")
-    print(
-        f"control step: {DT:g} s, coolant uniform in [{U_LOW}, {U_HIGH}] K every step, "
-        f"start at the steady state for u = {U_NOMINAL} K; medians of {repeats} repeats"
-    )
-
+def _timings(
+    report: dict, x0: np.ndarray, us: np.ndarray, params: Any, quick: bool, repeats: int
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Every engine's µs per step and its ratio to the reference, printed as a table; returns
+    the medians and the ratios."""
+    n_ref = 20 if quick else 40
+    n_single = 300 if quick else 1000
     # Round-robin: every round times every engine once, so that a burst of foreign load hits
     # them alike; the ratios are medians of the per-round ratios.
     engines: dict[str, tuple[str, Callable[[], dict], str]] = {
@@ -354,7 +335,7 @@ def main(argv: list[str] | None = None) -> dict:
         "kernel": ("    bare kernels.integrate (same loop)", None, "kernel_us_per_step"),
     }  # fmt: skip
     for n in BATCH_SIZES:
-        n_steps = max(10, min(200, 40_000 // (n * (2 if args.quick else 1)) // 10))
+        n_steps = max(10, min(200, 40_000 // (n * (2 if quick else 1)) // 10))
         engines[f"batch{n}"] = (
             f"(d) advance_batch N={n} (per reactor-step)",
             lambda n=n, n_steps=n_steps: time_batch(x0, n, n_steps, params, 1),
@@ -396,6 +377,11 @@ def main(argv: list[str] | None = None) -> dict:
     fl = report["foreign_load_timing"]
     print(f"  other processes used {100 * fl:.0f} % of the machine's CPU during the timings")
 
+    return med, ratio
+
+
+def _memory(report: dict, x0: np.ndarray, params: Any) -> None:
+    """Peak memory per reactor of a batch of 1024."""
     mem = batch_memory(x0, 1024, params)
     report["memory"] = mem
     print(
@@ -404,21 +390,26 @@ def main(argv: list[str] | None = None) -> dict:
         f"B per thread in flight (numba, not traced)"
     )
 
-    if not args.no_latency:
-        lat = first_step_latency(x0, warm_repeats=2 if args.quick else 3)
-        report["latency"] = lat
-        w, c = lat["warm_cache"], lat["cold_cache"]
-        print(
-            "\nfirst-step latency in a new process [s]:  import  1st advance  2nd  "
-            "1st batch  2nd  (process wall)"
-        )
-        for label, d in (("warm on-disk cache", w), ("cold (fresh NUMBA_CACHE_DIR)", c)):
-            print(
-                f"  {label:30s} {d['import_s']:6.2f} {d['first_advance_s']:10.3f} "
-                f"{d['second_advance_s']:8.5f} {d['first_batch_s']:8.3f} "
-                f"{d['second_batch_s']:8.5f}  ({d['process_wall_s']:.1f})"
-            )
 
+def _latency(report: dict, x0: np.ndarray, quick: bool) -> None:
+    """The first step's latency in a new process, with a warm and a cold compilation cache."""
+    lat = first_step_latency(x0, warm_repeats=2 if quick else 3)
+    report["latency"] = lat
+    w, c = lat["warm_cache"], lat["cold_cache"]
+    print(
+        "\nfirst-step latency in a new process [s]:  import  1st advance  2nd  "
+        "1st batch  2nd  (process wall)"
+    )
+    for label, d in (("warm on-disk cache", w), ("cold (fresh NUMBA_CACHE_DIR)", c)):
+        print(
+            f"  {label:30s} {d['import_s']:6.2f} {d['first_advance_s']:10.3f} "
+            f"{d['second_advance_s']:8.5f} {d['first_batch_s']:8.3f} "
+            f"{d['second_batch_s']:8.5f}  ({d['process_wall_s']:.1f})"
+        )
+
+
+def _accuracy(report: dict, params: Any) -> dict:
+    """The integrator's error over an episode against a tight Radau, on three parameter sets."""
     param_sets = {
         "defaults": params,
         "A×2, γ−30%": params.scaled_kinetics(2.0).replace(gamma=0.7 * params.gamma),
@@ -443,7 +434,12 @@ def main(argv: list[str] | None = None) -> dict:
             f"{b['max_species_metric']:8.3f}"
         )
 
-    prof = profile_single(x0, us[:n_single], params)
+    return acc
+
+
+def _profile(report: dict, x0: np.ndarray, us: np.ndarray, params: Any, med: dict) -> None:
+    """Where a single ``advance`` call spends its time (cProfile), over the coolants ``us``."""
+    prof = profile_single(x0, us, params)
     report["profile"] = prof
     print(
         f"\ncProfile of {prof['calls']} advance() calls: kernel (numba dispatch + Rodas3) "
@@ -456,6 +452,9 @@ def main(argv: list[str] | None = None) -> dict:
         f"{med['kernel']:.1f} µs per step"
     )
 
+
+def _targets(report: dict, ratio: dict[str, float], acc: dict) -> None:
+    """The speed and accuracy targets, PASS or FAIL."""
     r_single = ratio["advance"]
     r_256 = ratio["batch256"]
     dT = max(e["advance"]["max_abs_dT_K"] for e in acc.values())
@@ -473,6 +472,41 @@ def main(argv: list[str] | None = None) -> dict:
     for name, (ok, value) in targets.items():
         print(f"  {_pf(ok)}  {name:34s} {value}")
     report["targets"] = {k: {"pass": ok, "value": v} for k, (ok, v) in targets.items()}
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats and steps")
+    ap.add_argument("--json", metavar="PATH", help="also write every figure to this JSON file")
+    ap.add_argument("--no-latency", action="store_true", help="skip the subprocess latency runs")
+    args = ap.parse_args(argv)
+
+    repeats = 3 if args.quick else 7
+    n_ref = 20 if args.quick else 40
+    n_single = 300 if args.quick else 1000
+    params = DEFAULT_PARAMS
+    wall0 = time.perf_counter()
+    x0 = model.steady_state(U_NOMINAL, params)
+    rng = np.random.default_rng(0)
+    us = _coolants(rng, max(n_ref, n_single))
+    advance(x0, 270.0, params, DT)  # first-call costs out of the timings
+    numpy_model.rhs(0.0, x0, 270.0, params)
+
+    report: dict = {"machine": machine(), "engine": provenance()}
+    report.update(quick=args.quick, repeats=repeats)
+    print(f"machine: {report['machine']}")
+    print(f"engine: {report['engine']}")
+    print(
+        f"control step: {DT:g} s, coolant uniform in [{U_LOW}, {U_HIGH}] K every step, "
+        f"start at the steady state for u = {U_NOMINAL} K; medians of {repeats} repeats"
+    )
+    med, ratio = _timings(report, x0, us, params, args.quick, repeats)
+    _memory(report, x0, params)
+    if not args.no_latency:
+        _latency(report, x0, args.quick)
+    acc = _accuracy(report, params)
+    _profile(report, x0, us[:n_single], params, med)
+    _targets(report, ratio, acc)
     report["wall_s"] = time.perf_counter() - wall0
     print(f"\nbenchmark wall time {report['wall_s']:.0f} s")
     if args.json:

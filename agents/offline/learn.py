@@ -298,7 +298,7 @@ def train_offline(
     Raises:
         OfflineError: a bad argument or dataset.
     """
-    from agents.files.runs import append_command, new_run_folder, run_config, write_config
+    from agents.files.runs import append_command, new_run_folder, write_config
     from alkyl_gym.util import pin_threads
 
     if algo not in OFFLINE_ALGOS:
@@ -308,6 +308,45 @@ def train_offline(
     datasets = expand_datasets(datasets, families)
     hp = resolve_hyperparams(hyperparams)
     pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))
+    des, data, record, load_s = _load(datasets, root, design, history, hp)
+    label = "-".join(sorted({d.split("/")[1] for d in datasets}))
+    if len(label) > 40:
+        label = f"{len(data.families)}families"
+    run = new_run_folder(Path(out), name or f"{algo}_{label}_s{seed}")
+    config = _offline_config(run, algo, datasets, root, seed, des, data, record, hp, command)
+    write_config(run, config)
+    append_command(run, command)
+    best, train_s, wall = _updates(run, Learner(algo, data, hp, int(seed)), des, data, hp, verbose)
+    score_key = str(hp["validation_score"])
+    config["num_updates"] = int(hp["n_updates"])
+    config["num_timesteps"] = 0  # env steps in training: none
+    config["dataset_load_s"] = round(load_s, 1)
+    config["update_time_s"] = round(train_s, 1)
+    config["wall_time_s"] = round(wall + load_s, 1)
+    if np.isfinite(best):
+        config[f"best_validation_{score_key}"] = float(best)
+    write_config(run, config)
+    if verbose:
+        scored = f"best validation {score_key} {best:.4g}" if np.isfinite(best) else "no validation"
+        print(
+            f"{run}: {hp['n_updates']} updates on {len(data)} logged steps in "
+            f"{config['wall_time_s']:.0f} s (updates {train_s:.0f} s); {scored}"
+        )
+    return run
+
+
+def _load(
+    datasets: Sequence[str],
+    root: str | Path,
+    design: str | None,
+    history: int | None,
+    hp: dict[str, Any],
+) -> tuple[Any, Transitions, Any, float]:
+    """The design, the datasets' transitions through it, their record and the load time [s].
+
+    Raises:
+        OfflineError: a design or a dataset that cannot be read (or a missing extra).
+    """
     try:
         des = make_design(design or "residual", history=8 if history is None else int(history))
         t0 = time.perf_counter()
@@ -316,12 +355,25 @@ def train_offline(
         raise OfflineError(str(exc)) from exc
     except ValueError as exc:
         raise OfflineError(str(exc)) from exc
-    load_s = time.perf_counter() - t0
-    label = "-".join(sorted({d.split("/")[1] for d in datasets}))
-    if len(label) > 40:
-        label = f"{len(data.families)}families"
-    run = new_run_folder(Path(out), name or f"{algo}_{label}_s{seed}")
-    config = run_config(
+    return des, data, record, time.perf_counter() - t0
+
+
+def _offline_config(
+    run: Path,
+    algo: str,
+    datasets: Sequence[str],
+    root: str | Path,
+    seed: int,
+    des: Any,
+    data: Transitions,
+    record: Any,
+    hp: dict[str, Any],
+    command: str | None,
+) -> dict[str, Any]:
+    """The run's ``config.yml`` before the updates (the totals are added after them)."""
+    from agents.files.runs import run_config
+
+    return run_config(
         run,
         algo,
         ",".join(data.families),
@@ -339,9 +391,14 @@ def train_offline(
         normalize={"norm_obs": False, "norm_reward": False},
         hyperparams=jsonable(hp),
     )
-    write_config(run, config)
-    append_command(run, command)
-    learner = Learner(algo, data, hp, int(seed))
+
+
+def _updates(
+    run: Path, learner: Learner, des: Any, data: Transitions, hp: dict[str, Any], verbose: int
+) -> tuple[float, float, float]:
+    """``n_updates`` gradient steps, a row of ``logs/progress.csv`` every 500, a validation
+    every ``eval_freq`` (the best actor kept in ``best/``), the final actor saved; returns the
+    best validation score, the updates' time and the wall time from the first update [s]."""
     validate = Validator(data.families, int(hp["eval_episodes"])) if hp["eval_freq"] else None
     (run / "logs").mkdir(exist_ok=True)
     best = np.inf
@@ -357,16 +414,9 @@ def train_offline(
             losses = learner.update()
             train_s += time.perf_counter() - t1
             if k % 500 == 0 or k == n:
-                writer.writerow(
-                    [
-                        k,
-                        *(
-                            f"{losses.get(c, float('nan')):.6g}"
-                            for c in ("loss_actor", "loss_qvalue", "loss_value")
-                        ),
-                        f"{train_s:.1f}",
-                    ]
-                )
+                cols = ("loss_actor", "loss_qvalue", "loss_value")
+                row = [f"{losses.get(c, float('nan')):.6g}" for c in cols]
+                writer.writerow([k, *row, f"{train_s:.1f}"])
                 prog.flush()
             if validate is not None and (k % int(hp["eval_freq"]) == 0 or k == n):
                 actor = learner.deployed_actor()
@@ -385,21 +435,7 @@ def train_offline(
     save_actor(final, run, hp["hidden"])
     if validate is None:
         save_actor(final, run / "best", hp["hidden"])
-    config["num_updates"] = int(hp["n_updates"])
-    config["num_timesteps"] = 0  # env steps in training: none
-    config["dataset_load_s"] = round(load_s, 1)
-    config["update_time_s"] = round(train_s, 1)
-    config["wall_time_s"] = round(time.perf_counter() - t_run + load_s, 1)
-    if np.isfinite(best):
-        config[f"best_validation_{score_key}"] = float(best)
-    write_config(run, config)
-    if verbose:
-        scored = f"best validation {score_key} {best:.4g}" if np.isfinite(best) else "no validation"
-        print(
-            f"{run}: {hp['n_updates']} updates on {len(data)} logged steps in "
-            f"{config['wall_time_s']:.0f} s (updates {train_s:.0f} s); {scored}"
-        )
-    return run
+    return best, train_s, time.perf_counter() - t_run
 
 
 def _log_validation(run: Path, k: int, res: dict[str, Any], improved: bool, wall: float) -> None:
