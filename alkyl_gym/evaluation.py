@@ -98,6 +98,24 @@ class Rollout:
         return self.dt * np.arange(1, n + 1)
 
 
+def _configured(policy: Policy, env: AlkylationVectorEnv) -> Policy:
+    """A policy whose design reads the env's declared properties (a method ``for_env``)
+    configured for ``env`` before its first step (it reads the declarations, not the episode);
+    any other as it is."""
+    configure = getattr(policy, "for_env", None)
+    return configure(env) if callable(configure) else policy
+
+
+def _predict(
+    policy: Policy, obs: np.ndarray, state: Any, episode_start: np.ndarray, info: Any
+) -> tuple[Any, Any]:
+    """The policy's deterministic action and state; ``info`` (not None) given to a policy that
+    reads it (``uses_info``)."""
+    if info is not None:
+        return cast(_InfoPolicy, policy).predict(obs, state, episode_start, True, info=info)
+    return policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
+
+
 def rollout(
     policy: Policy,
     scenario: str | Scenario | None = None,
@@ -118,11 +136,7 @@ def rollout(
         )
     elif env.num_envs != len(seeds):
         raise ValueError(f"env has {env.num_envs} sub-envs, got {len(seeds)} seeds")
-    # a policy whose design reads the env's declared properties (a method `for_env`) is
-    # configured for this env before its first step; it reads the declarations, not the episode
-    configure = getattr(policy, "for_env", None)
-    if callable(configure):
-        policy = configure(env)
+    policy = _configured(policy, env)
     n_steps = env.config.n_steps
     n = len(seeds)
     obs, info = env.reset(seed=seeds)
@@ -143,14 +157,7 @@ def rollout(
     predict_s = []
     for t in range(n_steps):
         tick = time.perf_counter()
-        if uses_info:
-            action, state = cast(_InfoPolicy, policy).predict(
-                obs, state, episode_start, True, info=info
-            )
-        else:
-            action, state = policy.predict(
-                obs, state=state, episode_start=episode_start, deterministic=True
-            )
+        action, state = _predict(policy, obs, state, episode_start, info if uses_info else None)
         action = np.asarray(action, dtype=np.float32).reshape(n, -1)
         predict_s.append(time.perf_counter() - tick)
         if not np.all(np.isfinite(action)):

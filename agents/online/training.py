@@ -130,6 +130,15 @@ def make_vec_env(scenario: Mixture, hp: dict[str, Any]) -> VecNormalize | VecMon
     return env
 
 
+def _run_name(run_name: str, out: str | Path) -> str:
+    """``run_name``, checked to be one folder's name inside the folder ``out``."""
+    if Path(run_name).name != run_name or run_name in ("", ".", ".."):
+        raise TrainingError(f"`--name` must be a folder name without '/', got {run_name!r}")
+    if Path(out).exists() and not Path(out).is_dir():
+        raise TrainingError(f"--out {str(out)!r} is a file, not a folder")
+    return run_name
+
+
 def train(
     request: TrainRequest | str,
     *legacy: Any,
@@ -171,12 +180,7 @@ def train(
     check_hyperparams(hp)
     check_privileged_critic(algo, hp)
     check_run_seed(seed)
-    label = scenario.label
-    run_name = name or f"{algo}_{label}_s{seed}"
-    if Path(run_name).name != run_name or run_name in ("", ".", ".."):
-        raise TrainingError(f"`--name` must be a folder name without '/', got {run_name!r}")
-    if Path(out).exists() and not Path(out).is_dir():
-        raise TrainingError(f"--out {str(out)!r} is a file, not a folder")
+    run_name = _run_name(name or f"{algo}_{scenario.label}_s{seed}", out)
     # the env and the model are built before the run folder exists: a bad hyperparameter
     # leaves nothing behind
     env, model = _setup(algo, int(seed), scenario, hp)

@@ -216,6 +216,54 @@ def run_trial(
 
 
 # --- the sweep ---------------------------------------------------------------------------------
+def _tuner(
+    trainable: Any,
+    param_space: dict[str, Any],
+    space: dict[str, Any],
+    tune_dir: Path,
+    resume_sweep: bool,
+    settings: dict[str, int],
+    verbose: int,
+) -> Any:
+    """Tune's ``Tuner`` of the sweep: restored from ``tune_dir`` (``resume_sweep``), or a new
+    one with ASHA over the validations and the sampler seeded by ``settings["search_seed"]``."""
+    from ray import tune
+    from ray.tune.schedulers import ASHAScheduler
+    from ray.tune.search import BasicVariantGenerator
+
+    if resume_sweep:
+        if not tune.Tuner.can_restore(str(tune_dir / "sweep")):
+            raise SweepError(f"no sweep to resume in {tune_dir / 'sweep'}")
+        return tune.Tuner.restore(
+            str(tune_dir / "sweep"), trainable, resume_errored=True, param_space=param_space
+        )
+    sched = dict(space.get("scheduler") or {})
+    eval_freq = int(space["hyperparams"]["eval_freq"])
+    max_t = max(1, math.ceil(int(space["timesteps"]) / eval_freq))
+    return tune.Tuner(
+        trainable,
+        param_space=param_space,
+        tune_config=tune.TuneConfig(
+            metric=METRIC,
+            mode="min",
+            num_samples=settings["samples"],
+            scheduler=ASHAScheduler(
+                max_t=max_t,
+                grace_period=int(sched.get("grace_period", 1)),
+                reduction_factor=float(sched.get("reduction_factor", 2)),
+            ),
+            search_alg=BasicVariantGenerator(random_state=settings["search_seed"]),
+        ),
+        run_config=tune.RunConfig(
+            name="sweep",
+            storage_path=str(tune_dir),
+            failure_config=tune.FailureConfig(max_failures=settings["max_failures"]),
+            checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
+            verbose=verbose,
+        ),
+    )
+
+
 def run_sweep(
     space: str | Path | dict[str, Any] = SPACE_FILE,
     out: str | Path = "runs/sweep",
@@ -247,8 +295,6 @@ def run_sweep(
         The table's rows, best first.
     """
     from ray import tune
-    from ray.tune.schedulers import ASHAScheduler
-    from ray.tune.search import BasicVariantGenerator
 
     path = None if isinstance(space, dict) else Path(space)
     space = dict(space) if isinstance(space, dict) else load_space(space)
@@ -259,9 +305,6 @@ def run_sweep(
     n = int(samples if samples is not None else space.get("samples", 1))
     if n < 1:
         raise SweepError(f"`samples` must be a positive integer, got {n!r}")
-    sched = dict(space.get("scheduler") or {})
-    eval_freq = int(space["hyperparams"]["eval_freq"])
-    max_t = max(1, math.ceil(int(space["timesteps"]) / eval_freq))
     param_space = to_tune({k: v for k, v in space.items() if k not in ("samples", "scheduler")})
     trainable = tune.with_resources(
         tune.with_parameters(run_trial, runs=str(runs), callbacks=tuple(callbacks)),
@@ -270,36 +313,8 @@ def run_sweep(
     ray_backend = RayBackend(cpus, address)
     with ray_backend:
         ray_backend.connect()
-        tune_dir = out / "tune"
-        if resume_sweep:
-            if not tune.Tuner.can_restore(str(tune_dir / "sweep")):
-                raise SweepError(f"no sweep to resume in {tune_dir / 'sweep'}")
-            tuner = tune.Tuner.restore(
-                str(tune_dir / "sweep"), trainable, resume_errored=True, param_space=param_space
-            )
-        else:
-            tuner = tune.Tuner(
-                trainable,
-                param_space=param_space,
-                tune_config=tune.TuneConfig(
-                    metric=METRIC,
-                    mode="min",
-                    num_samples=n,
-                    scheduler=ASHAScheduler(
-                        max_t=max_t,
-                        grace_period=int(sched.get("grace_period", 1)),
-                        reduction_factor=float(sched.get("reduction_factor", 2)),
-                    ),
-                    search_alg=BasicVariantGenerator(random_state=search_seed),
-                ),
-                run_config=tune.RunConfig(
-                    name="sweep",
-                    storage_path=str(tune_dir),
-                    failure_config=tune.FailureConfig(max_failures=max_failures),
-                    checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
-                    verbose=verbose,
-                ),
-            )
+        settings = {"samples": n, "search_seed": search_seed, "max_failures": max_failures}
+        tuner = _tuner(trainable, param_space, space, out / "tune", resume_sweep, settings, verbose)
         grid = tuner.fit()
         rows = result_rows(grid, runs, int(space["timesteps"]))
     write_tables(rows, out, path)

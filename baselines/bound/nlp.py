@@ -87,22 +87,20 @@ def layout(settings: BoundSettings, n_steps: int) -> dict[str, Any]:
     return {"n_el": n_el, "n_z": n_z, "u": n_z, "v": n_z + n_steps, "n_w": n_z + 2 * n_steps}
 
 
-@lru_cache(maxsize=4)
-def problem(n_steps: int, dt: float, settings: BoundSettings) -> Problem:
+def _element(settings: BoundSettings, dt: float) -> Any:
+    """One collocation element as a CasADi function: from the scaled start ``z0``, the scaled
+    points ``Z``, the held coolant, the parameters and the setpoint, the scaled defects and the
+    element's ISE."""
     import casadi as ca
 
-    t0 = time.perf_counter()
-    d, ne = settings.degree, settings.elements
-    nx = N_STATES
-    tau, C, B = radau(d)
+    d, nx = settings.degree, N_STATES
+    _, C, B = radau(d)
     off = np.zeros(nx)
     off[T_INDEX] = T_OFFSET
-    h = dt / ne
+    h = dt / settings.elements
     # the episode's state scales and collocation-row scales (NLP parameters: episode_scales)
     s = ca.SX.sym("s", nx)
     row = ca.SX.sym("row", nx)
-
-    # one element: scaled start z0, scaled points Z, held coolant, parameters, setpoint
     z0 = ca.SX.sym("z0", nx)
     Z = ca.SX.sym("Z", nx, d)
     ue = ca.SX.sym("ue")
@@ -118,8 +116,34 @@ def problem(n_steps: int, dt: float, settings: BoundSettings) -> Problem:
             acc = acc + C[j, m] * xs[j]
         defects.append((acc - h * xdot) / row)
         ise = ise + h * B[m] * (xs[m + 1][T_INDEX] - sp) ** 2
-    element = ca.Function("element", [z0, Z, ue, pp, sp, s, row], [ca.vertcat(*defects), ise])
+    return ca.Function("element", [z0, Z, ue, pp, sp, s, row], [ca.vertcat(*defects), ise])
 
+
+def _ipopt_options(settings: BoundSettings) -> dict[str, Any]:
+    """IPOPT's options for the bound's NLP."""
+    return {
+        "ipopt.tol": settings.tol,
+        "ipopt.max_iter": settings.max_iter,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.mu_strategy": "adaptive",
+        "ipopt.linear_solver": settings.linear_solver,
+        # the rows are scaled already; MUMPS's own scaling triples the factorisation time
+        "ipopt.mumps_scaling": 0,
+        "ipopt.mumps_permuting_scaling": 0,
+        "print_time": False,
+    }
+
+
+@lru_cache(maxsize=4)
+def problem(n_steps: int, dt: float, settings: BoundSettings) -> Problem:
+    import casadi as ca
+
+    t0 = time.perf_counter()
+    d, ne = settings.degree, settings.elements
+    nx = N_STATES
+    tau = radau(d)[0]
+    element = _element(settings, dt)
     ix = layout(settings, n_steps)
     n_el = ix["n_el"]
     w = ca.SX.sym("w", ix["n_w"])
@@ -154,19 +178,7 @@ def problem(n_steps: int, dt: float, settings: BoundSettings) -> Problem:
     g = ca.vertcat(ca.vec(defect), lag, moves)
     f = ca.sum2(ise_el) + rho_dt * ca.sumsqr(moves)
     nlp = {"x": w, "p": par, "f": f, "g": g}
-    opts: dict[str, Any] = {
-        "ipopt.tol": settings.tol,
-        "ipopt.max_iter": settings.max_iter,
-        "ipopt.print_level": 0,
-        "ipopt.sb": "yes",
-        "ipopt.mu_strategy": "adaptive",
-        "ipopt.linear_solver": settings.linear_solver,
-        # the rows are scaled already; MUMPS's own scaling triples the factorisation time
-        "ipopt.mumps_scaling": 0,
-        "ipopt.mumps_permuting_scaling": 0,
-        "print_time": False,
-    }
-    solver = ca.nlpsol("bound", "ipopt", nlp, opts)
+    solver = ca.nlpsol("bound", "ipopt", nlp, _ipopt_options(settings))
     return Problem(
         solver, n_steps, dt, settings, ix["n_w"], int(g.shape[0]), tau, time.perf_counter() - t0
     )
