@@ -26,6 +26,10 @@ train-split seeds from 900000 on, after every ``eval_every`` iterations.
 
 The student reads what its design computes from the observation alone; the teacher's ``info``
 never reaches it.
+
+The loop is :func:`run_dagger`, written once: it takes its plants from a :class:`PlantSource`,
+the mixture's families here (:class:`FamilyPlants`), fresh plants from a declared physical
+distribution in :mod:`agents.imitation.physical`.
 """
 
 from __future__ import annotations
