@@ -190,40 +190,22 @@ def batch_memory(x0: np.ndarray, n: int, params: ReactorParams) -> dict:
 # --- accuracy -------------------------------------------------------------------------------
 
 
-def _radau_reference(x0: np.ndarray, us: np.ndarray, params: ReactorParams) -> np.ndarray:
-    xs = [x0]
-    x = x0
+def _reference(x0: np.ndarray, us: np.ndarray, params: ReactorParams, method: str) -> np.ndarray:
+    """The state after every interval by ``solve_ivp``: ``Radau`` (the compiled rhs and analytic
+    Jacobian at the accuracy tolerances) or ``BDF`` (the NumPy rhs, finite differences, at the
+    reference's tolerances)."""
+    radau = method == "Radau"
+    f = model.rhs if radau else numpy_model.rhs
+    tols: dict[str, Any] = (
+        {"rtol": ACC_RTOL, "atol": ACC_ATOL, "jac": model.jacobian}
+        if radau
+        else {"rtol": REF_RTOL, "atol": REF_ATOL}
+    )
+    xs, x = [x0], x0
     for u in us:
-        sol = solve_ivp(
-            model.rhs,
-            (0.0, DT),
-            x,
-            method="Radau",
-            args=(u, params),
-            rtol=ACC_RTOL,
-            atol=ACC_ATOL,
-            jac=model.jacobian,
-        )
-        if not sol.success:
+        sol = solve_ivp(f, (0.0, DT), x, method=method, args=(u, params), **tols)
+        if radau and not sol.success:
             raise RuntimeError(f"reference Radau failed: {sol.message}")
-        x = sol.y[:, -1]
-        xs.append(x)
-    return np.array(xs)
-
-
-def _bdf_reference(x0: np.ndarray, us: np.ndarray, params: ReactorParams) -> np.ndarray:
-    xs = [x0]
-    x = x0
-    for u in us:
-        sol = solve_ivp(
-            numpy_model.rhs,
-            (0.0, DT),
-            x,
-            method="BDF",
-            args=(u, params),
-            rtol=REF_RTOL,
-            atol=REF_ATOL,
-        )
         x = sol.y[:, -1]
         xs.append(x)
     return np.array(xs)
@@ -263,7 +245,7 @@ def accuracy(param_sets: dict[str, ReactorParams], with_bdf: bool) -> dict:
         for u in us:
             X = advance_batch(X, np.array([u]), params.packed, DT, h=H).x
         t0 = time.perf_counter()
-        ref = _radau_reference(x0, us, params)
+        ref = _reference(x0, us, params, "Radau")
         ref_s = time.perf_counter() - t0
         entry = {
             "advance": _errors(xs, ref),
@@ -274,7 +256,7 @@ def accuracy(param_sets: dict[str, ReactorParams], with_bdf: bool) -> dict:
             "reference_seconds": ref_s,
         }
         if with_bdf:
-            entry["bdf_reference"] = _errors(_bdf_reference(x0, us, params), ref)
+            entry["bdf_reference"] = _errors(_reference(x0, us, params, "BDF"), ref)
         results[name] = entry
     return results
 
@@ -310,10 +292,6 @@ def profile_single(x0: np.ndarray, us: np.ndarray, params: ReactorParams) -> dic
 
 
 # --- report ---------------------------------------------------------------------------------
-
-
-def _pf(ok: bool) -> str:
-    return "PASS" if ok else "FAIL"
 
 
 def _timings(
@@ -470,7 +448,7 @@ def _targets(report: dict, ratio: dict[str, float], acc: dict) -> None:
     }
     print("\ntargets:")
     for name, (ok, value) in targets.items():
-        print(f"  {_pf(ok)}  {name:34s} {value}")
+        print(f"  {'PASS' if ok else 'FAIL'}  {name:34s} {value}")
     report["targets"] = {k: {"pass": ok, "value": v} for k, (ok, v) in targets.items()}
 
 

@@ -8,7 +8,7 @@ the feature vector is listed there).
 level (each training plant's datasheet: declared delay, lag, rate limit and noise ranges) that
 :func:`draw_plant` draws into one :class:`~alkyl_gym.scenarios.Scenario`, over a ``scenario``
 level in the scenario schema (disturbances, setpoint moves, kinetics) that the env draws per
-episode. :func:`train_physical` runs the one DAgger loop (:func:`agents.imitation.dagger.run_dagger`)
+episode. :func:`train_physical` runs the one DAgger loop (:func:`agents.imitation.loop.run_dagger`)
 over fresh plants every iteration (:class:`PhysicalPlants`, its source of plants), the teacher
 built for each plant's env (``nmpc``: it reads what the student reads; ``nmpc_oracle``: it
 reads the truth).
@@ -28,13 +28,8 @@ from agents.env.designs import make_design
 from agents.env.mixture import Mixture
 from agents.env.physical import DELAY_SCALE, LAG_SCALE, declared_properties
 from agents.files.runs import append_command, new_run_folder, versions, write_config
-from agents.imitation.dagger import (
-    TaughtPart,
-    check_settings,
-    count_iterations,
-    run_dagger,
-    student_model,
-)
+from agents.imitation.dagger import check_settings
+from agents.imitation.loop import TaughtPart, count_iterations, run_dagger, student_model
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.env import EnvConfig
 from alkyl_gym.scenarios import Scenario
@@ -303,7 +298,7 @@ def train_physical(
     verbose: int = 1,
     command: str | None = None,
 ) -> Path:
-    """DAgger (:func:`agents.imitation.dagger.run_dagger`) over fresh plants from
+    """DAgger (:func:`agents.imitation.loop.run_dagger`) over fresh plants from
     ``distribution`` each iteration; returns the run folder.
 
     The run folder is :func:`agents.imitation.dagger.train_dagger`'s (``config.yml``, ``logs/``,
