@@ -13,8 +13,7 @@ INDEX_FILE = TRAINED_DIR / "index.yml"
 
 
 def shipped_agents() -> dict[str, Path]:
-    """The trained agents shipped in the repository: name -> run folder (for
-    :func:`~agents.files.policy.load_policy`).
+    """The trained agents shipped in the repository: name -> run folder (for :func:`load_policy`).
 
     Empty if none is shipped yet. The index is ``agents/trained/index.yml``.
     """
