@@ -63,7 +63,14 @@ def test_ci_runs_the_readme_test_command_first_then_the_checks_then_the_site() -
     assert BUILD_COMMAND in readme
     run = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
     steps = [line for line in run if line and not line.startswith(("#", "set ", "cd "))]
-    assert steps == [test_command, "ruff check .", "ruff format --check .", "mypy", BUILD_COMMAND]
+    assert steps == [
+        test_command,
+        "ruff check .",
+        "ruff format --check .",
+        "mypy",
+        "lint-imports",
+        BUILD_COMMAND,
+    ]
 
 
 def test_readme_table_is_the_shipped_leaderboards() -> None:
