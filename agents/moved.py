@@ -123,7 +123,8 @@ class OldPath(ModuleType):
 
 
 class MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Finds an old module path and loads the module at its new path in its place."""
+    """Finds an old module path and loads an :class:`OldPath` module for it (``python -m``: the
+    code of the module at the new path)."""
 
     def find_spec(
         self, fullname: str, path: object = None, target: object = None
