@@ -13,7 +13,7 @@ first and ``history`` older frames after it, and the action is the coolant. The 
 applied to the plain ``history=0`` observation, runs the trained policy on the env as the
 leaderboard makes it (:class:`~agents.files.policy.AgentPolicy`, the state in ``predict``'s ``state``).
 
-With ``privileged=True`` (training an asymmetric actor-critic, :mod:`agents.imitation.privileged`) every
+With ``privileged=True`` (training an asymmetric actor-critic, :mod:`agents.files.privileged`) every
 row also carries the privileged signals of its reactor after the design's features, from the
 env's ``info``; only the critic reads them.
 """
@@ -29,8 +29,8 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from agents.env.designs import Design, make_design
-from agents.env.mixture import split_scenarios
-from agents.imitation.privileged import SIGNALS, PrivilegedSignals
+from agents.env.mixture import Mixture, as_mixture
+from agents.env.signals import SIGNALS, PrivilegedSignals
 from alkyl_gym.env import AlkylationVectorEnv
 
 
@@ -40,15 +40,16 @@ class AlkylationSB3VecEnv(VecEnv):
     Args:
         num_envs: Number of reactors stepped together.
         scenario: Scenario name, object or file (see :func:`~alkyl_gym.scenarios.resolve_scenario`),
-            or a mixture: a list or a comma-separated string (``"nominal,load"``); the sub-envs
-            are then shared out in blocks, one block per scenario, in order.
+            or a mixture (a :class:`~agents.env.mixture.Mixture`, parsed where its text entered:
+            ``Mixture.parse("nominal,load")``); the sub-envs are then shared out in blocks, one
+            block per scenario, in order.
         split: ``"train"`` or ``"test"``.
         history: Older frames in the observation window (0: the env's own observation).
         design: The agent's design (:func:`agents.env.designs.make_design`'s name or record, or a
             :class:`~agents.env.designs.Design`); None: the plain window of ``history`` frames.
         reward_scales: One ``reward_scale`` per scenario of a mixture (None: ``env_kwargs``'s
             for all), so that each family's rewards can be put on a common scale.
-        privileged: Append :data:`agents.imitation.privileged.SIGNALS` (the true plant, for a
+        privileged: Append :data:`agents.env.signals.SIGNALS` (the true plant, for a
             privileged critic) to each row after the design's features.
         env_kwargs: Further :class:`~alkyl_gym.env.EnvConfig` fields (``reward_scale``, ...);
             ``history`` of the env itself is always 0, the window replaces it.
@@ -60,7 +61,7 @@ class AlkylationSB3VecEnv(VecEnv):
     def __init__(
         self,
         num_envs: int,
-        scenario: Any = None,
+        scenario: Mixture | Any = None,
         split: str = "train",
         history: int = 0,
         design: Design | str | dict[str, Any] | None = None,
@@ -71,7 +72,7 @@ class AlkylationSB3VecEnv(VecEnv):
         env_kwargs = dict(env_kwargs)
         if env_kwargs.pop("history", 0):
             raise ValueError("pass the window length as `history` of the adapter, not of the env")
-        scenarios = split_scenarios(scenario)
+        scenarios = list(as_mixture(scenario))
         if num_envs < len(scenarios):
             raise ValueError(
                 f"need at least one sub-env per scenario: {num_envs} sub-envs for {len(scenarios)} "

@@ -16,14 +16,14 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents.common.hyperparams import VALIDATION_SEED_START, design_spec
 from agents.env.designs import Design, make_design
-from agents.env.mixture import Mixture, split_scenarios
+from agents.env.mixture import Mixture, as_mixture
 from agents.files.logs import append_row
 from agents.files.policy import BEST_DIR, MODEL_FILE, VECNORMALIZE_FILE, AgentPolicy
+from agents.files.privileged import deployable, deployable_model
 from agents.files.safe_io import ObsNormalizer, write_safe
-from agents.imitation.privileged import deployable, deployable_model
-from agents.online.hyperparams import VALIDATION_SEED_START, design_spec
-from agents.registry import ALGOS
+from agents.registry import algo_name
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.scenarios import episode_seeds
 
@@ -87,7 +87,7 @@ class ValidationCallback(BaseCallback):
     def __init__(
         self,
         run: Path,
-        scenario: Mixture | str,
+        scenario: Mixture,
         hp: dict[str, Any],
         best: float = np.inf,
         design: Design | None = None,
@@ -96,7 +96,7 @@ class ValidationCallback(BaseCallback):
         super().__init__()
         self.at_start = at_start
         self.run = run
-        self.scenario = scenario
+        self.scenario = as_mixture(scenario)
         self.design = design if design is not None else make_design(design_spec(hp))
         self.eval_freq = int(hp["eval_freq"])
         self.seeds = validation_seeds(int(hp["eval_episodes"]))
@@ -130,7 +130,7 @@ class ValidationCallback(BaseCallback):
         t0 = time.perf_counter()
         wall = t0 - self._t0  # training wall time so far, validations included
         policy = policy_of(self.model, self.design)
-        scenarios = split_scenarios(self.scenario)
+        scenarios = list(self.scenario)
         if self._base_costs is None:
             self._base_costs = ratio_base_costs(scenarios, self.seeds)
         # a mixture is scored by the mean over its scenarios, each on the same held-out seeds
@@ -181,19 +181,11 @@ class ValidationCallback(BaseCallback):
         return score
 
 
-def algo_name(model: BaseAlgorithm) -> str:
-    """The :data:`~agents.registry.ALGOS` key of ``model``'s algorithm."""
-    for name, cls in ALGOS.items():
-        if type(model) is cls:
-            return name
-    raise ValueError(f"{type(model).__name__} is not one of {', '.join(ALGOS)}")
-
-
 def save_model(model: BaseAlgorithm, folder: Path) -> None:
     """Save ``model`` into ``folder`` twice: SB3's own ``model.zip`` + ``vecnormalize.pkl``
     (pickles, for ``train.py --resume``) and ``policy.pt`` + ``policy.json``, the files that
     load without running code (:mod:`agents.files.safe_io`), which evaluation reads. Of a privileged
-    critic (:mod:`agents.imitation.privileged`) these hold the actor alone, on the design's columns."""
+    critic (:mod:`agents.files.privileged`) these hold the actor alone, on the design's columns."""
     folder.mkdir(parents=True, exist_ok=True)
     model.save(folder / MODEL_FILE)
     vn = model.get_vec_normalize_env()
