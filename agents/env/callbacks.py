@@ -182,9 +182,14 @@ class ValidationCallback(BaseCallback):
 
 
 def algo_name(model: BaseAlgorithm) -> str:
-    """The :data:`~agents.registry.ALGOS` key of ``model``'s algorithm."""
+    """The :data:`~agents.registry.ALGOS` key of ``model``'s algorithm (a subclass, such as
+    :class:`~agents.imitation.regularised.PriorRegularisedPPO`, saves as its base: its policy and
+    files are the base's)."""
     for name, cls in ALGOS.items():
         if type(model) is cls:
+            return name
+    for name, cls in ALGOS.items():
+        if isinstance(model, cls):
             return name
     raise ValueError(f"{type(model).__name__} is not one of {', '.join(ALGOS)}")
 

@@ -105,8 +105,16 @@ class AlkylationSB3VecEnv(VecEnv):
         if not isinstance(design, Design):
             design = make_design(design, self.config, history, self.venv.nominal_params)
         self.design = design
+        # a design that configures itself from each env's declarations (``physical``) is
+        # configured for each scenario's block, as deployment configures it for its env
+        self.part_designs = [_configured(design, part) for part in self.parts]
+        if any(d.obs_size != design.obs_size for d in self.part_designs):
+            raise ValueError(
+                f"design {design.name!r} gives another input size on some scenario of "
+                f"{scenarios!r}: the blocks of a mixture must share one observation size"
+            )
         self.history = design.history
-        self.state = design.init_state(num_envs)
+        self.states = [d.init_state(m) for d, m in zip(self.part_designs, sizes)]
         self.render_mode = None
         # one signal map per part: each relative to its own scenario's nominal plant
         self.signals = (
@@ -139,15 +147,24 @@ class AlkylationSB3VecEnv(VecEnv):
                 extra.append(self.signals[j](info))
         self._reset_seeds()
         self._reset_options()
-        self.state = self.design.init_state(self.num_envs)
-        rows = self.design.observe(self.state, np.concatenate(obs))
+        self.states = [d.init_state(len(o)) for d, o in zip(self.part_designs, obs)]
+        rows = np.concatenate(
+            [d.observe(st, o) for d, st, o in zip(self.part_designs, self.states, obs)]
+        )
         if self.signals is None:
             return rows
         return np.concatenate([rows, np.concatenate(extra)], axis=1)
 
     def step_async(self, actions: np.ndarray) -> None:
         a = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
-        self._actions = self.design.act(self.state, a)
+        self._actions = np.concatenate(
+            [
+                d.act(st, a[lo:hi])
+                for d, st, lo, hi in zip(
+                    self.part_designs, self.states, self.offsets[:-1], self.offsets[1:]
+                )
+            ]
+        )
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
@@ -173,7 +190,14 @@ class AlkylationSB3VecEnv(VecEnv):
                 extra[a:b] = signals[j](info)
         self._actions = None
         dones = terminated | truncated
-        window = self.design.observe(self.state, obs, np.zeros(n, dtype=bool))
+        window = np.concatenate(
+            [
+                d.observe(st, obs[lo:hi], np.zeros(hi - lo, dtype=bool))
+                for d, st, lo, hi in zip(
+                    self.part_designs, self.states, self.offsets[:-1], self.offsets[1:]
+                )
+            ]
+        )
         if signals is not None:
             window = np.concatenate([window, extra], axis=1)
         infos: list[dict[str, Any]] = [
@@ -200,12 +224,17 @@ class AlkylationSB3VecEnv(VecEnv):
                         obs[a:b], info = part.reset(options={"reset_mask": mask})
                         extra[a:b][mask] = signals[j](info)[mask]
             # the ended rows start afresh from their first observation
-            sub = self.state[dones]
             n_design = self.design.obs_size
-            window[dones, :n_design] = self.design.observe(sub, obs[dones])
+            for d, st, lo, hi in zip(
+                self.part_designs, self.states, self.offsets[:-1], self.offsets[1:]
+            ):
+                mask = dones[lo:hi]
+                if mask.any():
+                    sub = st[mask]
+                    window[lo:hi][mask, :n_design] = d.observe(sub, obs[lo:hi][mask])
+                    st[mask] = sub
             if signals is not None:
                 window[dones, n_design:] = extra[dones]
-            self.state[dones] = sub
         return window, rewards, dones, infos
 
     def close(self) -> None:
@@ -249,3 +278,9 @@ class AlkylationSB3VecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None] * self.num_envs
+
+
+def _configured(design: Design, env: Any) -> Design:
+    """``design`` as deployed on ``env``: configured for it if the design has ``for_env``."""
+    for_env = getattr(design, "for_env", None)
+    return design if for_env is None else cast(Design, for_env(env))

@@ -56,6 +56,10 @@ SCRIPT_KEYS = {
     "validation_score": "isec",
     "reward_balance": False,
     "critic_warmup": 0,
+    # fine-tuning from --init with a penalty toward the student (agents/imitation/regularised.py)
+    "prior_coef": 0.0,
+    "prior_half_life": 0,
+    "actor_ramp": 0,
     "privileged_critic": False,
 }
 
@@ -143,6 +147,8 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
         "eval_episodes": (1, 10_000),
         "checkpoint_freq": (0, MAX_TIMESTEPS),
         "critic_warmup": (0, MAX_TIMESTEPS),
+        "prior_half_life": (0, MAX_TIMESTEPS),
+        "actor_ramp": (0, MAX_TIMESTEPS),
         "torch_threads": (1, 1024),
         "numba_threads": (1, 1024),
     }
@@ -154,6 +160,8 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
             raise TrainingError(f"`{key}`{via} must be an integer in {lo}..{hi}, got {v!r}")
     if hp["noise_type"] not in (None, "normal"):
         raise TrainingError(f"`noise_type` must be 'normal' or null, got {hp['noise_type']!r}")
+    if not _is_number(hp["prior_coef"]) or not 0 <= hp["prior_coef"] <= 1e6:
+        raise TrainingError(f"`prior_coef` must be a number in 0..1e6, got {hp['prior_coef']!r}")
     if not _is_number(hp["noise_std"]) or not hp["noise_std"] >= 0:
         raise TrainingError(f"`noise_std` must be a number >= 0, got {hp['noise_std']!r}")
     if not isinstance(hp["policy"], str):

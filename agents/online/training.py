@@ -182,9 +182,11 @@ def train(
     loaded = None
     if init is not None:
         from agents.imitation.finetune import warm_start
+        from agents.imitation.regularised import attach_prior
 
         try:
             loaded = warm_start(model, env, init)
+            attach_prior(model, init)
         except TrainingError:
             env.close()
             raise
@@ -239,8 +241,9 @@ def _init_overrides(algo: str, init: str | Path | None, overrides: dict[str, Any
     """The student's run config for ``--init`` (None without it), its design and history put
     into ``overrides``; a conflicting ``--design``/``--history`` is refused."""
     if init is None:
-        if overrides.get("critic_warmup"):
-            raise TrainingError("`critic_warmup` is for a run started from a policy (--init RUN)")
+        for key in ("critic_warmup", "prior_coef", "actor_ramp"):
+            if overrides.get(key):
+                raise TrainingError(f"`{key}` is for a run started from a policy (--init RUN)")
         return None
     if not registry.get(algo).finetune:
         can = ", ".join(a.name for a in registry.ALGORITHMS.values() if a.finetune)
@@ -304,6 +307,14 @@ def resume(
     check_hyperparams(hp)
     algo, seed = config["algo"], int(config["seed"])
     env, model = _setup(algo, seed, check_scenario(config["scenario"]), hp, run)
+    if "init" in config:
+        from agents.imitation.regularised import attach_prior
+
+        try:
+            attach_prior(model, config["init"]["path"])
+        except TrainingError:
+            env.close()
+            raise
     append_command(run, command)
     config.setdefault("resumes", []).append({"command": command or "", "timesteps": int(timesteps)})
     return _learn(run, config, hp, env, model, False, progress_bar, verbose, callbacks)
@@ -318,6 +329,13 @@ def _setup(
         TrainingError: whatever the env or the algorithm refuses, as one line.
     """
     cls = ALGOS[algo]
+    prior_kwargs: dict[str, Any] = {}
+    if algo == "ppo":
+        from agents.imitation.regularised import PRIOR_KEYS, PriorRegularisedPPO, uses_prior
+
+        if uses_prior(hp):
+            cls = PriorRegularisedPPO
+            prior_kwargs = {k: hp[k] for k in (*PRIOR_KEYS, "critic_warmup")}
     pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))
     try:
         env = make_vec_env(scenario, hp)
@@ -347,7 +365,7 @@ def _setup(
         n_actor = _design_of_env(env).obs_size
         kwargs["policy_kwargs"] = {**dict(kwargs.get("policy_kwargs") or {}), "n_actor": n_actor}
     try:
-        model = cls(policy, env, seed=seed, device="cpu", verbose=0, **kwargs)
+        model = cls(policy, env, seed=seed, device="cpu", verbose=0, **kwargs, **prior_kwargs)
     except TrainingError:
         raise
     except Exception as exc:  # SB3 raises TypeError, ValueError, AssertionError, KeyError ...
