@@ -151,7 +151,7 @@ class PriorRegularisedPPO(PPO):
         }
         loss = th.zeros(())
         continue_training = True
-        for epoch in range(self.n_epochs):
+        for _epoch in range(self.n_epochs):
             approx_kl_divs = []
             for data in self.rollout_buffer.get(self.batch_size):
                 actions = data.actions
