@@ -51,6 +51,7 @@ def uses_prior(hp: dict[str, Any]) -> bool:
 def _actor_mean(policy: ActorCriticPolicy, obs: th.Tensor) -> th.Tensor:
     """The mean action of ``policy``'s Gaussian at ``obs`` (normalised observations)."""
     features = policy.extract_features(obs, policy.pi_features_extractor)
+    assert isinstance(features, th.Tensor)  # separate or shared, one tensor for a Box space
     return policy.action_net(policy.mlp_extractor.forward_actor(features))
 
 
@@ -113,7 +114,7 @@ class PriorRegularisedPPO(PPO):
         actor = [p for n, p in named if n.startswith(ACTOR_PREFIXES)]
         rest = [p for n, p in named if not n.startswith(ACTOR_PREFIXES)]
         policy = self.policy
-        policy.optimizer = policy.optimizer_class(
+        policy.optimizer = policy.optimizer_class(  # type: ignore[call-arg]
             [{"params": actor, "name": "actor"}, {"params": rest, "name": "critic"}],
             lr=self.lr_schedule(1),
             **policy.optimizer_kwargs,
@@ -206,7 +207,7 @@ class PriorRegularisedPPO(PPO):
         mean = _actor_mean(self.policy, obs)
         with th.no_grad():
             target = _actor_mean(self.prior, obs)
-            var = th.exp(2 * self.policy.log_std.detach())  # type: ignore[operator]
+            var = th.exp(2 * self.policy.log_std.detach())
         return (((mean - target) ** 2) / (2 * var)).sum(dim=1).mean()
 
     def _record(self, logs: dict[str, list[float]], loss: th.Tensor, clip_range: float) -> None:
@@ -223,7 +224,7 @@ class PriorRegularisedPPO(PPO):
             "train/explained_variance",
             explained_variance(buffer.values.flatten(), buffer.returns.flatten()),
         )
-        self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())  # type: ignore[operator]
+        self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/clip_range", clip_range)
 
@@ -251,7 +252,7 @@ def attach_prior(model: Any, init: str | Path) -> None:
     for p in prior.parameters():
         p.requires_grad_(False)
     with th.no_grad():
-        probe = th.zeros((1, *model.observation_space.shape))
+        probe = th.zeros((1, *tuple(model.observation_space.shape or ())))
         if _actor_mean(prior, probe).shape != _actor_mean(model.policy, probe).shape:
             raise TrainingError(f"the prior of {str(init)!r} acts in another space")
     model.prior = prior
