@@ -114,3 +114,21 @@ def test_ppo_configures_the_physical_design_per_scenario(family: str) -> None:
     got = np.stack([r[2:] for r in rows])
     np.testing.assert_array_equal(got, np.stack(ref))
     assert not np.array_equal(got, np.stack(ref0)), "the declarations change nothing here"
+
+
+@pytest.mark.parametrize("name", ["challenger_robust", "challenger", "ppo_mixed", "sac_mixed"])
+def test_the_fast_deterministic_action_is_sb3s_bit_for_bit(name: str) -> None:
+    """``SavedModel.predict``'s shortcut for Gaussian actor-critics gives SB3's own action,
+    for one observation and for a batch; other policies (SAC) keep SB3's path."""
+    from agents import shipped_agents
+
+    model = load_policy(shipped_agents()[name]).model
+    size = model.observation_space.shape[0]
+    obs = np.random.default_rng(1).normal(scale=3.0, size=(64, size)).astype(np.float32)
+    fast, _ = model.predict(obs, deterministic=True)
+    slow, _ = model.policy.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(fast, slow)
+    for row in obs[:8]:  # one env, as a controller is deployed (its own BLAS path)
+        one, _ = model.predict(row, deterministic=True)
+        np.testing.assert_array_equal(one, model.policy.predict(row, deterministic=True)[0])
+    assert (model._mean_action is None) == (name == "sac_mixed")

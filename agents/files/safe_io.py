@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 WEIGHTS_FILE = "policy.pt"
 SPEC_FILE = "policy.json"
@@ -150,6 +151,7 @@ class SavedModel:
         self.policy = policy
         self.observation_space = policy.observation_space
         self.action_space = policy.action_space
+        self._mean_action = _mean_action_path(policy)
 
     def predict(
         self,
@@ -158,8 +160,47 @@ class SavedModel:
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
     ) -> tuple[np.ndarray, Any]:
-        """What ``BaseAlgorithm.predict`` does: the policy's ``predict``."""
+        """What ``BaseAlgorithm.predict`` does: the policy's ``predict``.
+
+        A deterministic action of a Gaussian actor-critic (PPO, a DAgger student) is its mean,
+        computed by the same torch operations as SB3's but without building the distribution
+        or switching the training mode on every call (bit for bit SB3's action, in a quarter of
+        its time for one env: ``BENCHMARKS.md``)."""
+        if deterministic and self._mean_action is not None:
+            obs = np.asarray(observation)
+            shape = self.observation_space.shape
+            if obs.shape == shape or obs.shape[1:] == shape:
+                batch = obs.reshape((-1, *shape))
+                with torch.no_grad():
+                    mean = self._mean_action(torch.as_tensor(batch)).numpy()
+                space = self.action_space
+                actions = np.clip(mean.reshape((-1, *space.shape)), space.low, space.high)
+                return (actions if obs.shape != shape else actions[0]), state
         return self.policy.predict(observation, state, episode_start, deterministic)
+
+
+def _mean_action_path(policy: Any) -> Any:
+    """``obs tensor -> mean action`` for SB3's ``ActorCriticPolicy`` with a Gaussian head on a
+    Box space (no squashing, no recurrent state), else None (SB3's own ``predict`` is used)."""
+    from gymnasium import spaces
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    if (
+        type(policy) is not ActorCriticPolicy
+        or not isinstance(policy.action_dist, DiagGaussianDistribution)
+        or policy.squash_output
+        or not isinstance(policy.observation_space, spaces.Box)
+        or not isinstance(policy.action_space, spaces.Box)
+    ):
+        return None
+    policy.set_training_mode(False)
+
+    def mean_action(obs: Any) -> Any:
+        features = policy.extract_features(obs, policy.pi_features_extractor)
+        return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+    return mean_action
 
 
 def _real(v: object) -> bool:

@@ -143,3 +143,24 @@ agents:
     env_id: Alkylation-v1
     commit: 3add2426b26c25682f5f80291b7a57a2a2c923ff
     modified: agents/compare.py, agents/training.py
+  challenger_robust:
+    path: challenger_robust
+    algo: dagger
+    scenario: agents/data/physical_distribution.yaml
+    seed: 0
+    timesteps: 64800
+    model_timesteps: 51840
+    wall_time_s: 634.2
+    best_validation_ratio: 0.8598
+    design: physical
+    teacher: nmpc
+    label_budget: 64800
+    labels_used: 64800
+    teacher_wall_s: 424.6
+    command: 'python train.py --algo dagger --teacher nmpc --labels 64800 --scenario
+      agents/data/physical_distribution.yaml --seed 0 --n-envs 9 --history 8 --design
+      physical --out runs/physical --name robust_s0 --no-progress --hyperparams ''design_kwargs={scale:
+      10.0}'' eval_episodes=16 eval_every=2 resume=true oracle_max_delay=1'
+    env_id: Alkylation-v1
+    commit: 96d264f1f798b2a143bce2ed9746596e67035006
+    modified: none
