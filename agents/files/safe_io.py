@@ -198,6 +198,7 @@ def _mean_action_path(policy: Any) -> Any:
 
     def mean_action(obs: Any) -> Any:
         features = policy.extract_features(obs, policy.pi_features_extractor)
+        assert isinstance(features, torch.Tensor)  # one tensor for a Box space
         return policy.action_net(policy.mlp_extractor.forward_actor(features))
 
     return mean_action
