@@ -173,8 +173,13 @@ MLP_POLICY = {a.name: a.policy for a in ALGORITHMS.values() if a.kind == "online
 
 
 def algo_name(model: Any) -> str:
-    """The :data:`ALGOS` key of ``model``'s algorithm (an SB3 model)."""
+    """The :data:`ALGOS` key of ``model``'s algorithm (an SB3 model; a subclass, such as
+    :class:`~agents.online.regularised.PriorRegularisedPPO`, saves as its base: its policy and
+    files are the base's)."""
     for name, cls in ALGOS.items():
         if type(model) is cls:
+            return name
+    for name, cls in ALGOS.items():
+        if isinstance(model, cls):
             return name
     raise ValueError(f"{type(model).__name__} is not one of {', '.join(ALGOS)}")
