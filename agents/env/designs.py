@@ -54,6 +54,16 @@ from baselines.registry import tuned_defaults
 
 #: Features per frame of the window: measurement, setpoint, last coolant (the env's first three).
 FRAME_SIZE = 3
+#: Bounds on the designs' settings, as a run's ``config.yml`` may hold them: a coolant move or a
+#: residual at most the coolant's whole span, an integral of at most 1e6 K s, an integral scale
+#: in 1e-3..1e6 K s (a scale of 1e-300 made the feature inf).
+MAX_I = 1e6  # [K s]
+I_SCALE_RANGE = (1e-3, 1e6)  # [K s]
+#: The env's settings that fix what an observation means and what an action does (the coolant
+#: bounds, the action units, the interval): an agent is trained and scored on the env's own, so
+#: ``env_kwargs`` may not change them (``action_units: kelvin`` once gave an agent that the
+#: leaderboard scored 100 % saturated without a word).
+CONTRACT_FIELDS = ("action_units", "u_low", "u_high", "dt")
 
 
 def _check_history(history: Any) -> int:
@@ -73,6 +83,37 @@ def _positive(name: str, value: Any) -> float:
     if not np.isfinite(v):
         raise ValueError(f"`{name}` must be finite, got {value!r}")
     return v
+
+
+def bounded(name: str, value: Any, low: float, high: float, unit: str = "") -> float:
+    """``value`` as a float if it is a real number in ``low..high``, else a ValueError naming
+    ``name``, the range and the value (a design setting, where it enters)."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float, np.integer, np.floating))
+        or not low <= value <= high
+    ):
+        where = f" [{unit}]" if unit else ""
+        raise ValueError(f"`{name}` must be a number in {low:g}..{high:g}{where}, got {value!r}")
+    return float(value)
+
+
+def check_env_kwargs(env_kwargs: Any, where: str = "`env_kwargs`") -> dict[str, Any]:
+    """``env_kwargs`` as a dict, or a ValueError (one line) if it is not a mapping or sets one of
+    :data:`CONTRACT_FIELDS` to other than the env's default."""
+    if env_kwargs is None:
+        return {}
+    if not isinstance(env_kwargs, dict):
+        raise ValueError(f"{where} must be a mapping of EnvConfig fields, got {env_kwargs!r}")
+    default = EnvConfig()
+    for key in CONTRACT_FIELDS:
+        if key in env_kwargs and env_kwargs[key] != getattr(default, key):
+            raise ValueError(
+                f"{where}: `{key}: {env_kwargs[key]!r}` changes what the agent's observations "
+                f"and actions mean (the env's own is {getattr(default, key)!r}, and agents are "
+                "scored on it): drop it"
+            )
+    return dict(env_kwargs)
 
 
 def _push(frames: np.ndarray, frame: np.ndarray, fresh: np.ndarray) -> None:
@@ -243,6 +284,7 @@ class IncrementalDesign(Design):
     ) -> None:
         super().__init__(config, history, params)
         self.du_max = _positive("du_max", du_max)
+        bounded("du_max", du_max, 0.0, self.config.u_high - self.config.u_low, "K")
 
     @property
     def n_memory(self) -> int:
@@ -288,8 +330,8 @@ class IntegralDesign(Design):
         i_scale: float = 100.0,
     ) -> None:
         super().__init__(config, history, params)
-        self.i_max = _positive("i_max", i_max)
-        self.i_scale = _positive("i_scale", i_scale)
+        self.i_max = bounded("i_max", _positive("i_max", i_max), 0.0, MAX_I, "K s")
+        self.i_scale = bounded("i_scale", i_scale, *I_SCALE_RANGE, "K s")
 
     @property
     def n_extra(self) -> int:
@@ -347,6 +389,7 @@ class ResidualDesign(Design):
     ) -> None:
         super().__init__(config, history, params)
         self.scale = _positive("scale", scale)
+        bounded("scale", scale, 0.0, self.config.u_high - self.config.u_low, "K")
         if observer_input not in OBSERVER_INPUTS:
             raise ValueError(
                 f"`observer_input` must be one of {OBSERVER_INPUTS}, got {observer_input!r}"
@@ -422,7 +465,7 @@ def make_design(
         spec = "window"
     if isinstance(spec, dict):
         settings = {**{k: v for k, v in spec.items() if k not in ("name", "history")}, **settings}
-        history = int(spec.get("history", history))
+        history = _check_history(spec.get("history", history))
         spec = str(spec.get("name", "window"))
     if spec not in DESIGNS:
         hint = did_you_mean(spec, DESIGNS)
@@ -443,6 +486,7 @@ def make_design(
 
 
 __all__ = [
+    "CONTRACT_FIELDS",
     "DESIGNS",
     "FRAME_SIZE",
     "OBSERVER_INPUTS",
@@ -450,5 +494,7 @@ __all__ = [
     "IncrementalDesign",
     "IntegralDesign",
     "ResidualDesign",
+    "bounded",
+    "check_env_kwargs",
     "make_design",
 ]

@@ -32,9 +32,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from agents.env.designs import DESIGNS, ResidualDesign
+from agents.env.designs import DESIGNS, ResidualDesign, bounded
 from alkyl_gym.env import TEMP_SCALE, EnvConfig, decode_observation
 from alkyl_gym.physics.params import ReactorParams
+from alkyl_gym.scenarios.spec import MAX_DELAY, MAX_LAG_TAU
+from alkyl_gym.yaml_io import short_repr
 from baselines.registry import tuned_defaults
 
 if TYPE_CHECKING:
@@ -42,6 +44,11 @@ if TYPE_CHECKING:
 
 #: The EKF's settings the design takes, with the NMPC's own defaults where tuned.json has none.
 EKF_DEFAULTS: dict[str, float] = {"q_T": 0.01, "q_d": 1e-4, "r": 0.1}
+#: Bounds on the filter's settings: its noise variances, and at most this many filters in a
+#: bank (each is stepped at every step). The delay and lag are bounded as a scenario's are
+#: (a delay of 2000 samples once cost 0.6 s a step).
+NOISE_RANGE = (1e-12, 1e6)
+MAX_BANK = 8
 
 
 def ekf_defaults() -> dict[str, float]:
@@ -88,13 +95,23 @@ class EstimatorDesign(ResidualDesign):
         noise = ekf_defaults()
         for key, value in (("q_T", q_T), ("q_d", q_d), ("r", r)):
             if value is not None:
-                noise[key] = float(value)
-        if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or delay < 0:
-            raise ValueError(f"`delay` must be a non-negative integer [samples], got {delay!r}")
-        if isinstance(lag_tau, bool) or not (
-            isinstance(lag_tau, (int, float)) and math.isfinite(lag_tau) and lag_tau >= 0
+                noise[key] = bounded(key, value, *NOISE_RANGE)
+        if (
+            isinstance(delay, bool)
+            or not isinstance(delay, (int, np.integer))
+            or not 0 <= delay <= MAX_DELAY
         ):
-            raise ValueError(f"`lag_tau` must be a finite number >= 0 [s], got {lag_tau!r}")
+            raise ValueError(
+                f"`delay` must be an integer in 0..{MAX_DELAY} [samples], got {delay!r}"
+            )
+        if isinstance(lag_tau, bool) or not (
+            isinstance(lag_tau, (int, float))
+            and math.isfinite(lag_tau)
+            and 0 <= lag_tau <= MAX_LAG_TAU
+        ):
+            raise ValueError(
+                f"`lag_tau` must be a number in 0..{MAX_LAG_TAU:g} [s], got {lag_tau!r}"
+            )
         self.ekf_settings: dict[str, Any] = {
             **noise,
             "delay": int(delay),
@@ -106,8 +123,10 @@ class EstimatorDesign(ResidualDesign):
         self.model: ReducedModel = ReducedModel(self.params, self.config.dt)
         lag = lag_coefficients(float(lag_tau), self.config.dt)
         self.ekf: EKF = EKF(self.model, int(delay), lag, **noise)
-        if bank is not None and not isinstance(bank, (list, tuple)):
-            raise ValueError(f"`bank` must be a list of filter settings, got {bank!r}")
+        if bank is not None and (not isinstance(bank, (list, tuple)) or len(bank) > MAX_BANK):
+            raise ValueError(
+                f"`bank` must be a list of at most {MAX_BANK} filter settings, got {short_repr(bank)}"
+            )
         self.bank: list[dict[str, float]] = []
         self.ekfs: list[EKF] = [self.ekf]
         for k, extra in enumerate(bank or []):
@@ -115,7 +134,9 @@ class EstimatorDesign(ResidualDesign):
                 raise ValueError(
                     f"`bank[{k}]` must map some of {sorted(EKF_DEFAULTS)} to numbers, got {extra!r}"
                 )
-            settings = {key: float(v) for key, v in extra.items()}
+            settings = {
+                key: bounded(f"bank[{k}].{key}", v, *NOISE_RANGE) for key, v in extra.items()
+            }
             self.bank.append(settings)
             self.ekfs.append(EKF(self.model, int(delay), lag, **{**noise, **settings}))
         if self.bank:
@@ -203,4 +224,4 @@ class EstimatorDesign(ResidualDesign):
 # ``make_design`` sees it; ``designs`` cannot import it back without a cycle)
 DESIGNS["estimator"] = EstimatorDesign
 
-__all__ = ["EKF_DEFAULTS", "EstimatorDesign", "ekf_defaults"]
+__all__ = ["EKF_DEFAULTS", "MAX_BANK", "NOISE_RANGE", "EstimatorDesign", "ekf_defaults"]

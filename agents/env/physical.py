@@ -40,20 +40,22 @@ columns               what
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
-from agents.env.designs import DESIGNS
+from agents.env.designs import DESIGNS, bounded
 from agents.env.features import EstimatorDesign
 from alkyl_gym.scenarios import Scenario
+from alkyl_gym.scenarios.spec import MAX_NOISE_STD
 
 #: Scales of the declared features: the ends of the distribution's ranges.
 DELAY_SCALE = 8.0  # [samples]
 LAG_SCALE = 120.0  # [s]
 RATE_SCALE = 0.05  # [K/s]: the slowest declared valve reads 1
 NOISE_SCALE = 0.3  # [K]
+#: The declared rate limit the design takes [K/s] (its feature is RATE_SCALE / rate_limit).
+RATE_LIMIT_RANGE = (1e-6, 1e6)
 
 
 # --- what a plant declares -----------------------------------------------------------------
@@ -104,18 +106,9 @@ class PhysicalDesign(EstimatorDesign):
         **kwargs: Any,
     ) -> None:
         super().__init__(*args, **kwargs)  # the estimator's settings, as it takes them
-        if rate_limit is not None and (
-            isinstance(rate_limit, bool)
-            or not isinstance(rate_limit, (int, float))
-            or not (math.isfinite(rate_limit) and rate_limit > 0)
-        ):
-            raise ValueError(f"`rate_limit` must be a number > 0 [K/s] or None, got {rate_limit!r}")
-        if (
-            isinstance(noise_std, bool)
-            or not isinstance(noise_std, (int, float))
-            or not (math.isfinite(noise_std) and noise_std >= 0)
-        ):
-            raise ValueError(f"`noise_std` must be a finite number >= 0 [K], got {noise_std!r}")
+        if rate_limit is not None:
+            bounded("rate_limit", rate_limit, *RATE_LIMIT_RANGE, "K/s")
+        bounded("noise_std", noise_std, 0.0, MAX_NOISE_STD, "K")
         self.rate_limit = None if rate_limit is None else float(rate_limit)
         self.noise_std = float(noise_std)
         self.declared_row = np.array(

@@ -25,7 +25,7 @@ from typing import Any, cast
 import numpy as np
 from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.env.designs import Design, make_design
+from agents.env.designs import Design, check_env_kwargs, make_design
 from agents.files.safe_io import (
     SPEC_FILE,
     WEIGHTS_FILE,
@@ -40,6 +40,9 @@ from alkyl_gym import yaml_io
 from alkyl_gym.env import EnvConfig
 
 CONFIG_FILE = "config.yml"
+#: The largest ``config.yml`` read [bytes]: a run's config is a few kilobytes (a 40 MB one took
+#: minutes and gigabytes to parse, deaf to Ctrl-C), so a larger file is refused unread.
+MAX_CONFIG_BYTES = 1_000_000
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 BEST_DIR = "best"
@@ -217,6 +220,12 @@ def read_run_config(run: str | Path) -> dict[str, Any]:
         raise ValueError(
             f"{str(run)!r} is not a run folder: it has no {CONFIG_FILE} (train.py writes one)"
         )
+    size = path.stat().st_size
+    if size > MAX_CONFIG_BYTES:
+        raise ValueError(
+            f"{str(path)!r} is {size:,} bytes, larger than a run's config can be "
+            f"({MAX_CONFIG_BYTES:,}): not read"
+        )
     config = yaml_io.load(path.read_text(), repr(str(path)))
     if not isinstance(config, dict) or "algo" not in config:
         raise ValueError(f"{str(path)!r} does not describe a run (no `algo` field)")
@@ -390,7 +399,15 @@ def load_policy(path: str | Path, best: bool = False, trust: bool = False) -> Ag
 def design_of(config: dict[str, Any]) -> Design:
     """The design a run was trained with, rebuilt from its ``config.yml`` (the plain window of
     ``history`` frames for runs from before designs were recorded)."""
-    env_kwargs = dict((config.get("hyperparams") or {}).get("env_kwargs") or {})
-    env_config = EnvConfig(**{k: v for k, v in env_kwargs.items() if k != "history"})
+    hyperparams = config.get("hyperparams") or {}
+    if not isinstance(hyperparams, dict):
+        raise ValueError(f"a run config's `hyperparams` must be a mapping, got {hyperparams!r}")
+    env_kwargs = check_env_kwargs(hyperparams.get("env_kwargs"), "`hyperparams.env_kwargs`")
+    try:
+        env_config = EnvConfig(**{k: v for k, v in env_kwargs.items() if k != "history"})
+    except TypeError as exc:
+        raise ValueError(f"`hyperparams.env_kwargs`: {exc}") from exc
     spec = config.get("design") or {"name": "window"}
-    return make_design(spec, env_config, int(config.get("history", 0)))
+    if not isinstance(spec, (str, dict)):
+        raise ValueError(f"a run config's `design` must be a name or a mapping, got {spec!r}")
+    return make_design(spec, env_config, config.get("history", 0))

@@ -16,7 +16,7 @@ import numpy as np
 from stable_baselines3.common.noise import NormalActionNoise
 
 from agents import registry
-from agents.env.designs import DESIGNS
+from agents.env.designs import DESIGNS, check_env_kwargs
 from agents.env.mixture import Mixture
 from agents.registry import check_algo as _check_algo
 from alkyl_gym import ENV_ID, yaml_io
@@ -158,8 +158,10 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
         raise TrainingError(f"`noise_std` must be a number >= 0, got {hp['noise_std']!r}")
     if not isinstance(hp["policy"], str):
         raise TrainingError(f"`policy` must be a policy name (MlpPolicy), got {hp['policy']!r}")
-    if not isinstance(hp["env_kwargs"] or {}, dict):
-        raise TrainingError(f"`env_kwargs` must be a mapping, got {hp['env_kwargs']!r}")
+    try:
+        check_env_kwargs(hp["env_kwargs"])
+    except ValueError as exc:
+        raise TrainingError(str(exc)) from exc
     if hp["validation_score"] not in VALIDATION_SCORES:
         raise TrainingError(
             f"`validation_score` must be one of {VALIDATION_SCORES}, got {hp['validation_score']!r}"

@@ -1,0 +1,111 @@
+"""Regression tests for the faults a fifth round of hostile input found in the agents' side
+(agent configs without bounds, interrupts half-handled, holes in the seed plan, datasets
+checked too late): each fails on the code before its fix.
+
+docs/bad_input.md ("Round 5 (agents, train.py, datasets)") lists every case with what it now gets.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+
+import agents
+from agents import cli
+from agents.files.policy import MAX_CONFIG_BYTES
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "agents" / "trained"
+
+
+def _agent_folder(where: Path, source: str = "challenger", **config_changes) -> Path:
+    """A copy of a shipped agent at ``where`` with ``config.yml``'s top-level fields changed
+    (a mapping value is merged into the field's mapping)."""
+    shutil.copytree(SHIPPED / source, where)
+    path = where / "config.yml"
+    config = yaml.safe_load(path.read_text())
+    for key, value in config_changes.items():
+        if isinstance(value, dict) and isinstance(config.get(key), dict):
+            config[key] = {**config[key], **value}
+        else:
+            config[key] = value
+    path.write_text(yaml.safe_dump(config, sort_keys=False))
+    return where
+
+
+# --- 2. agent configs without bounds ----------------------------------------------------------
+@pytest.mark.parametrize(
+    ("design", "message"),
+    [
+        ({"delay": 2000}, r"`delay` must be an integer in 0\.\.100 \[samples\], got 2000"),
+        ({"lag_tau": 1e9}, r"`lag_tau` must be a number in 0\.\.3600 \[s\], got 1000000000\.0"),
+        ({"q_d": 1e300}, r"`q_d` must be a number in 1e-12\.\.1e\+06, got 1e\+300"),
+        ({"scale": 1e300}, r"`scale` must be a number in 0\.\.25 \[K\], got 1e\+300"),
+        ({"bank": [{"q_d": 1e-3}] * 9}, r"`bank` must be a list of at most 8 filter settings"),
+        ({"bank": [{"q_d": 0.0}]}, r"`bank\[0\]\.q_d` must be a number in 1e-12"),
+    ],
+    ids=["delay", "lag", "noise", "scale", "bank-size", "bank-noise"],
+)
+def test_a_design_setting_out_of_its_range_is_refused_at_load(design, message, tmp_path):
+    folder = _agent_folder(tmp_path / "agent", design=design)
+    with pytest.raises(ValueError, match=message):
+        agents.load_policy(folder)
+
+
+@pytest.mark.parametrize(
+    ("name", "setting", "message"),
+    [
+        ("physical", {"noise_std": 50.0}, r"`noise_std` must be a number in 0\.\.10 \[K\]"),
+        ("physical", {"rate_limit": 1e-300}, r"`rate_limit` must be a number in 1e-06\.\.1e\+06"),
+        ("integral", {"i_scale": 1e-300}, r"`i_scale` must be a number in 0\.001\.\.1e\+06"),
+        ("integral", {"i_max": 1e300}, r"`i_max` must be a number in 0\.\.1e\+06"),
+        ("incremental", {"du_max": 1e300}, r"`du_max` must be a number in 0\.\.25 \[K\]"),
+    ],
+)
+def test_every_design_bounds_its_settings(name, setting, message):
+    from agents.env.designs import make_design
+
+    with pytest.raises(ValueError, match=message):
+        make_design(name, **setting)
+
+
+def test_a_config_over_the_size_limit_is_refused_unread(tmp_path, monkeypatch):
+    folder = _agent_folder(tmp_path / "agent")
+    path = folder / "config.yml"
+    with path.open("a") as f:
+        f.write("# " + "x" * MAX_CONFIG_BYTES + "\n")
+    read = []
+    monkeypatch.setattr(Path, "read_text", lambda self, *a, **k: read.append(self) or "")
+    with pytest.raises(ValueError, match=r"larger than a run's config can be \(1,000,000\)"):
+        agents.load_policy(folder)
+    assert path not in read
+
+
+@pytest.mark.parametrize(
+    "env_kwargs",
+    [{"action_units": "kelvin"}, {"u_low": 250.0}, {"dt": 5.0}],
+    ids=["kelvin", "coolant-bound", "interval"],
+)
+def test_env_kwargs_that_change_the_contract_are_refused_at_load(env_kwargs, tmp_path):
+    folder = _agent_folder(tmp_path / "agent", hyperparams={"env_kwargs": env_kwargs})
+    key = next(iter(env_kwargs))
+    with pytest.raises(ValueError, match=rf"`{key}: .*` changes what the agent's observations"):
+        agents.load_policy(folder)
+
+
+def test_env_kwargs_that_change_the_contract_are_refused_by_train_py(tmp_path, capsys):
+    argv = ["--algo", "ppo", "--timesteps", "64", "--out", str(tmp_path), "--no-progress"]
+    code = cli.main([*argv, "--hyperparams", "env_kwargs={action_units: kelvin}"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert err.startswith("train.py: error: `env_kwargs`: `action_units: 'kelvin'` changes")
+    assert len(err.splitlines()) == 1
+    assert not any(tmp_path.iterdir())
+
+
+def test_env_kwargs_that_only_change_the_training_reward_still_load(tmp_path):
+    folder = _agent_folder(tmp_path / "agent", hyperparams={"env_kwargs": {"reward_scale": 5.0}})
+    assert agents.load_policy(folder).design.name == "estimator"
