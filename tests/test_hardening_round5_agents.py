@@ -109,3 +109,45 @@ def test_env_kwargs_that_change_the_contract_are_refused_by_train_py(tmp_path, c
 def test_env_kwargs_that_only_change_the_training_reward_still_load(tmp_path):
     folder = _agent_folder(tmp_path / "agent", hyperparams={"env_kwargs": {"reward_scale": 5.0}})
     assert agents.load_policy(folder).design.name == "estimator"
+
+
+# --- 6. holes in the seed plan ----------------------------------------------------------------
+DISTRIBUTION = str(ROOT / "agents" / "data" / "physical_distribution.yaml")
+
+
+@pytest.mark.parametrize("seed", [500, 800, 899])
+def test_the_physical_dagger_refuses_the_seeds_the_plain_dagger_refuses(seed, tmp_path, capsys):
+    argv = ["--algo", "dagger", "--seed", str(seed), "--out", str(tmp_path), "--no-progress"]
+    assert cli.main([*argv, "--scenario", "nominal"]) == 2
+    plain = capsys.readouterr().err.strip()
+    assert cli.main([*argv, "--scenario", DISTRIBUTION]) == 2
+    physical = capsys.readouterr().err.strip()
+    assert physical == plain == f"train.py: error: `seed` must be an integer in 0..499, got {seed}"
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    ("start", "episodes"),
+    [(0, 4), (900_000, 4), (519_999, 2), (500_000, 1_000_000), (499_999, 1)],
+    ids=["training-block", "validation-block", "past-the-end", "past-the-cap", "just-before"],
+)
+def test_seed_start_stays_inside_the_kinds_block(start, episodes, tmp_path, monkeypatch, capsys):
+    from agents.offline import datasets, datasets_cli
+
+    monkeypatch.setattr(datasets, "collect", lambda *a: pytest.fail("collected"))
+    argv = ["--episodes", str(episodes), "--seed-start", str(start), "--out", str(tmp_path)]
+    assert datasets_cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(
+        "agents.datasets: error: historian datasets draw the seed plan's dataset.historian "
+        "block, seeds 500000..519999 (20,000 episodes at most)"
+    )
+    assert f"asks for {start}..{start + episodes - 1}" in err
+    assert not any(tmp_path.iterdir())
+
+
+def test_seed_start_inside_the_block_is_taken():
+    from agents.offline.datasets import dataset_seeds
+
+    assert dataset_seeds("historian", 3, 519_997) == [519_997, 519_998, 519_999]
+    assert dataset_seeds("random", 2) == [560_000, 560_001]

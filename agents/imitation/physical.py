@@ -28,7 +28,13 @@ from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from agents.env.designs import make_design
 from agents.env.physical import DELAY_SCALE, LAG_SCALE, declared_properties
-from agents.online.hyperparams import SEED_STRIDE, VALIDATION_SEED_START, TrainingError, best_key
+from agents.online.hyperparams import (
+    SEED_STRIDE,
+    VALIDATION_SEED_START,
+    TrainingError,
+    best_key,
+    check_run_seed,
+)
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.env import EnvConfig
 from alkyl_gym.scenarios import Scenario
@@ -229,10 +235,7 @@ def train_physical(
     omd = hp["oracle_max_delay"]
     if isinstance(omd, bool) or not isinstance(omd, int) or omd < -1:
         raise TrainingError(f"`oracle_max_delay` must be an integer >= -1, got {omd!r}")
-    if isinstance(seed, bool) or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
-        raise TrainingError(
-            f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, got {seed!r}"
-        )
+    check_run_seed(seed)  # the plain DAgger's and train.py's: the training block alone
     dist = load_distribution(distribution)
     n_envs = int(hp["n_envs"])
     pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))

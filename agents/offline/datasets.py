@@ -364,6 +364,28 @@ def write_references(families: Sequence[str], episodes: int = REFERENCE_EPISODES
 # --- writing ---------------------------------------------------------------------------------
 
 
+def dataset_seeds(kind: str, episodes: int, seed_start: int | None = None) -> list[int]:
+    """The train-split seeds of a ``kind`` dataset of ``episodes`` episodes from the
+    ``seed_start``-th seed on (default: the start of the kind's block of the seed plan).
+
+    Raises:
+        ValueError: the episodes would leave the kind's block (``dataset.<kind>``): a
+            ``seed_start`` in the training or validation block, or past its end.
+    """
+    block = seed_block(f"dataset.{kind}")
+    start = block.start if seed_start is None else seed_start
+    if isinstance(start, bool) or not isinstance(start, int):
+        raise ValueError(f"`seed_start` must be an integer, got {seed_start!r}")
+    if episodes > block.size or not block.start <= start <= block.start + block.size - episodes:
+        raise ValueError(
+            f"{kind} datasets draw the seed plan's dataset.{kind} block, seeds "
+            f"{block.start}..{block.start + block.size - 1} ({block.size:,} episodes at most): "
+            f"`--seed-start {start}` with `--episodes {episodes}` asks for "
+            f"{start}..{start + episodes - 1}"
+        )
+    return block.take(episodes, offset=start - block.start)
+
+
 def build(
     kind: str,
     family: str,
@@ -395,16 +417,13 @@ def build(
     ident = dataset_id(family, kind)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"`episodes` must be a positive integer, got {episodes!r}")
-    start = SEED_STARTS[kind] if seed_start is None else int(seed_start)
-    if seed_start is None and episodes > SEED_BLOCK:
-        raise ValueError(f"at most {SEED_BLOCK} episodes from a kind's seed block")
+    seeds = dataset_seeds(kind, episodes, seed_start)
     refs = read_references().get(family)
     if refs is None:
         raise ValueError(
             f"no reference scores for {family!r} in {REFERENCES_FILE}; measure them with "
             f"`python -m agents.datasets --references --scenario {family}`"
         )
-    seeds = episode_seeds("train", episodes, start=start)
     t0 = time.perf_counter()
     records = collect(kind, family, seeds)
     wall = time.perf_counter() - t0
