@@ -151,3 +151,205 @@ def test_seed_start_inside_the_block_is_taken():
 
     assert dataset_seeds("historian", 3, 519_997) == [519_997, 519_998, 519_999]
     assert dataset_seeds("random", 2) == [560_000, 560_001]
+
+
+# --- 7. datasets: the folder checked first, observations inside the space ---------------------
+def _fake_collect(calls: list | None = None):
+    """``datasets.collect`` without an env: one still episode per seed (a fast stand-in)."""
+    import numpy as np
+
+    from agents.offline.datasets import EpisodeRecord
+
+    def collect(kind, family, seeds, batch=64):
+        if calls is not None:
+            calls.append(list(seeds))
+        n = 4
+        return [
+            EpisodeRecord(
+                int(s),
+                np.zeros((n + 1, 3), np.float32),
+                np.zeros((n, 1), np.float32),
+                -np.ones(n),
+                np.zeros(n, bool),
+                np.r_[np.zeros(n - 1, bool), True],
+                {},
+            )
+            for s in seeds
+        ]
+
+    return collect
+
+
+def _build_cli(root: Path, *flags: str) -> list[str]:
+    return ["--scenario", "load", "--episodes", "2", "--out", str(root), *flags]
+
+
+@pytest.mark.parametrize("out", ["file", "/proc/x", "/dev/full/x"])
+def test_a_datasets_folder_that_cannot_be_written_is_refused_before_collecting(
+    out, tmp_path, monkeypatch, capsys
+):
+    pytest.importorskip("minari")
+    from agents.offline import datasets, datasets_cli
+
+    if out == "file":
+        out = str(tmp_path / "a_file")
+        Path(out).write_text("")
+    monkeypatch.setattr(datasets, "collect", lambda *a, **k: pytest.fail("collected"))
+    assert datasets_cli.main(_build_cli(Path(out))) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"agents.datasets: error: --out {out!r} ")
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_an_existing_dataset_is_refused_before_collecting(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("minari")
+    from agents.offline import datasets, datasets_cli
+
+    monkeypatch.setattr(datasets, "collect", _fake_collect())
+    assert datasets_cli.main(_build_cli(tmp_path)) == 0
+    monkeypatch.setattr(datasets, "collect", lambda *a, **k: pytest.fail("collected"))
+    assert datasets_cli.main(_build_cli(tmp_path)) == 2
+    assert "exists (--overwrite replaces it)" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def dataset_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One real historian episode of ``load``, built once for the module."""
+    pytest.importorskip("minari")
+    pytest.importorskip("torchrl")
+    from agents.offline import datasets
+
+    root = tmp_path_factory.mktemp("datasets")
+    datasets.build("historian", "load", 1, root)
+    return root
+
+
+def test_observations_outside_the_space_are_refused_naming_the_field(
+    dataset_root, tmp_path, capsys
+):
+    from tests.test_hardening_round4 import _corrupt, _edit_episode
+
+    root = _corrupt(dataset_root, tmp_path, _edit_episode("observations", 3e38))
+    out = tmp_path / "runs"
+    argv = ["--algo", "bc", "--scenario", "load", "--dataset", "historian"]
+    argv += ["--dataset-root", str(root), "--out", str(out), "--hyperparams", "n_updates=2"]
+    assert cli.main([*argv, "eval_freq=0"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("train.py: error: alkyl_gym/load/historian-v0, episode 0: observation `")
+    assert "is 3e+38 at step" in err and "outside the observation space -10..10" in err
+    assert err.count("\n") == 1
+    assert not out.exists() or not any(out.iterdir())
+
+
+# --- 5. interrupts: the datasets CLI ------------------------------------------------------------
+LOAD_HISTORIAN = "alkyl_gym/load/historian-v0"
+
+
+def _metadata(root: Path) -> str:
+    return (root / LOAD_HISTORIAN / "data" / "metadata.json").read_text()
+
+
+def _interrupting(signum=None):
+    """A ``collect`` that interrupts: raises KeyboardInterrupt, or sends itself ``signum``."""
+    import os
+    import time
+
+    def collect(*a, **k):
+        if signum is None:
+            raise KeyboardInterrupt
+        os.kill(os.getpid(), signum)
+        time.sleep(5)
+        pytest.fail(f"signal {signum} did not interrupt the build")
+
+    return collect
+
+
+def _run(main, argv: list[str]) -> int:
+    """``main(argv)``, with an interrupt that escapes it a test failure (not the run's end)."""
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        pytest.fail("the interrupt escaped main as a traceback")
+
+
+@pytest.fixture
+def sigterm_guard():
+    """SIGTERM raises RuntimeError in this process unless the code under test handles it (so
+    that a build that does not would fail the test, not end the test run)."""
+    import signal
+
+    def unhandled(signum, frame):
+        raise RuntimeError("SIGTERM reached the default handler")
+
+    previous = signal.signal(signal.SIGTERM, unhandled)
+    yield
+    signal.signal(signal.SIGTERM, previous)
+
+
+@pytest.mark.parametrize("how", ["sigint", "sigterm"])
+def test_an_interrupted_overwrite_keeps_the_complete_old_dataset(
+    how, tmp_path, monkeypatch, capsys, sigterm_guard
+):
+    import signal
+
+    pytest.importorskip("minari")
+    from agents.offline import datasets, datasets_cli
+
+    monkeypatch.setattr(datasets, "collect", _fake_collect())
+    assert datasets_cli.main(_build_cli(tmp_path)) == 0
+    old = _metadata(tmp_path)
+    capsys.readouterr()
+    monkeypatch.setattr(
+        datasets, "collect", _interrupting(None if how == "sigint" else signal.SIGTERM)
+    )
+    assert _run(datasets_cli.main, _build_cli(tmp_path, "--overwrite")) == 130
+    err = capsys.readouterr().err
+    assert err.startswith("agents.datasets: interrupted: datasets written: none new;")
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert _metadata(tmp_path) == old
+    assert not list(tmp_path.glob(".staging-*"))
+
+
+def test_an_interrupt_while_minari_writes_leaves_no_half_written_dataset(
+    tmp_path, monkeypatch, capsys
+):
+    minari = pytest.importorskip("minari")
+    from agents.offline import datasets, datasets_cli
+
+    monkeypatch.setattr(datasets, "collect", _fake_collect())
+    assert datasets_cli.main(_build_cli(tmp_path)) == 0
+    old = _metadata(tmp_path)
+    real = minari.create_dataset_from_buffers
+
+    def half(ident, buffers, **kwargs):
+        real(ident, buffers[:1], **kwargs)  # one episode on disk, then Ctrl-C
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(minari, "create_dataset_from_buffers", half)
+    assert _run(datasets_cli.main, _build_cli(tmp_path, "--overwrite", "--episodes", "3")) == 130
+    assert _metadata(tmp_path) == old
+    assert not list(tmp_path.glob(".staging-*")) and not list(tmp_path.rglob(".*.old-*"))
+    # and a complete overwrite replaces it
+    monkeypatch.setattr(minari, "create_dataset_from_buffers", real)
+    assert datasets_cli.main(_build_cli(tmp_path, "--overwrite", "--episodes", "3")) == 0
+    assert (
+        datasets.check_metadata(LOAD_HISTORIAN, tmp_path / LOAD_HISTORIAN / "data")[
+            "total_episodes"
+        ]
+        == 3
+    )
+    capsys.readouterr()
+
+
+def test_two_builds_into_one_folder_are_refused_clearly(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("minari")
+    from agents.offline import datasets, datasets_cli
+
+    monkeypatch.setattr(datasets, "collect", lambda *a, **k: pytest.fail("collected"))
+    with datasets.build_lock(tmp_path):  # the other build, still running
+        assert datasets_cli.main(_build_cli(tmp_path)) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(
+        f"agents.datasets: error: another build is writing datasets into '{tmp_path}'"
+    )
+    assert err.count("\n") == 1

@@ -12,9 +12,12 @@ from agents.offline.datasets import (
     KINDS,
     REFERENCES_FILE,
     build,
+    build_lock,
     check_family,
     check_kind,
+    check_target,
     dataset_id,
+    dataset_seeds,
     folder_size,
     write_references,
 )
@@ -46,25 +49,47 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     families = list(SCENARIO_FAMILIES) if args.scenario == "all" else args.scenario.split(",")
     kinds = list(KINDS) if args.kind == "all" else args.kind.split(",")
+    from alkyl_gym.signals import sigterm_as_interrupt
+
+    written: list[str] = []
     try:
-        for fam in families:
-            check_family(fam)
-        for kind in kinds:
-            check_kind(kind)
-        if args.references:
-            write_references(families)
-            return 0
-        for fam in families:
+        with sigterm_as_interrupt():
+            for fam in families:
+                check_family(fam)
             for kind in kinds:
-                t0 = time.perf_counter()
-                path = build(kind, fam, args.episodes, args.out, args.seed_start, args.overwrite)
-                print(
-                    f"{dataset_id(fam, kind)}: {args.episodes} episodes, "
-                    f"{folder_size(path) / 1e6:.2f} MB, {time.perf_counter() - t0:.1f} s -> {path}"
-                )
+                check_kind(kind)
+            if args.references:
+                write_references(families)
+                return 0
+            for kind in kinds:
+                dataset_seeds(kind, args.episodes, args.seed_start)
+            with build_lock(args.out):
+                # every dataset's folder checked before the first episode is collected
+                for fam in families:
+                    for kind in kinds:
+                        check_target(args.out, dataset_id(fam, kind), args.overwrite)
+                for fam in families:
+                    for kind in kinds:
+                        t0 = time.perf_counter()
+                        path = build(
+                            kind, fam, args.episodes, args.out, args.seed_start, args.overwrite
+                        )
+                        written.append(dataset_id(fam, kind))
+                        print(
+                            f"{dataset_id(fam, kind)}: {args.episodes} episodes, "
+                            f"{folder_size(path) / 1e6:.2f} MB, {time.perf_counter() - t0:.1f} s -> {path}"
+                        )
     except (ValueError, ImportError) as exc:
         print(f"agents.datasets: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        kept = f"{len(written)} complete ({', '.join(written)})" if written else "none new"
+        print(
+            f"agents.datasets: interrupted: datasets written: {kept}; any dataset being "
+            "built was not written, and the one it was to replace is unchanged",
+            file=sys.stderr,
+        )
+        return 130
     return 0
 
 

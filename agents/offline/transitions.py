@@ -182,12 +182,40 @@ def _episodes(ds: Any, ident: str) -> list[Any]:
             value = np.asarray(getattr(ep, key), dtype=np.float64)
             if not np.all(np.isfinite(value)):
                 raise OfflineError(f"{where}: {key} hold NaN or inf")
+        _check_observations(np.asarray(ep.observations, dtype=np.float64), where)
         act = np.asarray(ep.actions, dtype=np.float64)
         if np.any(np.abs(act) > 1.0 + 1e-6):
             raise OfflineError(
                 f"{where}: actions outside the action space [-1, 1] (up to {np.abs(act).max():.3g})"
             )
     return episodes
+
+
+#: The env's observation entries a dataset holds (``history=0``), by name.
+OBSERVATION_FIELDS = ("measurement", "setpoint", "last_coolant")
+
+
+def _check_observations(obs: np.ndarray, where: str) -> None:
+    """OfflineError naming the field if ``obs`` (steps, 3) leaves the env's observation space
+    (an observation of 3e38 is finite, and then overflows the design's features)."""
+    from alkyl_gym.env import EnvConfig
+
+    space = EnvConfig().observation_space()
+    if obs.ndim != 2 or obs.shape[1] != len(OBSERVATION_FIELDS):
+        raise OfflineError(
+            f"{where}: observations of shape {obs.shape}, expected (steps, {len(OBSERVATION_FIELDS)})"
+        )
+    tol = 1e-6
+    for j, name in enumerate(OBSERVATION_FIELDS):
+        low, high = float(space.low[j]), float(space.high[j])
+        col = obs[:, j]
+        bad = (col < low - tol) | (col > high + tol)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise OfflineError(
+                f"{where}: observation `{name}` is {col[k]:.3g} at step {k}, outside the "
+                f"observation space {low:g}..{high:g}"
+            )
 
 
 # --- networks --------------------------------------------------------------------------------
