@@ -5,7 +5,11 @@ All the work is in :mod:`agents.cli` and :mod:`agents.online.training`; ``python
 
 import sys
 
-from agents.cli import main
+try:
+    from agents.cli import main
+except KeyboardInterrupt:  # Ctrl-C while the modules load: one line, not a traceback
+    print("train.py: interrupted while starting: nothing was written", file=sys.stderr)
+    sys.exit(130)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -143,11 +143,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """train.py: SIGTERM (``kill``, ``timeout``) is handled like Ctrl-C (the model is saved)."""
+    """train.py: SIGTERM (``kill``, ``timeout``) is handled like Ctrl-C (the model is saved);
+    either ends with one line saying what was kept, and exit status 130."""
     from alkyl_gym.signals import sigterm_as_interrupt
 
     with sigterm_as_interrupt():
-        return _main(argv)
+        try:
+            return _main(argv)
+        except KeyboardInterrupt as exc:
+            # a trainer's interrupt carries its line (what was kept); one before any trainer
+            # ran (Ctrl-C while the modules load or the request is checked) has none
+            line = (
+                str(exc.args[0]) if exc.args else "train.py: interrupted before any model was saved"
+            )
+            print(line, file=sys.stderr)
+            return 130
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
@@ -182,8 +192,6 @@ def _main(argv: Sequence[str] | None = None) -> int:
     except TrainingError as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return 130
     return 0
 
 

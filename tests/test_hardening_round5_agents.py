@@ -7,6 +7,7 @@ docs/bad_input.md ("Round 5 (agents, train.py, datasets)") lists every case with
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -353,3 +354,222 @@ def test_two_builds_into_one_folder_are_refused_clearly(tmp_path, monkeypatch, c
         f"agents.datasets: error: another build is writing datasets into '{tmp_path}'"
     )
     assert err.count("\n") == 1
+
+
+# --- 5. interrupts: train.py, offline training, DAgger --------------------------------------------
+def test_ctrl_c_while_train_py_starts_is_one_line(monkeypatch, capsys):
+    import runpy
+    import sys
+    import types
+
+    class Loading(types.ModuleType):
+        def __getattr__(self, name):
+            if name == "main":
+                raise KeyboardInterrupt  # Ctrl-C while `from agents.cli import main` runs
+            raise AttributeError(name)
+
+    monkeypatch.setitem(sys.modules, "agents.cli", Loading("agents.cli"))
+    try:
+        runpy.run_path(str(ROOT / "train.py"), run_name="__main__")
+    except SystemExit as end:
+        assert end.code == 130
+    except KeyboardInterrupt:
+        pytest.fail("the interrupt escaped train.py as a traceback")
+    err = capsys.readouterr().err
+    assert err == "train.py: interrupted while starting: nothing was written\n"
+
+
+def test_ctrl_c_before_any_trainer_runs_is_one_line(monkeypatch, capsys, tmp_path):
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert _run(cli.main, ["--out", str(tmp_path)]) == 130
+    assert capsys.readouterr().err == "train.py: interrupted before any model was saved\n"
+
+
+def _interrupt_on_call(monkeypatch, owner, name: str, call: int) -> None:
+    """``owner.name`` raises KeyboardInterrupt at its ``call``-th call (1: the first)."""
+    real = getattr(owner, name)
+    calls = []
+
+    def wrapper(*a, **k):
+        calls.append(1)
+        if len(calls) == call:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(owner, name, wrapper)
+
+
+def _offline_argv(root: Path, out: Path) -> list[str]:
+    argv = ["--algo", "bc", "--scenario", "load", "--dataset", "historian", "--name", "x"]
+    return [*argv, "--dataset-root", str(root), "--out", str(out), "--hyperparams", "n_updates=5"]
+
+
+def test_an_interrupted_offline_run_keeps_the_actor_it_has(
+    dataset_root, tmp_path, monkeypatch, capsys
+):
+    from agents.offline import learn
+
+    _interrupt_on_call(monkeypatch, learn.Learner, "update", 4)
+    out = tmp_path / "runs"
+    assert _run(cli.main, [*_offline_argv(dataset_root, out), "eval_freq=0"]) == 130
+    err = capsys.readouterr().err
+    assert err == f"{out / 'x'}: interrupted: the actor after 3 of 5 updates saved\n"
+    config = yaml.safe_load((out / "x" / "config.yml").read_text())
+    assert config["interrupted"] == "the actor after 3 of 5 updates"
+    assert config["num_updates"] == 3
+    agents.load_policy(out / "x")
+    agents.load_policy(out / "x", best=True)
+
+
+def test_an_offline_run_interrupted_before_its_first_update_leaves_no_folder(
+    dataset_root, tmp_path, monkeypatch, capsys
+):
+    from agents.offline import learn
+
+    _interrupt_on_call(monkeypatch, learn.Learner, "update", 1)
+    out = tmp_path / "runs"
+    assert _run(cli.main, [*_offline_argv(dataset_root, out), "eval_freq=0"]) == 130
+    err = capsys.readouterr().err
+    assert (
+        err
+        == f"train.py: interrupted before anything was learnt: {out / 'x'} removed, nothing kept\n"
+    )
+    assert not (out / "x").exists()
+
+
+def _dagger_argv(out: Path, teacher: str = "observer_pi", labels: int = 1080) -> list[str]:
+    argv = ["--algo", "dagger", "--teacher", teacher, "--labels", str(labels), "--n-envs", "1"]
+    argv += ["--design", "window", "--history", "0", "--out", str(out), "--name", "x"]
+    return [*argv, "--no-progress", "--verbose", "0", "--hyperparams", "eval_every=0"]
+
+
+def test_an_interrupted_dagger_run_keeps_the_student_of_its_last_iteration(
+    tmp_path, monkeypatch, capsys
+):
+    from agents.imitation import dagger
+
+    _interrupt_on_call(monkeypatch, dagger, "fit_student", 3)  # in the third of 3 iterations
+    out = tmp_path / "runs"
+    assert _run(cli.main, _dagger_argv(out)) == 130
+    err = capsys.readouterr().err
+    assert err == f"{out / 'x'}: interrupted: the student after 2 of 3 iterations saved\n"
+    config = yaml.safe_load((out / "x" / "config.yml").read_text())
+    assert config["iterations"] == 2 and config["interrupted"].startswith("the student after 2")
+    policy = agents.load_policy(out / "x")
+    assert policy.trained_by == "dagger"
+    agents.load_policy(out / "x", best=True)
+
+
+def test_a_dagger_run_interrupted_in_its_first_iteration_leaves_no_folder(
+    tmp_path, monkeypatch, capsys
+):
+    from agents.imitation import dagger
+
+    _interrupt_on_call(monkeypatch, dagger, "dagger_rollout", 1)
+    out = tmp_path / "runs"
+    assert _run(cli.main, _dagger_argv(out)) == 130
+    assert "interrupted before anything was learnt" in capsys.readouterr().err
+    assert not (out / "x").exists()
+
+
+def _dagger_process(out: Path, teacher: str):
+    import subprocess
+    import sys
+
+    return subprocess.Popen(
+        [sys.executable, str(ROOT / "train.py"), *_dagger_argv(out, teacher, 36000)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _signal_when(proc, ready, signum, timeout: float = 240) -> str:
+    """Send ``signum`` to ``proc`` once ``ready()``; its stderr once it has ended (60 s)."""
+    import time
+
+    try:
+        end = time.monotonic() + timeout
+        while not ready() and time.monotonic() < end:
+            assert proc.poll() is None, proc.communicate()[1]
+            time.sleep(0.2)
+        assert ready(), "the run never got there"
+        proc.send_signal(signum)
+        return proc.communicate(timeout=60)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def _iterations_logged(run: Path) -> int:
+    progress = run / "logs" / "progress.csv"
+    return max(0, len(progress.read_text().splitlines()) - 1) if progress.is_file() else 0
+
+
+def test_sigterm_ends_dagger_with_one_line_and_keeps_its_student(tmp_path):
+    import signal
+
+    out = tmp_path / "runs"
+    proc = _dagger_process(out, "observer_pi")
+    err = _signal_when(proc, lambda: _iterations_logged(out / "x") >= 1, signal.SIGTERM)
+    assert proc.returncode == 130, err
+    assert re.fullmatch(
+        rf"{re.escape(str(out / 'x'))}: interrupted: the student after \d+ of 100 iterations saved\n",
+        err,
+    ), err
+    agents.load_policy(out / "x")
+
+
+@pytest.mark.slow
+def test_sigterm_stops_dagger_with_the_nmpc_oracle_teacher_promptly(tmp_path):
+    """The teacher's solves run in CasADi, which catches a Python interrupt and reports a
+    failed solve: the run must still end, with one line and 130 (it went on until SIGKILL).
+    Needs :meth:`baselines.nmpc.NMPC.solve` to hold the interrupt through the solve."""
+    import signal
+    import time
+
+    pytest.importorskip("casadi")
+    out = tmp_path / "runs"
+    proc = _dagger_process(out, "nmpc_oracle")
+    started: list[float] = []
+
+    def solving() -> bool:
+        # the run folder is made just before the first rollout; then the teacher solves
+        if (out / "x" / "config.yml").is_file() and not started:
+            started.append(time.monotonic())
+        return bool(started) and time.monotonic() - started[0] > 2.0
+
+    err = _signal_when(proc, solving, signal.SIGTERM)
+    assert proc.returncode == 130, err
+    assert err.endswith(
+        f"train.py: interrupted before anything was learnt: {out / 'x'} removed, nothing kept\n"
+    ), err
+    assert not (out / "x").exists()
+
+
+def test_an_interrupted_physical_dagger_run_keeps_its_student_and_resumes(
+    tmp_path, monkeypatch, capsys
+):
+    from agents.imitation import dagger
+
+    _interrupt_on_call(monkeypatch, dagger, "fit_student", 2)
+    out = tmp_path / "runs"
+    argv = _dagger_argv(out, labels=720)
+    argv[argv.index("--design") + 1] = "physical"
+    argv[argv.index("--history") + 1] = "1"
+    argv[argv.index("--hyperparams") : argv.index("--hyperparams")] = ["--scenario", DISTRIBUTION]
+    assert _run(cli.main, argv) == 130
+    err = capsys.readouterr().err
+    assert err == (
+        f"{out / 'x'}: interrupted: the student after 1 of 2 iterations saved; continue with "
+        "the same command and `--hyperparams resume=true`\n"
+    )
+    assert agents.load_policy(out / "x").design.name == "physical"
+    monkeypatch.undo()
+    assert _run(cli.main, [*argv, "resume=true"]) == 0
+    config = yaml.safe_load((out / "x" / "config.yml").read_text())
+    assert config["iterations"] == 2 and "interrupted" not in config

@@ -157,6 +157,24 @@ def write_config(run: Path, config: dict[str, Any]) -> None:
     tmp.replace(run / CONFIG_FILE)
 
 
+def interrupted_run(
+    run: Path, config: dict[str, Any], kept: str | None, hint: str = ""
+) -> KeyboardInterrupt:
+    """The interrupt that ends a run, carrying its one line for ``train.py`` (which prints it
+    and exits 130). ``kept`` says what was saved (``"the student after 3 of 5 iterations"``):
+    ``config`` then records it as ``interrupted`` and is written again. Without ``kept``
+    nothing was learnt, and the run folder is removed: no folder stands as a run without a
+    model. ``hint`` ends the line (how to continue the run)."""
+    if kept is None:
+        shutil.rmtree(run, ignore_errors=True)
+        return KeyboardInterrupt(
+            f"train.py: interrupted before anything was learnt: {run} removed, nothing kept"
+        )
+    config["interrupted"] = kept
+    write_config(run, config)
+    return KeyboardInterrupt(f"{run}: interrupted: {kept} saved{hint}")
+
+
 def append_command(run: Path, command: str | None) -> None:
     """Append ``command`` (if any) to ``run/command.txt``: one line per train or resume."""
     if command:

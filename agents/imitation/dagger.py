@@ -223,6 +223,47 @@ def fit_student(
     return float(loss.detach())
 
 
+def student_snapshot(model: PPO) -> dict[str, Any]:
+    """The student as it stands (weights and input statistics): what an interrupt keeps."""
+    import copy
+
+    rms = cast(RunningMeanStd, cast(VecNormalize, model.get_vec_normalize_env()).obs_rms)
+    return {
+        "policy": copy.deepcopy(model.policy.state_dict()),
+        "rms": (np.copy(rms.mean), np.copy(rms.var), float(rms.count)),
+    }
+
+
+def save_interrupted(
+    model: PPO,
+    run: Path,
+    config: dict[str, Any],
+    snapshot: dict[str, Any] | None,
+    done: int,
+    iterations: int,
+    validated: bool,
+    hint: str = "",
+) -> KeyboardInterrupt:
+    """The interrupt of a DAgger run (:func:`agents.files.runs.interrupted_run`): the student
+    of ``snapshot`` (after ``done`` completed iterations) saved as the run's model, and as
+    ``best/`` if no validation kept one; with no iteration done, nothing and no folder."""
+    from agents.files.runs import interrupted_run
+
+    if snapshot is None or done == 0:
+        return interrupted_run(run, config, None)
+    model.policy.load_state_dict(snapshot["policy"])
+    rms = cast(RunningMeanStd, cast(VecNormalize, model.get_vec_normalize_env()).obs_rms)
+    rms.mean, rms.var, rms.count = snapshot["rms"]
+    save_model(model, run)
+    if not validated:
+        save_model(model, run / "best")
+    config["iterations"] = done
+    kept = f"the student after {done} of {iterations} iterations"
+    if validated:
+        kept += " (best/: the best validated so far)"
+    return interrupted_run(run, config, kept, hint)
+
+
 def train_dagger(
     scenario: str = "nominal",
     seed: int = 0,
@@ -304,45 +345,60 @@ def train_dagger(
         start = seed * SEED_STRIDE + it * n_envs
         return [[start + sum(sizes[:k]) + j for j in range(n)] for k, n in enumerate(sizes)]
 
-    for it in range(iterations):
-        beta = float(hp["beta"]) * float(hp["beta_decay"]) ** it if it else float(hp["beta"])
-        X, Y, st = dagger_rollout(parts, model, vn, beta, rng, episode_seeds(it))
-        X_all.append(X)
-        Y_all.append(Y)
-        used += int(st["labels"])
-        steps += int(st["kept"])
-        clipped += int(st["clipped"])
-        teacher_s += float(st["teacher_s"])
-        Xa, Ya = np.concatenate(X_all), np.concatenate(Y_all)
-        # the aggregate's statistics normalise the student's input (VecNormalize's numbers, so
-        # that the saved model and a PPO fine-tuning read the same)
-        rms = cast(RunningMeanStd, vn.obs_rms)
-        rms.mean = Xa.mean(axis=0).astype(np.float64)
-        rms.var = Xa.var(axis=0).astype(np.float64)
-        rms.count = float(len(Xa))
-        Xn = np.asarray(vn.normalize_obs(Xa), dtype=np.float32)
-        loss = fit_student(model, optimizer, Xn, Ya, hp, rng)
-        model.num_timesteps = steps
-        for key, value in (
-            ("dagger/iteration", it),
-            ("dagger/beta", beta),
-            ("dagger/loss", loss),
-            ("dagger/labels", used),
-            ("dagger/aggregate", len(Xa)),
-            ("dagger/label_clipped", clipped / max(steps, 1)),
-            ("dagger/teacher_s", teacher_s),
-            ("time/wall_s", time.perf_counter() - t0),
-            ("time/total_timesteps", steps),
-        ):
-            logger.record(key, value)
-        logger.dump(steps)
-        if verbose:
-            print(f"dagger {it + 1}/{iterations}: {used} labels, beta {beta:.2f}, loss {loss:.4g}")
-        validation.num_timesteps = steps
-        if int(hp["eval_every"]) and (
-            (it + 1) % int(hp["eval_every"]) == 0 or it == iterations - 1
-        ):
-            validation.evaluate()
+    snapshot: dict[str, Any] | None = None
+    done = 0  # iterations completed
+    try:
+        for it in range(iterations):
+            beta = float(hp["beta"]) * float(hp["beta_decay"]) ** it if it else float(hp["beta"])
+            X, Y, st = dagger_rollout(parts, model, vn, beta, rng, episode_seeds(it))
+            X_all.append(X)
+            Y_all.append(Y)
+            used += int(st["labels"])
+            steps += int(st["kept"])
+            clipped += int(st["clipped"])
+            teacher_s += float(st["teacher_s"])
+            Xa, Ya = np.concatenate(X_all), np.concatenate(Y_all)
+            # the aggregate's statistics normalise the student's input (VecNormalize's numbers, so
+            # that the saved model and a PPO fine-tuning read the same)
+            rms = cast(RunningMeanStd, vn.obs_rms)
+            rms.mean = Xa.mean(axis=0).astype(np.float64)
+            rms.var = Xa.var(axis=0).astype(np.float64)
+            rms.count = float(len(Xa))
+            Xn = np.asarray(vn.normalize_obs(Xa), dtype=np.float32)
+            loss = fit_student(model, optimizer, Xn, Ya, hp, rng)
+            model.num_timesteps = steps
+            for key, value in (
+                ("dagger/iteration", it),
+                ("dagger/beta", beta),
+                ("dagger/loss", loss),
+                ("dagger/labels", used),
+                ("dagger/aggregate", len(Xa)),
+                ("dagger/label_clipped", clipped / max(steps, 1)),
+                ("dagger/teacher_s", teacher_s),
+                ("time/wall_s", time.perf_counter() - t0),
+                ("time/total_timesteps", steps),
+            ):
+                logger.record(key, value)
+            logger.dump(steps)
+            if verbose:
+                print(
+                    f"dagger {it + 1}/{iterations}: {used} labels, beta {beta:.2f}, loss {loss:.4g}"
+                )
+            validation.num_timesteps = steps
+            if int(hp["eval_every"]) and (
+                (it + 1) % int(hp["eval_every"]) == 0 or it == iterations - 1
+            ):
+                validation.evaluate()
+            done = it + 1
+            snapshot = student_snapshot(model)
+    except KeyboardInterrupt:
+        logger.close()
+        for part in parts:
+            part.env.close()
+        config.update({"labels_used": used, "num_timesteps": steps})
+        raise save_interrupted(
+            model, run, config, snapshot, done, iterations, validation.best != np.inf
+        ) from None
     logger.close()
     wall = time.perf_counter() - t0
     save_model(model, run)

@@ -219,7 +219,13 @@ def train_physical(
     """
     from agents.env.callbacks import ValidationCallback, save_model
     from agents.files.runs import append_command, new_run_folder, versions, write_config
-    from agents.imitation.dagger import dagger_rollout, fit_student, student_model
+    from agents.imitation.dagger import (
+        dagger_rollout,
+        fit_student,
+        save_interrupted,
+        student_model,
+        student_snapshot,
+    )
 
     hp = {**DEFAULTS, **dict(hyperparams or {})}
     unknown = sorted(set(hp) - set(DEFAULTS))
@@ -311,64 +317,88 @@ def train_physical(
             print(f"resuming {run} at iteration {counts['it']}")
     t0 = time.perf_counter() - float(counts["wall_s"])
     plants_log = run / "logs" / "plants.jsonl"
-    for it in range(int(counts["it"]), iterations):
-        beta = float(hp["beta"]) * float(hp["beta_decay"]) ** it if it else float(hp["beta"])
-        parts, seeds, record = _plants(
-            dist, seed, it, n_envs, design, str(hp["teacher"]), int(hp["oracle_max_delay"])
-        )
-        with plants_log.open("a") as fh:
-            for row in record:
-                fh.write(json.dumps({"iteration": it, **jsonable(row)}) + "\n")
-        X, Y, st = dagger_rollout(
-            parts, model, vn, beta, np.random.default_rng([seed, 2, it]), seeds
-        )
+    # what an interrupt keeps: the student after the last completed iteration (a resumed run's
+    # from its checkpoint)
+    snapshot = student_snapshot(model) if resume else None
+    done = int(counts["it"])  # iterations completed, with the snapshot's
+    parts: list[Any] = []
+    try:
+        for it in range(int(counts["it"]), iterations):
+            beta = float(hp["beta"]) * float(hp["beta_decay"]) ** it if it else float(hp["beta"])
+            parts, seeds, record = _plants(
+                dist, seed, it, n_envs, design, str(hp["teacher"]), int(hp["oracle_max_delay"])
+            )
+            with plants_log.open("a") as fh:
+                for row in record:
+                    fh.write(json.dumps({"iteration": it, **jsonable(row)}) + "\n")
+            X, Y, st = dagger_rollout(
+                parts, model, vn, beta, np.random.default_rng([seed, 2, it]), seeds
+            )
+            for part in parts:
+                part.env.close()
+            X_all.append(X)
+            Y_all.append(Y)
+            counts["used"] += int(st["labels"])
+            counts["steps"] += int(st["kept"])
+            counts["clipped"] += int(st["clipped"])
+            counts["teacher_s"] += float(st["teacher_s"])
+            Xa, Ya = np.concatenate(X_all), np.concatenate(Y_all)
+            X_all, Y_all = [Xa], [Ya]
+            _set_statistics(vn, Xa)
+            Xn = np.asarray(vn.normalize_obs(Xa), dtype=np.float32)
+            loss = fit_student(model, optimizer, Xn, Ya, hp, np.random.default_rng([seed, 1, it]))
+            steps = int(counts["steps"])
+            model.num_timesteps = steps
+            wall = time.perf_counter() - t0
+            for key, value in (
+                ("dagger/iteration", it),
+                ("dagger/beta", beta),
+                ("dagger/loss", loss),
+                ("dagger/labels", counts["used"]),
+                ("dagger/aggregate", len(Xa)),
+                ("dagger/label_clipped", counts["clipped"] / max(steps, 1)),
+                ("dagger/teacher_s", counts["teacher_s"]),
+                ("time/wall_s", wall),
+                ("time/total_timesteps", steps),
+            ):
+                logger.record(key, value)
+            logger.dump(steps)
+            if verbose:
+                print(
+                    f"dagger {it + 1}/{iterations}: {counts['used']} labels, beta {beta:.2f}, "
+                    f"loss {loss:.4g}, {wall:.0f} s",
+                    flush=True,
+                )
+            validation.num_timesteps = steps
+            if int(hp["eval_every"]) and (
+                (it + 1) % int(hp["eval_every"]) == 0 or it == iterations - 1
+            ):
+                validation.evaluate()
+            counts["it"] = it + 1
+            counts["wall_s"] = time.perf_counter() - t0
+            ckpt.mkdir(exist_ok=True)
+            np.savez(ckpt / "aggregate.npz", X=Xa, Y=Ya)
+            torch.save(model.policy.state_dict(), ckpt / "policy.pt")
+            torch.save(optimizer.state_dict(), ckpt / "optimizer.pt")
+            (ckpt / "state.json").write_text(
+                json.dumps({"counts": counts, "best": validation.best})
+            )
+            snapshot, done = student_snapshot(model), it + 1
+    except KeyboardInterrupt:
+        logger.close()
         for part in parts:
             part.env.close()
-        X_all.append(X)
-        Y_all.append(Y)
-        counts["used"] += int(st["labels"])
-        counts["steps"] += int(st["kept"])
-        counts["clipped"] += int(st["clipped"])
-        counts["teacher_s"] += float(st["teacher_s"])
-        Xa, Ya = np.concatenate(X_all), np.concatenate(Y_all)
-        X_all, Y_all = [Xa], [Ya]
-        _set_statistics(vn, Xa)
-        Xn = np.asarray(vn.normalize_obs(Xa), dtype=np.float32)
-        loss = fit_student(model, optimizer, Xn, Ya, hp, np.random.default_rng([seed, 1, it]))
-        steps = int(counts["steps"])
-        model.num_timesteps = steps
-        wall = time.perf_counter() - t0
-        for key, value in (
-            ("dagger/iteration", it),
-            ("dagger/beta", beta),
-            ("dagger/loss", loss),
-            ("dagger/labels", counts["used"]),
-            ("dagger/aggregate", len(Xa)),
-            ("dagger/label_clipped", counts["clipped"] / max(steps, 1)),
-            ("dagger/teacher_s", counts["teacher_s"]),
-            ("time/wall_s", wall),
-            ("time/total_timesteps", steps),
-        ):
-            logger.record(key, value)
-        logger.dump(steps)
-        if verbose:
-            print(
-                f"dagger {it + 1}/{iterations}: {counts['used']} labels, beta {beta:.2f}, "
-                f"loss {loss:.4g}, {wall:.0f} s",
-                flush=True,
-            )
-        validation.num_timesteps = steps
-        if int(hp["eval_every"]) and (
-            (it + 1) % int(hp["eval_every"]) == 0 or it == iterations - 1
-        ):
-            validation.evaluate()
-        counts["it"] = it + 1
-        counts["wall_s"] = time.perf_counter() - t0
-        ckpt.mkdir(exist_ok=True)
-        np.savez(ckpt / "aggregate.npz", X=Xa, Y=Ya)
-        torch.save(model.policy.state_dict(), ckpt / "policy.pt")
-        torch.save(optimizer.state_dict(), ckpt / "optimizer.pt")
-        (ckpt / "state.json").write_text(json.dumps({"counts": counts, "best": validation.best}))
+        config.update({"labels_used": int(counts["used"]), "num_timesteps": int(counts["steps"])})
+        raise save_interrupted(
+            model,
+            run,
+            config,
+            snapshot,
+            done,
+            iterations,
+            validation.best != np.inf,
+            "; continue with the same command and `--hyperparams resume=true`",
+        ) from None
     logger.close()
     wall = time.perf_counter() - t0
     save_model(model, run)

@@ -342,46 +342,56 @@ def train_offline(
     )
     write_config(run, config)
     append_command(run, command)
-    learner = Learner(algo, data, hp, int(seed))
-    validate = Validator(data.families, int(hp["eval_episodes"])) if hp["eval_freq"] else None
+    try:
+        learner = Learner(algo, data, hp, int(seed))
+        validate = Validator(data.families, int(hp["eval_episodes"])) if hp["eval_freq"] else None
+    except KeyboardInterrupt:
+        from agents.files.runs import interrupted_run
+
+        raise interrupted_run(run, config, None) from None
     (run / "logs").mkdir(exist_ok=True)
     best = np.inf
     score_key = str(hp["validation_score"])
     train_s = 0.0
     t_run = time.perf_counter()
-    with (run / "logs" / "progress.csv").open("w", newline="") as prog:
-        writer = csv.writer(prog)
-        writer.writerow(["update", "loss_actor", "loss_qvalue", "loss_value", "train_s"])
-        n = int(hp["n_updates"])
-        for k in range(1, n + 1):
-            t1 = time.perf_counter()
-            losses = learner.update()
-            train_s += time.perf_counter() - t1
-            if k % 500 == 0 or k == n:
-                writer.writerow(
-                    [
-                        k,
-                        *(
-                            f"{losses.get(c, float('nan')):.6g}"
-                            for c in ("loss_actor", "loss_qvalue", "loss_value")
-                        ),
-                        f"{train_s:.1f}",
-                    ]
-                )
-                prog.flush()
-            if validate is not None and (k % int(hp["eval_freq"]) == 0 or k == n):
-                actor = learner.deployed_actor()
-                res = validate(OfflinePolicy(actor, des))
-                improved = res[score_key] < best
-                if improved:
-                    best = res[score_key]
-                    save_actor(actor, run / "best", hp["hidden"])
-                _log_validation(run, k, res, improved, time.perf_counter() - t_run)
-                if verbose:
-                    print(
-                        f"validation @ {k} updates: ratio to the observer-PI {res['ratio']:.4f}, "
-                        f"worst {res['worst']:.4f} ({res['family_ratios']})"
+    done = 0  # updates completed
+    try:
+        with (run / "logs" / "progress.csv").open("w", newline="") as prog:
+            writer = csv.writer(prog)
+            writer.writerow(["update", "loss_actor", "loss_qvalue", "loss_value", "train_s"])
+            n = int(hp["n_updates"])
+            for k in range(1, n + 1):
+                t1 = time.perf_counter()
+                losses = learner.update()
+                done = k
+                train_s += time.perf_counter() - t1
+                if k % 500 == 0 or k == n:
+                    writer.writerow(
+                        [
+                            k,
+                            *(
+                                f"{losses.get(c, float('nan')):.6g}"
+                                for c in ("loss_actor", "loss_qvalue", "loss_value")
+                            ),
+                            f"{train_s:.1f}",
+                        ]
                     )
+                    prog.flush()
+                if validate is not None and (k % int(hp["eval_freq"]) == 0 or k == n):
+                    actor = learner.deployed_actor()
+                    res = validate(OfflinePolicy(actor, des))
+                    improved = res[score_key] < best
+                    if improved:
+                        best = res[score_key]
+                        save_actor(actor, run / "best", hp["hidden"])
+                    _log_validation(run, k, res, improved, time.perf_counter() - t_run)
+                    if verbose:
+                        print(
+                            f"validation @ {k} updates: ratio to the observer-PI {res['ratio']:.4f}, "
+                            f"worst {res['worst']:.4f} ({res['family_ratios']})"
+                        )
+    except KeyboardInterrupt:
+        raise _interrupted(run, config, learner, hp, done, best) from None
     final = learner.deployed_actor()
     save_actor(final, run, hp["hidden"])
     if validate is None:
@@ -401,6 +411,28 @@ def train_offline(
             f"{config['wall_time_s']:.0f} s (updates {train_s:.0f} s); {scored}"
         )
     return run
+
+
+def _interrupted(
+    run: Path, config: dict[str, Any], learner: Learner, hp: dict[str, Any], done: int, best: float
+) -> KeyboardInterrupt:
+    """What an interrupt of the updates keeps: the actor after the ``done`` updates completed
+    (and as ``best/`` where validation kept none), or, before the first, nothing and no folder."""
+    from agents.files.runs import interrupted_run
+
+    if done == 0:
+        return interrupted_run(run, config, None)
+    final = learner.deployed_actor()
+    save_actor(final, run, hp["hidden"])
+    if not np.isfinite(best):
+        save_actor(final, run / "best", hp["hidden"])
+    config["num_updates"] = done
+    config["num_timesteps"] = 0
+    kept = f"the actor after {done} of {hp['n_updates']} updates"
+    if np.isfinite(best):
+        config[f"best_validation_{hp['validation_score']}"] = float(best)
+        kept += " (best/: the best validated so far)"
+    return interrupted_run(run, config, kept)
 
 
 def _log_validation(run: Path, k: int, res: dict[str, Any], improved: bool, wall: float) -> None:

@@ -19,7 +19,6 @@ default env.
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -426,12 +425,11 @@ def _learn(
     write_config(run, config)
     env.close()
     if interrupted:
-        print(
+        # the line train.py prints (agents/cli.py)
+        raise KeyboardInterrupt(
             f"{run}: interrupted at {model.num_timesteps} steps; model saved, continue with "
-            f"`python train.py --resume {run}`",
-            file=sys.stderr,
+            f"`python train.py --resume {run}`"
         )
-        raise KeyboardInterrupt
     if verbose:
         print(
             f"{run}: {model.num_timesteps} steps in {wall:.0f} s; best validation "
