@@ -47,8 +47,9 @@ def _agent_folder(where: Path, source: str = "challenger", **config_changes) -> 
         ({"scale": 1e300}, r"`scale` must be a number in 0\.\.25 \[K\], got 1e\+300"),
         ({"bank": [{"q_d": 1e-3}] * 9}, r"`bank` must be a list of at most 8 filter settings"),
         ({"bank": [{"q_d": 0.0}]}, r"`bank\[0\]\.q_d` must be a number in 1e-12"),
+        ({"base": {"Kc": -1e300}}, r"`base\.Kc` must be a number in -10000\.\.10000, got -1e\+300"),
     ],
-    ids=["delay", "lag", "noise", "scale", "bank-size", "bank-noise"],
+    ids=["delay", "lag", "noise", "scale", "bank-size", "bank-noise", "observer-gain"],
 )
 def test_a_design_setting_out_of_its_range_is_refused_at_load(design, message, tmp_path):
     folder = _agent_folder(tmp_path / "agent", design=design)

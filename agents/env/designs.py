@@ -58,6 +58,8 @@ FRAME_SIZE = 3
 #: residual at most the coolant's whole span, an integral of at most 1e6 K s, an integral scale
 #: in 1e-3..1e6 K s (a scale of 1e-300 made the feature inf).
 MAX_I = 1e6  # [K s]
+#: The largest magnitude of a residual's observer-PI setting (its gains [1/s], times [s]).
+MAX_BASE = 1e4
 I_SCALE_RANGE = (1e-3, 1e6)  # [K s]
 #: The env's settings that fix what an observation means and what an action does (the coolant
 #: bounds, the action units, the interval): an agent is trained and scored on the env's own, so
@@ -396,6 +398,11 @@ class ResidualDesign(Design):
             )
         self.observer_input = observer_input
         self.base_settings = dict(tuned_defaults("observer_pi") if base is None else base)
+        for key, value in self.base_settings.items():
+            # the observer-PI's gains and times: finite is not enough (Kc = -1e300 made its
+            # request, and so the design's feature, overflow)
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                bounded(f"base.{key}", value, -MAX_BASE, MAX_BASE)
         self.pi = ObserverPI(config=self.config, params=self.params, **self.base_settings)
         self.eta_scale = abs(nominal_heat_generation(self.params)) or 1.0
 
