@@ -345,10 +345,10 @@ def test_an_interrupt_while_minari_writes_leaves_no_half_written_dataset(
 
 def test_two_builds_into_one_folder_are_refused_clearly(tmp_path, monkeypatch, capsys):
     pytest.importorskip("minari")
-    from agents.offline import datasets, datasets_cli
+    from agents.offline import dataset_folder, datasets, datasets_cli
 
     monkeypatch.setattr(datasets, "collect", lambda *a, **k: pytest.fail("collected"))
-    with datasets.build_lock(tmp_path):  # the other build, still running
+    with dataset_folder.build_lock(tmp_path):  # the other build, still running
         assert datasets_cli.main(_build_cli(tmp_path)) == 2
     err = capsys.readouterr().err
     assert err.startswith(

@@ -61,11 +61,6 @@ MAX_I = 1e6  # [K s]
 #: The largest magnitude of a residual's observer-PI setting (its gains [1/s], times [s]).
 MAX_BASE = 1e4
 I_SCALE_RANGE = (1e-3, 1e6)  # [K s]
-#: The env's settings that fix what an observation means and what an action does (the coolant
-#: bounds, the action units, the interval): an agent is trained and scored on the env's own, so
-#: ``env_kwargs`` may not change them (``action_units: kelvin`` once gave an agent that the
-#: leaderboard scored 100 % saturated without a word).
-CONTRACT_FIELDS = ("action_units", "u_low", "u_high", "dt")
 
 
 def _check_history(history: Any) -> int:
@@ -98,24 +93,6 @@ def bounded(name: str, value: Any, low: float, high: float, unit: str = "") -> f
         where = f" [{unit}]" if unit else ""
         raise ValueError(f"`{name}` must be a number in {low:g}..{high:g}{where}, got {value!r}")
     return float(value)
-
-
-def check_env_kwargs(env_kwargs: Any, where: str = "`env_kwargs`") -> dict[str, Any]:
-    """``env_kwargs`` as a dict, or a ValueError (one line) if it is not a mapping or sets one of
-    :data:`CONTRACT_FIELDS` to other than the env's default."""
-    if env_kwargs is None:
-        return {}
-    if not isinstance(env_kwargs, dict):
-        raise ValueError(f"{where} must be a mapping of EnvConfig fields, got {env_kwargs!r}")
-    default = EnvConfig()
-    for key in CONTRACT_FIELDS:
-        if key in env_kwargs and env_kwargs[key] != getattr(default, key):
-            raise ValueError(
-                f"{where}: `{key}: {env_kwargs[key]!r}` changes what the agent's observations "
-                f"and actions mean (the env's own is {getattr(default, key)!r}, and agents are "
-                "scored on it): drop it"
-            )
-    return dict(env_kwargs)
 
 
 def _push(frames: np.ndarray, frame: np.ndarray, fresh: np.ndarray) -> None:
@@ -493,7 +470,6 @@ def make_design(
 
 
 __all__ = [
-    "CONTRACT_FIELDS",
     "DESIGNS",
     "FRAME_SIZE",
     "OBSERVER_INPUTS",
@@ -502,6 +478,5 @@ __all__ = [
     "IntegralDesign",
     "ResidualDesign",
     "bounded",
-    "check_env_kwargs",
     "make_design",
 ]

@@ -31,7 +31,31 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 from agents.env.designs import Design, make_design
 from agents.env.mixture import split_scenarios
 from agents.imitation.privileged import SIGNALS, PrivilegedSignals
-from alkyl_gym.env import AlkylationVectorEnv
+from alkyl_gym.env import AlkylationVectorEnv, EnvConfig
+
+#: The env's settings that fix what an observation means and what an action does (the coolant
+#: bounds, the action units, the interval): an agent is trained and scored on the env's own, so
+#: ``env_kwargs`` may not change them (``action_units: kelvin`` once gave an agent that the
+#: leaderboard scored 100 % saturated without a word).
+CONTRACT_FIELDS = ("action_units", "u_low", "u_high", "dt")
+
+
+def check_env_kwargs(env_kwargs: Any, where: str = "`env_kwargs`") -> dict[str, Any]:
+    """``env_kwargs`` as a dict, or a ValueError (one line) if it is not a mapping or sets one of
+    :data:`CONTRACT_FIELDS` to other than the env's default."""
+    if env_kwargs is None:
+        return {}
+    if not isinstance(env_kwargs, dict):
+        raise ValueError(f"{where} must be a mapping of EnvConfig fields, got {env_kwargs!r}")
+    default = EnvConfig()
+    for key in CONTRACT_FIELDS:
+        if key in env_kwargs and env_kwargs[key] != getattr(default, key):
+            raise ValueError(
+                f"{where}: `{key}: {env_kwargs[key]!r}` changes what the agent's observations "
+                f"and actions mean (the env's own is {getattr(default, key)!r}, and agents are "
+                "scored on it): drop it"
+            )
+    return dict(env_kwargs)
 
 
 class AlkylationSB3VecEnv(VecEnv):

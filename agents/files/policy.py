@@ -25,7 +25,8 @@ from typing import Any, cast
 import numpy as np
 from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.env.designs import Design, check_env_kwargs, make_design
+from agents.env.designs import Design, make_design
+from agents.env.vec_env import check_env_kwargs
 from agents.files.safe_io import (
     SPEC_FILE,
     WEIGHTS_FILE,

@@ -7,15 +7,14 @@ import sys
 import time
 from collections.abc import Sequence
 
+from agents.offline.dataset_folder import build_lock, check_target
 from agents.offline.datasets import (
     DEFAULT_ROOT,
     KINDS,
     REFERENCES_FILE,
     build,
-    build_lock,
     check_family,
     check_kind,
-    check_target,
     dataset_id,
     dataset_seeds,
     folder_size,

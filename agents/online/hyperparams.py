@@ -16,8 +16,9 @@ import numpy as np
 from stable_baselines3.common.noise import NormalActionNoise
 
 from agents import registry
-from agents.env.designs import DESIGNS, check_env_kwargs
+from agents.env.designs import DESIGNS
 from agents.env.mixture import Mixture
+from agents.env.vec_env import check_env_kwargs
 from agents.registry import check_algo as _check_algo
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.scenarios import RUN_SEED_STRIDE, resolve_scenario, run_seeds, seed_block
