@@ -20,6 +20,7 @@ from agents.files.policy import MAX_CONFIG_BYTES
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "agents" / "trained"
+DISTRIBUTION = str(ROOT / "agents" / "data" / "physical_distribution.yaml")
 
 
 def _agent_folder(where: Path, source: str = "challenger", **config_changes) -> Path:
@@ -74,6 +75,18 @@ def test_every_design_bounds_its_settings(name, setting, message):
         make_design(name, **setting)
 
 
+@pytest.mark.parametrize("scenario", ["nominal", DISTRIBUTION], ids=["dagger", "physical-dagger"])
+def test_a_design_setting_out_of_its_range_is_one_line_from_train_py(scenario, tmp_path, capsys):
+    argv = ["--algo", "dagger", "--labels", "360", "--scenario", scenario, "--out", str(tmp_path)]
+    argv += ["--design", "physical", "--hyperparams", "design_kwargs={bank: [{q_d: 0}]}"]
+    assert cli.main(argv) == 2
+    assert capsys.readouterr().err == (
+        "train.py: error: cannot build the run: `bank[0].q_d` must be a number in "
+        "1e-12..1e+06, got 0\n"
+    )
+    assert not any(tmp_path.iterdir())
+
+
 def test_a_config_over_the_size_limit_is_refused_unread(tmp_path, monkeypatch):
     folder = _agent_folder(tmp_path / "agent")
     path = folder / "config.yml"
@@ -114,7 +127,6 @@ def test_env_kwargs_that_only_change_the_training_reward_still_load(tmp_path):
 
 
 # --- 6. holes in the seed plan ----------------------------------------------------------------
-DISTRIBUTION = str(ROOT / "agents" / "data" / "physical_distribution.yaml")
 
 
 @pytest.mark.parametrize("seed", [500, 800, 899])

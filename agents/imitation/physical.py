@@ -246,9 +246,12 @@ def train_physical(
     n_envs = int(hp["n_envs"])
     pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))
     torch.manual_seed(seed)
-    design = make_design(
-        {"name": hp["design"], **dict(hp["design_kwargs"] or {})}, history=int(hp["history"])
-    )
+    try:
+        design = make_design(
+            {"name": hp["design"], **dict(hp["design_kwargs"] or {})}, history=int(hp["history"])
+        )
+    except (TypeError, ValueError) as exc:
+        raise TrainingError(f"cannot build the run: {exc}") from exc
     n_steps = EnvConfig().n_steps
     iterations = math.ceil(int(hp["labels"]) / (n_envs * n_steps))
     if iterations * n_envs > SEED_STRIDE:
