@@ -18,6 +18,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from agents import registry
 from agents.env.designs import DESIGNS
 from agents.env.mixture import Mixture
+from agents.env.vec_env import check_env_kwargs
 from agents.registry import check_algo as _check_algo
 from alkyl_gym import ENV_ID, yaml_io
 from alkyl_gym.scenarios import RUN_SEED_STRIDE, resolve_scenario, run_seeds, seed_block
@@ -166,8 +167,10 @@ def check_hyperparams(hp: dict[str, Any]) -> None:
         raise TrainingError(f"`noise_std` must be a number >= 0, got {hp['noise_std']!r}")
     if not isinstance(hp["policy"], str):
         raise TrainingError(f"`policy` must be a policy name (MlpPolicy), got {hp['policy']!r}")
-    if not isinstance(hp["env_kwargs"] or {}, dict):
-        raise TrainingError(f"`env_kwargs` must be a mapping, got {hp['env_kwargs']!r}")
+    try:
+        check_env_kwargs(hp["env_kwargs"])
+    except ValueError as exc:
+        raise TrainingError(str(exc)) from exc
     if hp["validation_score"] not in VALIDATION_SCORES:
         raise TrainingError(
             f"`validation_score` must be one of {VALIDATION_SCORES}, got {hp['validation_score']!r}"

@@ -54,6 +54,13 @@ from baselines.registry import tuned_defaults
 
 #: Features per frame of the window: measurement, setpoint, last coolant (the env's first three).
 FRAME_SIZE = 3
+#: Bounds on the designs' settings, as a run's ``config.yml`` may hold them: a coolant move or a
+#: residual at most the coolant's whole span, an integral of at most 1e6 K s, an integral scale
+#: in 1e-3..1e6 K s (a scale of 1e-300 made the feature inf).
+MAX_I = 1e6  # [K s]
+#: The largest magnitude of a residual's observer-PI setting (its gains [1/s], times [s]).
+MAX_BASE = 1e4
+I_SCALE_RANGE = (1e-3, 1e6)  # [K s]
 
 
 def _check_history(history: Any) -> int:
@@ -73,6 +80,19 @@ def _positive(name: str, value: Any) -> float:
     if not np.isfinite(v):
         raise ValueError(f"`{name}` must be finite, got {value!r}")
     return v
+
+
+def bounded(name: str, value: Any, low: float, high: float, unit: str = "") -> float:
+    """``value`` as a float if it is a real number in ``low..high``, else a ValueError naming
+    ``name``, the range and the value (a design setting, where it enters)."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float, np.integer, np.floating))
+        or not low <= value <= high
+    ):
+        where = f" [{unit}]" if unit else ""
+        raise ValueError(f"`{name}` must be a number in {low:g}..{high:g}{where}, got {value!r}")
+    return float(value)
 
 
 def _push(frames: np.ndarray, frame: np.ndarray, fresh: np.ndarray) -> None:
@@ -243,6 +263,7 @@ class IncrementalDesign(Design):
     ) -> None:
         super().__init__(config, history, params)
         self.du_max = _positive("du_max", du_max)
+        bounded("du_max", du_max, 0.0, self.config.u_high - self.config.u_low, "K")
 
     @property
     def n_memory(self) -> int:
@@ -288,8 +309,8 @@ class IntegralDesign(Design):
         i_scale: float = 100.0,
     ) -> None:
         super().__init__(config, history, params)
-        self.i_max = _positive("i_max", i_max)
-        self.i_scale = _positive("i_scale", i_scale)
+        self.i_max = bounded("i_max", _positive("i_max", i_max), 0.0, MAX_I, "K s")
+        self.i_scale = bounded("i_scale", i_scale, *I_SCALE_RANGE, "K s")
 
     @property
     def n_extra(self) -> int:
@@ -347,12 +368,18 @@ class ResidualDesign(Design):
     ) -> None:
         super().__init__(config, history, params)
         self.scale = _positive("scale", scale)
+        bounded("scale", scale, 0.0, self.config.u_high - self.config.u_low, "K")
         if observer_input not in OBSERVER_INPUTS:
             raise ValueError(
                 f"`observer_input` must be one of {OBSERVER_INPUTS}, got {observer_input!r}"
             )
         self.observer_input = observer_input
         self.base_settings = dict(tuned_defaults("observer_pi") if base is None else base)
+        for key, value in self.base_settings.items():
+            # the observer-PI's gains and times: finite is not enough (Kc = -1e300 made its
+            # request, and so the design's feature, overflow)
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                bounded(f"base.{key}", value, -MAX_BASE, MAX_BASE)
         self.pi = ObserverPI(config=self.config, params=self.params, **self.base_settings)
         self.eta_scale = abs(nominal_heat_generation(self.params)) or 1.0
 
@@ -422,7 +449,7 @@ def make_design(
         spec = "window"
     if isinstance(spec, dict):
         settings = {**{k: v for k, v in spec.items() if k not in ("name", "history")}, **settings}
-        history = int(spec.get("history", history))
+        history = _check_history(spec.get("history", history))
         spec = str(spec.get("name", "window"))
     if spec not in DESIGNS:
         hint = did_you_mean(spec, DESIGNS)
@@ -466,6 +493,7 @@ __all__ = [
     "IncrementalDesign",
     "IntegralDesign",
     "ResidualDesign",
+    "bounded",
     "design_action",
     "make_design",
 ]

@@ -10,6 +10,7 @@ iterations and writes the run's files; the algorithm is described in :mod:`agent
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import time
@@ -313,6 +314,45 @@ def _finish(
     write_config(run, config)
 
 
+def student_snapshot(model: PPO) -> dict[str, Any]:
+    """The student as it stands (weights and input statistics): what an interrupt keeps."""
+    rms = cast(RunningMeanStd, cast(VecNormalize, model.get_vec_normalize_env()).obs_rms)
+    return {
+        "policy": copy.deepcopy(model.policy.state_dict()),
+        "rms": (np.copy(rms.mean), np.copy(rms.var), float(rms.count)),
+    }
+
+
+def save_interrupted(
+    model: PPO,
+    run: Path,
+    config: dict[str, Any],
+    snapshot: dict[str, Any] | None,
+    done: int,
+    iterations: int,
+    validated: bool,
+    hint: str = "",
+) -> KeyboardInterrupt:
+    """The interrupt of a DAgger run (:func:`agents.files.runs.interrupted_run`): the student
+    of ``snapshot`` (after ``done`` completed iterations) saved as the run's model, and as
+    ``best/`` if no validation kept one; with no iteration done, nothing and no folder."""
+    from agents.files.runs import interrupted_run
+
+    if snapshot is None or done == 0:
+        return interrupted_run(run, config, None)
+    model.policy.load_state_dict(snapshot["policy"])
+    rms = cast(RunningMeanStd, cast(VecNormalize, model.get_vec_normalize_env()).obs_rms)
+    rms.mean, rms.var, rms.count = snapshot["rms"]
+    save_model(model, run)
+    if not validated:
+        save_model(model, run / "best")
+    config["iterations"] = done
+    kept = f"the student after {done} of {iterations} iterations"
+    if validated:
+        kept += " (best/: the best validated so far)"
+    return interrupted_run(run, config, kept, hint)
+
+
 def run_dagger(
     source: PlantSource,
     run: Path,
@@ -336,25 +376,35 @@ def run_dagger(
         if verbose:
             print(f"resuming {run} at iteration {loop.counts['it']}")
     t0 = time.perf_counter() - float(loop.counts["wall_s"])
-    every = int(hp["eval_every"])
-    for it in range(int(loop.counts["it"]), iterations):
-        beta, loss = _iterate(loop, source, it, hp)
-        wall = time.perf_counter() - t0
-        _log(loop, it, beta, loss, wall)
-        if verbose:
-            used = loop.counts["used"]
-            print(
-                f"dagger {it + 1}/{iterations}: {used} labels, beta {beta:.2f}, "
-                f"loss {loss:.4g}, {wall:.0f} s",
-                flush=True,
-            )
-        loop.validation.num_timesteps = int(loop.counts["steps"])
-        if every and ((it + 1) % every == 0 or it == iterations - 1):
-            loop.validation.evaluate()
-        loop.counts["it"] = it + 1
-        loop.counts["wall_s"] = time.perf_counter() - t0
-        if checkpoint is not None:
-            save_checkpoint(loop, checkpoint)
+    # what an interrupt keeps: the student after the last completed iteration (a resumed
+    # run's from its checkpoint)
+    snapshot = student_snapshot(model) if resume and int(loop.counts["it"]) else None
+    try:
+        for it in range(int(loop.counts["it"]), iterations):
+            _one_iteration(loop, source, it, hp, iterations, t0, verbose)
+            if checkpoint is not None:
+                save_checkpoint(loop, checkpoint)
+            snapshot = student_snapshot(model)
+    except KeyboardInterrupt:
+        loop.logger.close()
+        source.close()
+        c = loop.counts
+        config.update({"labels_used": int(c["used"]), "num_timesteps": int(c["steps"])})
+        hint = (
+            "; continue with the same command and `--hyperparams resume=true`"
+            if checkpoint is not None
+            else ""
+        )
+        raise save_interrupted(
+            model,
+            run,
+            config,
+            snapshot,
+            int(c["it"]) if snapshot is not None else 0,
+            iterations,
+            loop.validation.best != np.inf,
+            hint,
+        ) from None
     loop.logger.close()
     source.close()
     wall = time.perf_counter() - t0
@@ -366,6 +416,34 @@ def run_dagger(
             f"{c['teacher_s']:.0f} s); best validation {v.score_by} {v.best:.4g}"
         )
     return run
+
+
+def _one_iteration(
+    loop: Loop,
+    source: PlantSource,
+    it: int,
+    hp: dict[str, Any],
+    iterations: int,
+    t0: float,
+    verbose: int,
+) -> None:
+    """Iteration ``it`` of :func:`run_dagger`: rollouts and fit, its log row, validation."""
+    beta, loss = _iterate(loop, source, it, hp)
+    wall = time.perf_counter() - t0
+    _log(loop, it, beta, loss, wall)
+    if verbose:
+        used = loop.counts["used"]
+        print(
+            f"dagger {it + 1}/{iterations}: {used} labels, beta {beta:.2f}, "
+            f"loss {loss:.4g}, {wall:.0f} s",
+            flush=True,
+        )
+    loop.validation.num_timesteps = int(loop.counts["steps"])
+    every = int(hp["eval_every"])
+    if every and ((it + 1) % every == 0 or it == iterations - 1):
+        loop.validation.evaluate()
+    loop.counts["it"] = it + 1
+    loop.counts["wall_s"] = time.perf_counter() - t0
 
 
 def count_iterations(hp: dict[str, Any], n_steps: int, what: str = "envs") -> int:
@@ -387,5 +465,7 @@ __all__ = [
     "dagger_rollout",
     "fit_student",
     "run_dagger",
+    "save_interrupted",
     "student_model",
+    "student_snapshot",
 ]

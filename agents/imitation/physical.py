@@ -23,7 +23,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.common.hyperparams import SEED_STRIDE, VALIDATION_SEED_START, TrainingError
+from agents.common.hyperparams import (
+    SEED_STRIDE,
+    VALIDATION_SEED_START,
+    TrainingError,
+    check_run_seed,
+)
 from agents.env.designs import make_design
 from agents.env.mixture import Mixture
 from agents.env.physical import DELAY_SCALE, LAG_SCALE, declared_properties
@@ -236,10 +241,7 @@ def check_physical_settings(hp: dict[str, Any], seed: Any) -> None:
     omd = hp["oracle_max_delay"]
     if isinstance(omd, bool) or not isinstance(omd, int) or omd < -1:
         raise TrainingError(f"`oracle_max_delay` must be an integer >= -1, got {omd!r}")
-    if isinstance(seed, bool) or not 0 <= seed < VALIDATION_SEED_START // SEED_STRIDE:
-        raise TrainingError(
-            f"`seed` must be an integer in 0..{VALIDATION_SEED_START // SEED_STRIDE - 1}, got {seed!r}"
-        )
+    check_run_seed(seed)  # the plain DAgger's and train.py's: the training block alone
 
 
 def _physical_config(
@@ -311,9 +313,12 @@ def train_physical(
     dist = load_distribution(distribution)
     pin_threads(int(hp["numba_threads"]), int(hp["torch_threads"]))
     torch.manual_seed(seed)
-    design = make_design(
-        {"name": hp["design"], **dict(hp["design_kwargs"] or {})}, history=int(hp["history"])
-    )
+    try:
+        design = make_design(
+            {"name": hp["design"], **dict(hp["design_kwargs"] or {})}, history=int(hp["history"])
+        )
+    except (TypeError, ValueError) as exc:
+        raise TrainingError(f"cannot build the run: {exc}") from exc
     iterations = count_iterations(hp, EnvConfig().n_steps, "plants")
     model = student_model(Mixture.parse("nominal"), design, seed, int(hp["n_envs"]))
     label = name or f"dagger_physical_{hp['teacher']}_s{seed}"

@@ -58,6 +58,7 @@ from agents.offline.behaviour import (  # noqa: F401  (the policies, also by thi
     StepTestPolicy,
     behaviour_policy,
 )
+from agents.offline.dataset_folder import check_target, move_into_place
 from alkyl_gym import ENV_ID
 from alkyl_gym.env import AlkylationEnv, AlkylationVectorEnv
 from alkyl_gym.scenarios import SCENARIO_FAMILIES, episode_from_values, episode_seeds, seed_block
@@ -363,6 +364,24 @@ def write_references(families: Sequence[str], episodes: int = REFERENCE_EPISODES
 # --- writing ---------------------------------------------------------------------------------
 
 
+def dataset_seeds(kind: str, episodes: int, seed_start: int | None = None) -> list[int]:
+    """The train-split seeds of a ``kind`` dataset of ``episodes`` episodes from the
+    ``seed_start``-th seed on (default: the kind's block's start); a ValueError if they would
+    leave the kind's block of the seed plan (``dataset.<kind>``: never training or validation)."""
+    block = seed_block(f"dataset.{kind}")
+    start = block.start if seed_start is None else seed_start
+    if isinstance(start, bool) or not isinstance(start, int):
+        raise ValueError(f"`seed_start` must be an integer, got {seed_start!r}")
+    if episodes > block.size or not block.start <= start <= block.start + block.size - episodes:
+        raise ValueError(
+            f"{kind} datasets draw the seed plan's dataset.{kind} block, seeds "
+            f"{block.start}..{block.start + block.size - 1} ({block.size:,} episodes at most): "
+            f"`--seed-start {start}` with `--episodes {episodes}` asks for "
+            f"{start}..{start + episodes - 1}"
+        )
+    return block.take(episodes, offset=start - block.start)
+
+
 def build(
     kind: str,
     family: str,
@@ -394,16 +413,14 @@ def build(
     ident = dataset_id(family, kind)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"`episodes` must be a positive integer, got {episodes!r}")
-    start = SEED_STARTS[kind] if seed_start is None else int(seed_start)
-    if seed_start is None and episodes > SEED_BLOCK:
-        raise ValueError(f"at most {SEED_BLOCK} episodes from a kind's seed block")
+    seeds = dataset_seeds(kind, episodes, seed_start)
     refs = read_references().get(family)
     if refs is None:
         raise ValueError(
             f"no reference scores for {family!r} in {REFERENCES_FILE}; measure them with "
             f"`python -m agents.datasets --references --scenario {family}`"
         )
-    seeds = episode_seeds("train", episodes, start=start)
+    target = check_target(root, ident, overwrite)
     t0 = time.perf_counter()
     records = collect(kind, family, seeds)
     wall = time.perf_counter() - t0
@@ -422,29 +439,33 @@ def build(
     ]
     env = AlkylationEnv(scenario=family, split="train")
     spec = _env_spec(family)
-    with minari_root(root) as path:
-        target = path / ident
-        if target.exists():
-            if not overwrite:
-                raise ValueError(f"{str(target)!r} exists (--overwrite replaces it)")
-            shutil.rmtree(target)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # the missing author_email
-            minari.create_dataset_from_buffers(
-                ident,
-                buffers,
-                env=spec,
-                eval_env=spec,
-                algorithm_name=ALGORITHMS[kind],
-                author="alkyl_gym",
-                code_permalink="agents/offline/datasets.py",
-                observation_space=env.observation_space,
-                action_space=env.action_space,
-                ref_min_score=refs["random"],
-                ref_max_score=refs["nmpc"],
-                description=_description(kind, family, seeds, wall),
-                data_format="arrow",
-            )
+    # Minari writes into a hidden staging folder beside the datasets (Minari lists no hidden
+    # folder); the dataset is moved into place only once it is whole, so an interrupt leaves
+    # no half-written dataset and an old one is replaced only by a complete new one
+    staging = Path(root).resolve() / f".staging-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)  # a killed build's of the same process id
+    try:
+        with minari_root(staging):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # the missing author_email
+                minari.create_dataset_from_buffers(
+                    ident,
+                    buffers,
+                    env=spec,
+                    eval_env=spec,
+                    algorithm_name=ALGORITHMS[kind],
+                    author="alkyl_gym",
+                    code_permalink="agents/offline/datasets.py",
+                    observation_space=env.observation_space,
+                    action_space=env.action_space,
+                    ref_min_score=refs["random"],
+                    ref_max_score=refs["nmpc"],
+                    description=_description(kind, family, seeds, wall),
+                    data_format="arrow",
+                )
+        move_into_place(staging, ident, target, overwrite)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return target
 
 
