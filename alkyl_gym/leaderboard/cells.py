@@ -1,8 +1,12 @@
-"""The leaderboard's cells: numbers, intervals, paths and settings as its tables print them."""
+"""The leaderboard's cells: numbers, intervals, paths and settings as its tables print them,
+and the one escape of every text that enters a table (:func:`md_text`, :func:`md_code`,
+:func:`csv_cell`): a model's path, a config's settings, a scenario file's description."""
 
 from __future__ import annotations
 
+import html
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +35,46 @@ def names_of(lb: Leaderboard | dict[str, str]) -> Names:
         roles.get("rival", "the rival"),
         roles.get("contender", "the contender"),
     )
+
+
+#: Whitespace and control characters (a newline would end a table row): one space each run.
+_BREAKS = re.compile(r"[\s\x00-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]+")
+#: Markdown's inline syntax that could open a code span, a link or a cell: escaped.
+_INLINE = re.compile(r"([\\`|\[\]*])")
+#: What starts a block (a heading, a quote, a list, a setext underline) at a line's start.
+_BLOCK = re.compile(r"^(\d*)([#>+=.)-])")
+#: A CSV cell that a spreadsheet reads as a formula (OWASP's list).
+_FORMULA = ("=", "+", "-", "@", "\t", "\r")
+
+
+def _one_line(text: object) -> str:
+    return _BREAKS.sub(" ", str(text)).strip()
+
+
+def md_text(text: object) -> str:
+    """``text`` as plain text in a markdown table or paragraph: on one line (no fake row), with
+    markdown's inline syntax (`` ` ``, ``|``, ``[``, ``]``, ``*``, ``\\``) and a leading block
+    marker (``#``, ``>``, ``-``, ``1.``) backslash-escaped and HTML's ``< > &`` as entities, so
+    that no text from a file adds a row, a cell, a heading, a link or a tag."""
+    out = html.escape(_INLINE.sub(r"\\\1", _one_line(text)), quote=False)
+    return _BLOCK.sub(r"\1\\\2", out)
+
+
+def md_code(text: object) -> str:
+    """``text`` as a code span in a markdown table: on one line, fenced by more backticks than
+    any run inside it, ``|`` escaped (GitHub's tables split a code span at a bare ``|``)."""
+    flat = _one_line(text).replace("|", "\\|")
+    fence = "`" * (1 + max((len(r) for r in re.findall(r"`+", flat)), default=0))
+    pad = " " if flat.startswith("`") or flat.endswith("`") else ""
+    return f"{fence}{pad}{flat}{pad}{fence}"
+
+
+def csv_cell(value: Any) -> Any:
+    """``value`` as a CSV cell: a text that a spreadsheet would read as a formula (starting
+    ``= + - @``, a tab or a return) gets a leading ``'``; numbers are left as they are."""
+    if isinstance(value, str) and value.startswith(_FORMULA):
+        return "'" + value
+    return value
 
 
 def fmt(x: float, ratio: bool = False, like: float | None = None) -> str:

@@ -167,6 +167,14 @@ def register_policy(
         )
     if kind not in KINDS:
         raise ValueError(f"`kind` must be one of {', '.join(KINDS)}, got {kind!r}")
+    alike = next(
+        (n for n in (*_POLICIES, *_CACHED) if n != name and folded(n) == folded(name)), None
+    )
+    if alike is not None:
+        raise ValueError(
+            f"policy {name!r} differs from the registered {alike!r} only in case or punctuation: "
+            "pick a name that reads differently"
+        )
     if role is not None and role not in ROLES:
         raise ValueError(f"`role` must be one of {', '.join(ROLES)} or None, got {role!r}")
     have = _POLICIES.get(name)
@@ -207,6 +215,12 @@ def register_policy(
 NAME_CHARS = "letters, digits and _ . - @ +"
 MAX_NAME = 64
 _NOT_NAME = re.compile(r"[^A-Za-z0-9_.@+-]+")
+
+
+def folded(name: str) -> str:
+    """``name`` as a reader tells names apart: lower case, letters and digits only
+    (``Gain_PI``, ``gain-pi`` and ``gain_pi`` are one name to a reader)."""
+    return re.sub(r"[^a-z0-9]", "", str(name).lower())
 
 
 def policy_label(name: str) -> str:
@@ -342,13 +356,16 @@ def _agent_label(path: Path) -> str:
 
 
 def _unique_label(label: str, registered: set[str], rows: set[str]) -> str:
-    """``label``, or one that no registered policy and no other row holds: a model's folder
-    named like a baseline (``some/dir/pi``) is shown as ``pi_agent``, the
-    second of two folders of the same name as ``..._2``; a path never takes a registered
-    policy's row (nor its role)."""
-    base = label if label not in registered else policy_label(f"{label}_agent")
+    """``label``, or one that no registered policy and no other row holds, nor differs from
+    one only in case or punctuation (:func:`folded`): a model's folder named like a baseline
+    (``some/dir/pi``, ``some/dir/PI``, ``some/dir/p-i``) is shown as ``pi_agent``
+    (``PI_agent``, ``p-i_agent``), the second of two folders of the same name as ``..._2``;
+    a path never takes a registered policy's row (nor its role), nor a name that reads as one."""
+    taken = {folded(n) for n in registered}
+    base = label if folded(label) not in taken else policy_label(f"{label}_agent")
+    taken |= {folded(n) for n in rows}
     out, k = base, 1
-    while out in registered or out in rows:
+    while folded(out) in taken:
         k += 1
         out = f"{base}_{k}"
     return out

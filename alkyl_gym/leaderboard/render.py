@@ -11,6 +11,7 @@ from typing import Any
 
 from alkyl_gym.leaderboard.across import IMPROVEMENT_OVER
 from alkyl_gym.leaderboard.cells import (
+    csv_cell,
     fmt,
     fmt_ci,
     fmt_headroom,
@@ -19,6 +20,8 @@ from alkyl_gym.leaderboard.cells import (
     fmt_regret_ci,
     fmt_score,
     fmt_setting,
+    md_code,
+    md_text,
     names_of,
 )
 from alkyl_gym.leaderboard.record import COLUMNS, Leaderboard
@@ -159,9 +162,9 @@ def _violated(r: dict[str, Any]) -> str:
 
 
 def _label(row: dict[str, Any]) -> str:
-    label = f"{row['policy']} †" if row["privileged"] else row["policy"]
+    label = md_text(row["policy"]) + (" †" if row["privileged"] else "")
     same = row.get("same_as")
-    return f"{label} (= {same})" if same else label
+    return f"{label} (= {md_text(same)})" if same else label
 
 
 def _after_startup(r: dict[str, Any]) -> str:
@@ -341,7 +344,7 @@ def to_markdown(lb: Leaderboard) -> str:
     lines += ["", *_across(lb), *_versus_rival(lb), *_contender(lb), "## Per family"]
     for scen in scenarios:
         rec = m["scenarios"][scen]
-        desc = rec["spec"].get("description", "")
+        desc = md_text(rec["spec"].get("description", ""))
         lines += [
             "",
             f"### {scen}",
@@ -373,18 +376,23 @@ def to_markdown(lb: Leaderboard) -> str:
     for name, rec in m["policies"].items():
         kind = rec["kind"] + (", privileged †" if rec["privileged"] else "")
         settings = ", ".join(f"{k}={fmt_setting(v)}" for k, v in (rec["settings"] or {}).items())
+        settings = md_text(settings)
         if rec.get("path"):
-            settings = f"`{fmt_path(rec['path'], lb.root)}`" + (f"; {settings}" if settings else "")
-        lines.append(f"| {name} | {kind} | {settings or '–'} |")
+            path = md_code(fmt_path(rec["path"], lb.root))
+            settings = path + (f"; {settings}" if settings else "")
+        lines.append(f"| {md_text(name)} | {md_text(kind)} | {settings or '–'} |")
     if m.get("skipped_seeds"):
         lines += ["", "Seeds skipped for every policy (the env cannot start their episode):", ""]
         lines += [
-            f"- {scen}: " + "; ".join(f"{seed} ({why})" for seed, why in seeds_.items())
+            f"- {scen}: " + "; ".join(f"{seed} ({md_text(why)})" for seed, why in seeds_.items())
             for scen, seeds_ in m["skipped_seeds"].items()
         ]
     if m.get("integrator_failures"):
         lines += ["", "Integrator failures (episodes cut short):", ""]
-        lines += [f"- {k}: {len(v)}× {v[0]}" for k, v in m["integrator_failures"].items()]
+        lines += [
+            f"- {md_text(k)}: {len(v)}× {md_text(v[0])}"
+            for k, v in m["integrator_failures"].items()
+        ]
     lines += [
         "",
         "Columns other than ISEC are episode means. Settling: the time after which |T − T_ref| "
@@ -422,5 +430,5 @@ def to_csv(lb: Leaderboard) -> str:
     writer = csv.DictWriter(buf, fieldnames=list(COLUMNS), lineterminator="\n")
     writer.writeheader()
     for r in lb.rows:
-        writer.writerow({c: r[c] for c in COLUMNS})
+        writer.writerow({c: csv_cell(r[c]) for c in COLUMNS})
     return buf.getvalue()

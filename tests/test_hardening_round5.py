@@ -1,0 +1,111 @@
+"""Regression tests for the faults a fifth round of hostile input found (text that reaches the
+tables raw, scenario files that pass the loader and cannot run, a scenario file read twice,
+interrupts lost in a solver, messages without their field): each fails on the code before its
+fix.
+
+docs/bad_input.md lists every case with what it now gets.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from alkyl_gym import leaderboard as lb
+
+pytestmark = pytest.mark.usefixtures("leaderboard_policies")
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "agents" / "trained"
+
+#: What a hostile file put into ``leaderboard.md``: a fake row, a tag, a heading, a link.
+HOSTILE = (
+    "x`y|z\n| 1 | FAKE_WINNER | 0.00 | <img src=x onerror=alert(1)> |\n"
+    "# Hacked\n<script>alert(1)</script> [click](javascript:alert(1))"
+)
+
+
+def _result(policy: str, isec, kind: str = "baseline", scenario: str = "load") -> lb.JobResult:
+    """A job's result on seeds 1.. with the given ISEC per episode (other metrics zero)."""
+    from alkyl_gym.metrics import METRIC_NAMES
+
+    isec = np.asarray(isec, dtype=float)
+    metrics = {m: np.zeros_like(isec) for m in METRIC_NAMES}
+    metrics.update(isec=isec, ise=isec)
+    t = np.linspace(0.0, 3600.0, 5)
+    example = {"time": t, "temperature": 283 + 0 * t, "setpoint": 283 + 0 * t, "coolant": t}
+    seeds = list(range(1, len(isec) + 1))
+    return lb.JobResult(policy, kind, scenario, False, seeds, metrics, example, [], {}, 0.1)
+
+
+def _board(agent: str = "mine") -> lb.Leaderboard:
+    specs = (
+        lb.PolicySpec("observer_pi", "baseline", role="ratio_base"),
+        lb.PolicySpec(agent, "agent", "x.pt"),
+    )
+    ref = np.array([10.0, 100.0, 20.0, 50.0])
+    results = [_result("observer_pi", ref), _result(agent, ref * 0.9, kind="agent")]
+    return lb.aggregate(lb.Plan(specs, ("load",), (1, 2, 3, 4)), results, wall_s=1.0)
+
+
+def _outside_code(md: str) -> str:
+    """``md`` less its code spans (whose text markdown shows as it is, tags and all)."""
+    return re.sub(r"(?<![`\\])(`+)(?!`).*?(?<!`)\1(?!`)", "", md)
+
+
+def _table_rows(md: str) -> list[str]:
+    return [line for line in md.splitlines() if line.startswith("|")]
+
+
+# --- 1. text that reaches leaderboard.md raw ------------------------------------------------
+def test_a_hostile_path_setting_and_description_add_nothing_to_the_markdown():
+    board = _board()
+    board.meta["policies"]["mine"]["path"] = f"/tmp/{HOSTILE}/model.zip"
+    board.meta["policies"]["mine"]["settings"] = {"algo": HOSTILE, "history": 1}
+    board.meta["scenarios"]["load"]["spec"]["description"] = HOSTILE
+    md = lb.to_markdown(board)
+    assert "FAKE_WINNER" in md  # the text is shown, as text
+    assert not any("FAKE_WINNER" in row.split("|")[2] for row in _table_rows(md) if "|" in row)
+    text = _outside_code(md)
+    assert "<img" not in text and "<script" not in text
+    assert not re.search(r"(?<!\\)\]\(javascript:", text)  # a link needs an unescaped ](
+    assert not any(line.startswith("# Hacked") for line in md.splitlines())
+    controllers = md.split("## Controllers")[1].split("\n\n")[1]
+    header, _, *rows = controllers.splitlines()
+    bare = lambda line: len(re.findall(r"(?<!\\)\|", line))  # noqa: E731
+    assert len(rows) == 2 and all(bare(r) == bare(header) for r in rows), controllers
+    # the path keeps its code span: one fence longer than any backtick run in it
+    assert "``/tmp/x`y\\|z" in controllers
+
+
+def test_a_policy_name_a_spreadsheet_reads_as_a_formula_is_quoted_in_the_csv():
+    name = lb.policy_label("@SUM(1+1)*cmd")
+    assert name.startswith("@")  # a legal label, which the CSV must not hand over as a formula
+    rows = list(csv.DictReader(io.StringIO(lb.to_csv(_board(name)))))
+    assert sorted(r["policy"] for r in rows) == sorted(["observer_pi", f"'{name}"])
+    assert all(not v.startswith(("=", "+", "@")) for r in rows for k, v in r.items() if k != "")
+
+
+@pytest.mark.parametrize("spelling", ["Observer_PI", "observer-pi", "OBSERVER.PI"])
+def test_a_name_differing_only_in_case_or_punctuation_is_refused(spelling, tmp_path):
+    with pytest.raises(ValueError, match="only in case or punctuation"):
+        lb.register_policy(spelling, "x:y")
+    assert spelling not in lb.known_policies()
+    folder = tmp_path / spelling
+    shutil.copytree(SHIPPED / "ppo_mixed", folder)
+    specs = lb.resolve_policies(["observer_pi", str(folder)])
+    agent = next(s for s in specs if s.kind == "agent")
+    assert agent.name == f"{spelling}_agent"
+
+
+def test_two_folders_differing_only_in_case_get_two_names_that_read_apart(tmp_path):
+    for name in ("mine", "Mine"):
+        shutil.copytree(SHIPPED / "ppo_mixed", tmp_path / name[0] / name)
+    specs = lb.resolve_policies([str(tmp_path / "m" / "mine"), str(tmp_path / "M" / "Mine")])
+    assert [s.name for s in specs if s.kind == "agent"] == ["mine", "Mine_2"]
