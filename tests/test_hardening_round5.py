@@ -109,3 +109,105 @@ def test_two_folders_differing_only_in_case_get_two_names_that_read_apart(tmp_pa
         shutil.copytree(SHIPPED / "ppo_mixed", tmp_path / name[0] / name)
     specs = lb.resolve_policies([str(tmp_path / "m" / "mine"), str(tmp_path / "M" / "Mine")])
     assert [s.name for s in specs if s.kind == "agent"] == ["mine", "Mine_2"]
+
+
+# --- 3. scenario files that pass the loader and cannot run ----------------------------------
+def _step(target: str, amplitude: str, t0: float = 0.0) -> str:
+    return f"profiles: [{{type: step, target: {target}, t0: {t0}, amplitude: {amplitude}}}]"
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("params: {theta: 1.0e-310}", "`params.theta` must be >= 8.33e-07"),
+        ("params: {kLaV: 5.0e-324}", "`params.kLaV` must be >= 1e-06"),
+        ("uncertainty: {kLaV_factor: 5.0e-324}", "`uncertainty.kLaV_factor` must be >= 0.001"),
+        ("uncertainty: {A_factor: 5.0e-324}", "`uncertainty.A_factor` must be >= 0.001"),
+        ("uncertainty: {gamma_factor: 5.0e-324}", "`uncertainty.gamma_factor` must be >= 0.001"),
+        (_step("x12_in", "1.0e300"), "`x12_in` with profiles[0] reaches"),
+        (_step("theta", "1.0e300"), "`theta` with profiles[0] reaches"),
+        (_step("HX", "1.0e300"), "`HX` with profiles[0] reaches"),
+        (_step("x_h", "1.0e300"), "`x_h` with profiles[0] reaches"),
+        (_step("T_in", "1.0e300"), "`params.T_in` with profiles[0] reaches"),
+        (_step("theta", "-0.9999999"), "it must stay >= 8.33e-07"),
+        (
+            "profiles: [{type: sinusoid, target: x12_in, amplitude: 0.1, period: 5.0e-324}]",
+            "`profiles[0].period` must be >= 0.001",
+        ),
+        (
+            "profiles: [{type: random_walk, target: T_in, sigma: 1.0e308, bound: 1}]",
+            "`profiles[0].sigma` must be <= 1000",
+        ),
+    ],
+    ids=[
+        "theta-1e-310",
+        "kLaV-5e-324",
+        "kLaV_factor-5e-324",
+        "A_factor-5e-324",
+        "gamma_factor-5e-324",
+        "step-x12_in-1e300",
+        "step-theta-1e300",
+        "step-HX-1e300",
+        "step-x_h-1e300",
+        "step-T_in-1e300",
+        "step-theta-to-1e-7",
+        "period-5e-324",
+        "walk-sigma-1e308",
+    ],
+)
+def test_a_scenario_that_every_reset_would_fail_is_refused_at_load(body, message, tmp_path):
+    from alkyl_gym.scenarios import Scenario
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(f"name: bad\n{body}\n")
+    with pytest.raises(ValueError, match=re.escape(message)) as err:
+        Scenario.load(path)
+    assert str(err.value).startswith(f"{path}: ") and "\n" not in str(err.value)
+
+
+def test_a_scenario_at_the_new_limits_runs_finite(tmp_path):
+    """At every new bound at once the episode starts and steps in finite numbers: the bounds
+    refuse only what cannot run."""
+    from alkyl_gym.env import AlkylationEnv
+    from alkyl_gym.scenarios import Scenario
+    from alkyl_gym.scenarios.spec import MIN_PARAM_FACTOR
+
+    path = tmp_path / "edge.yaml"
+    theta = MIN_PARAM_FACTOR * 8.33e-4
+    path.write_text(
+        f"name: edge\nparams: {{theta: {theta!r}, kLaV: {MIN_PARAM_FACTOR * 1e-3!r}}}\n"
+        "uncertainty: {kLaV_factor: 0.001, beta_factor: 0.001, A_factor: 0.001}\n"
+        "profiles:\n"
+        "  - {type: sinusoid, target: x12_in, amplitude: 0.5, period: 0.001}\n"
+        "  - {type: step, target: theta, t0: 20, amplitude: 999}\n"
+        "  - {type: step, target: T_in, t0: 30, amplitude: 717}\n"
+    )
+    env = AlkylationEnv(scenario=Scenario.load(path))
+    obs, _ = env.reset(seed=3)
+    for _ in range(6):
+        obs, reward, *_ = env.step(np.zeros(1, dtype=np.float32))
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+
+
+def test_dagger_reads_a_scenario_file_through_the_loader(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3")
+    from agents.cli import main
+    from alkyl_gym.scenarios.spec import MAX_FILE_BYTES
+
+    big = tmp_path / "big.yaml"
+    big.write_text("name: big\ndescription: " + "x" * (MAX_FILE_BYTES + 10) + "\n")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nparams: {theta: 1.0e-310}\n")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: [unclosed\n")
+    for path, message in [
+        (big, f"larger than {MAX_FILE_BYTES:,} bytes"),
+        (bad, "`params.theta` must be >="),
+        (broken, "not valid YAML"),
+    ]:
+        out = tmp_path / "runs"
+        rc = main(["--algo", "dagger", "--scenario", str(path), "--out", str(out)])
+        err = capsys.readouterr().err
+        assert rc == 2, err
+        assert err.startswith("train.py: error: ") and message in err and err.count("\n") == 1
+        assert not out.exists()

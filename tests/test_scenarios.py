@@ -146,7 +146,7 @@ INVALID = [
     ({"params": {"kLa": 1e-3}}, r"`params.kLa` is not a scenario field \(did you mean 'kLaV'\?\)"),
     (
         {"uncertainty": {"kLaV_factor": {"uniform": [-1.0, 1.0]}}},
-        r"`uncertainty.kLaV_factor` must be > 0.0",
+        r"`uncertainty.kLaV_factor` must be >= 0.001",
     ),
     (
         {"uncertainty": {"gamma_factor": {"loguniform": [0.0, 1.0]}}},
@@ -158,7 +158,7 @@ INVALID = [
     ),
     (
         {"uncertainty": {"A_factor": [1.0] * 16 + [-2.0]}},
-        r"`uncertainty.A_factor\[16\]` must be > 0.0",
+        r"`uncertainty.A_factor\[16\]` must be >= 0.001",
     ),
     (
         {"uncertainty": {"beta": 1.1}},
@@ -190,11 +190,11 @@ INVALID = [
     ),
     (
         {"profiles": [{"type": "ramp", "target": "T_in", "duration": 0.0}]},
-        r"`profiles\[0\].duration` must be > 0.0",
+        r"`profiles\[0\].duration` must be >= 0.001",
     ),
     (
         {"profiles": [{"type": "sinusoid", "target": "x_h", "period": {"uniform": [-1.0, 5.0]}}]},
-        r"`profiles\[0\].period` must be > 0.0",
+        r"`profiles\[0\].period` must be >= 0.001",
     ),
     (
         {"profiles": [{"type": "random_walk", "target": "x_h", "sigma": -1.0}]},
@@ -221,7 +221,7 @@ def test_invalid_fields_name_the_field_and_bound(spec: dict, message: str) -> No
 def test_invalid_file_names_the_file_and_field(tmp_path: Path) -> None:
     path = tmp_path / "bad.json"
     path.write_text(json.dumps({"uncertainty": {"beta_factor": -1}}))
-    with pytest.raises(ValueError, match=r"bad.json: `uncertainty.beta_factor` must be > 0.0"):
+    with pytest.raises(ValueError, match=r"bad.json: `uncertainty.beta_factor` must be >= 0.001"):
         resolve_scenario(path)
     with pytest.raises(ValueError, match="scenario files end in"):
         Scenario().save(tmp_path / "x.txt")
@@ -348,7 +348,7 @@ def test_env_takes_a_scenario_file(gym, tmp_path: Path) -> None:
         ),
         (
             {"profiles": [{"type": "ramp", "target": "T_in", "amplitude": -300.0}]},
-            "`params.T_in` with profiles[0] reaches -17 K: the feed temperature must stay > 0 K",
+            "`params.T_in` with profiles[0] reaches -17..283 K: the feed temperature must stay within 0..1000 K",
         ),
     ],
     ids=["setpoint-step", "setpoint-sum", "T_in-ramp"],

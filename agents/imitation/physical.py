@@ -109,10 +109,21 @@ def is_distribution(scenario: Any) -> bool:
     level) rather than a scenario."""
     if not isinstance(scenario, (str, Path)) or not str(scenario).endswith((".yaml", ".yml")):
         return False
+    from alkyl_gym.scenarios.spec import MAX_FILE_BYTES
+
     path = Path(scenario)
     if not path.is_file():
         return False
-    spec = yaml_io.load(path.read_text())
+    # a peek at most as long as a scenario file may be: a file too long, not text or not
+    # YAML is no distribution, and the scenario loader refuses it in one line
+    with path.open("rb") as f:
+        data = f.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
+        return False
+    try:
+        spec = yaml_io.load(data.decode("utf-8"), str(path))
+    except (ValueError, UnicodeDecodeError):
+        return False
     return isinstance(spec, dict) and "plant" in spec
 
 

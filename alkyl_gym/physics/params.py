@@ -24,6 +24,8 @@ N_PARAMS = P_E + N_REACTIONS
 
 _POSITIVE = ("theta", "beta", "gamma", "Kd", "Ha", "kLaV", "T_in")
 _NONNEGATIVE = ("x12_in", "HX", "x_h")
+#: The scalars that may be 0 (concentrations: a shut feed is a legal plant); the others are > 0.
+NONNEGATIVE = _NONNEGATIVE
 #: The largest scalar parameter and pre-exponential factor, as a multiple of its nominal value:
 #: far past any plant, room for the solver's own isothermal trick (gamma = 1e6), and small
 #: enough that the model's arithmetic stays finite (each scalar at 1e8 times nominal runs an

@@ -38,6 +38,11 @@ from alkyl_gym.util import did_you_mean
 
 #: The latest time a profile may name [s] (about 30 years: past any episode, far from overflow)
 MAX_TIME = 1e9
+#: The shortest ``period`` and ramp ``duration`` [s] (a period of 5e-324 made every value of
+#: the schedule NaN: 2π t / period overflowed)
+MIN_TIME = 1e-3
+#: The largest random-walk ``sigma`` [per √s] (its steps stay finite however long the interval)
+MAX_WALK_SIGMA = 1e3
 
 ABSOLUTE_TARGETS = ("T_in", "setpoint")
 RELATIVE_TARGETS = ("x12_in", "x_h", "theta", "HX")
@@ -144,7 +149,7 @@ class Ramp(_Profile):
     def validate(self, path: str) -> None:
         self._init(path)
         check_support(f"{path}.t0", self.t0, ge=0.0, le=MAX_TIME)
-        check_support(f"{path}.duration", self.duration, gt=0.0, le=MAX_TIME)
+        check_support(f"{path}.duration", self.duration, ge=MIN_TIME, le=MAX_TIME)
         _check_amplitude(f"{path}.amplitude", self.target, self.amplitude, signed=self.random_sign)
 
     def draw(self, rng: np.random.Generator, n_steps: int, dt: float) -> dict[str, Any]:
@@ -173,7 +178,7 @@ class Sinusoid(_Profile):
 
     def validate(self, path: str) -> None:
         self._init(path)
-        check_support(f"{path}.period", self.period, gt=0.0, le=MAX_TIME)
+        check_support(f"{path}.period", self.period, ge=MIN_TIME, le=MAX_TIME)
         _check_amplitude(f"{path}.amplitude", self.target, self.amplitude, signed=True)
 
     def draw(self, rng: np.random.Generator, n_steps: int, dt: float) -> dict[str, Any]:
@@ -196,7 +201,7 @@ class RandomWalk(_Profile):
 
     def validate(self, path: str) -> None:
         self._init(path)
-        check_support(f"{path}.sigma", self.sigma, ge=0.0)
+        check_support(f"{path}.sigma", self.sigma, ge=0.0, le=MAX_WALK_SIGMA)
         check_support(f"{path}.bound", self.bound, ge=0.0)
         _check_amplitude(f"{path}.bound", self.target, self.bound, signed=True)
 

@@ -26,6 +26,8 @@ from alkyl_gym.episode import Episode
 from alkyl_gym.physics.operating import SAFE_BAND, SETPOINT
 from alkyl_gym.physics.params import (
     DEFAULT_PARAMS,
+    MAX_T_IN,
+    NONNEGATIVE,
     ReactorParams,
 )
 from alkyl_gym.scenarios.distributions import (
@@ -52,6 +54,11 @@ MAX_LAG_TAU = 3600.0  # [s]
 #: A file's largest parameter as a multiple of its nominal value: times the largest
 #: uncertainty factor (``MAX_UNCERTAINTY_FACTOR``) it stays within ReactorParams' MAX_FACTOR.
 MAX_PARAM_FACTOR = 1e3
+#: A file's smallest positive parameter (all but the concentrations, which may be 0), and
+#: the least a profile may take ``theta`` to, as a fraction of nominal: ``theta: 1e-310``
+#: hung reset() for minutes, ``kLaV: 5e-324`` underflowed to 0; at this fraction, times the
+#: smallest uncertainty factor, every reset still takes milliseconds.
+MIN_PARAM_FACTOR = 1e-3
 #: A scenario's name names output files and table rows: printable, at most this long.
 MAX_NAME_LENGTH = 64
 MAX_DESCRIPTION_LENGTH = 1000
@@ -153,6 +160,12 @@ class Scenario:
                     f"`params.{key}` must be <= {top:.4g} ({MAX_PARAM_FACTOR:g} times nominal), "
                     f"got {value!r}"
                 )
+            low = MIN_PARAM_FACTOR * getattr(DEFAULT_PARAMS, key)
+            if key != "T_in" and key not in NONNEGATIVE and float(value) < low:
+                raise ValueError(
+                    f"`params.{key}` must be >= {low:.4g} (1/{1 / MIN_PARAM_FACTOR:g} of "
+                    f"nominal), got {value!r}"
+                )
         # a sorted tuple of pairs keeps the scenario hashable (usable as a cache key)
         set_(self, "params", tuple(sorted((k, float(v)) for k, v in params.items())))
         for name in ("initial_temperature", "setpoint", "noise_std", "delay", "lag_tau"):
@@ -201,16 +214,36 @@ class Scenario:
                     )
             elif target == "T_in":
                 base = dict(self.params).get("T_in", ReactorParams().T_in)
-                if base + lo <= 0.0:
+                if base + lo <= 0.0 or not base + hi <= MAX_T_IN:
                     raise ValueError(
-                        f"`params.T_in` with {names} reaches {base + lo:g} K: the feed "
-                        "temperature must stay > 0 K"
+                        f"`params.T_in` with {names} reaches {base + lo:g}..{base + hi:g} K: "
+                        f"the feed temperature must stay within 0..{MAX_T_IN:g} K"
                     )
             elif lo <= -1.0:
                 raise ValueError(
                     f"the relative offsets of {names} on {target} add up to {lo:g}: they must "
                     "stay > -1 (the parameter would reach zero)"
                 )
+            else:
+                self._check_relative_reach(target, names, lo, hi)
+
+    def _check_relative_reach(self, target: str, names: str, lo: float, hi: float) -> None:
+        """A relative target's reach, ``base * (1 + offset)``, stays within the bounds a file's
+        parameter has (an upward step of 1e300 made every reset fail)."""
+        nominal = getattr(DEFAULT_PARAMS, target)
+        base = dict(self.params).get(target, nominal)
+        top, low = MAX_PARAM_FACTOR * nominal, MIN_PARAM_FACTOR * nominal
+        high = base * (1.0 + hi)
+        if not high <= top:
+            raise ValueError(
+                f"`{target}` with {names} reaches {high:.4g}: it must stay <= {top:.4g} "
+                f"({MAX_PARAM_FACTOR:g} times nominal)"
+            )
+        if target not in NONNEGATIVE and base * (1.0 + lo) < low:
+            raise ValueError(
+                f"`{target}` with {names} reaches {base * (1.0 + lo):.4g}: it must stay >= "
+                f"{low:.4g} (1/{1 / MIN_PARAM_FACTOR:g} of nominal)"
+            )
 
     # ---------------------------------------------------------------- drawing
 

@@ -14,7 +14,8 @@ from alkyl_gym.scenarios.distributions import ONE, ZERO, Dist, as_dist, check_su
 from alkyl_gym.util import did_you_mean
 
 #: The largest uncertainty factor and E shift [J/mol]: times a file's largest parameter
-#: (``spec.MAX_PARAM_FACTOR`` of nominal) they stay within ReactorParams' MAX_FACTOR.
+#: (``spec.MAX_PARAM_FACTOR`` of nominal) they stay within ReactorParams' MAX_FACTOR. The
+#: smallest factor is its inverse (5e-324 underflowed a rate to 0: every reset failed).
 MAX_UNCERTAINTY_FACTOR = 1e3
 MAX_E_SHIFT = 1e6
 
@@ -80,13 +81,16 @@ class Uncertainty:
         # bounds (MAX_FACTOR): every draw is legal, none fails at reset or turns into NaN
         for j, d in enumerate(_each(self.A_factor)):
             where = f"{path}.A_factor" + (f"[{j}]" if isinstance(self.A_factor, tuple) else "")
-            check_support(where, d, gt=0.0, le=MAX_UNCERTAINTY_FACTOR)
+            check_support(where, d, ge=1.0 / MAX_UNCERTAINTY_FACTOR, le=MAX_UNCERTAINTY_FACTOR)
         for j, d in enumerate(_each(self.E_shift)):
             where = f"{path}.E_shift" + (f"[{j}]" if isinstance(self.E_shift, tuple) else "")
             check_support(where, d, ge=-MAX_E_SHIFT, le=MAX_E_SHIFT)
         for name in ("beta_factor", "gamma_factor", "kLaV_factor"):
             set_(self, name, as_dist(getattr(self, name), f"{path}.{name}"))
-            check_support(f"{path}.{name}", getattr(self, name), gt=0.0, le=MAX_UNCERTAINTY_FACTOR)
+            factor = getattr(self, name)
+            check_support(
+                f"{path}.{name}", factor, ge=1.0 / MAX_UNCERTAINTY_FACTOR, le=MAX_UNCERTAINTY_FACTOR
+            )
 
     def draw(self, rng: np.random.Generator) -> dict[str, Any]:
         return {
