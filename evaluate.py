@@ -20,9 +20,18 @@ import sys
 import tempfile
 from pathlib import Path
 
-from alkyl_gym import backends, leaderboard
-from alkyl_gym.leaderboard.io import FolderBusyError, claim
-from alkyl_gym.signals import sigterm_as_interrupt
+#: What an interrupt before the run reads (nothing was written yet, and --out not touched).
+INTERRUPTED = "evaluate.py: interrupted; nothing was changed"
+
+try:  # the imports take about a second: a Ctrl-C in it is one line, not an import traceback
+    from alkyl_gym import backends, leaderboard
+    from alkyl_gym.leaderboard.io import FolderBusyError, claim
+    from alkyl_gym.signals import sigterm_as_interrupt
+except KeyboardInterrupt:
+    if __name__ != "__main__":
+        raise
+    print(INTERRUPTED, file=sys.stderr)
+    sys.exit(130)
 
 #: Where the leaderboard's policies come from (entry strings of functions that register them):
 #: the classical baselines, the cached rows (the clairvoyant bound, the NMPC rows) and the
@@ -135,8 +144,12 @@ def _model_loaded(path: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     # SIGTERM (``kill``, ``timeout``) is handled like Ctrl-C: workers stopped, nothing written
-    with sigterm_as_interrupt():
-        return _main(argv)
+    try:
+        with sigterm_as_interrupt():
+            return _main(argv)
+    except KeyboardInterrupt:  # while the arguments are read, before --out is claimed
+        print(INTERRUPTED, file=sys.stderr)
+        return 130
 
 
 def _main(argv: list[str] | None) -> int:

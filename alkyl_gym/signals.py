@@ -1,4 +1,5 @@
-"""SIGTERM handled like Ctrl-C, for the command lines (``evaluate.py``, ``train.py``).
+"""SIGTERM handled like Ctrl-C, for the command lines (``evaluate.py``, ``train.py``), and a
+Ctrl-C kept through a C solver that would swallow it (:func:`interrupt_kept`).
 
 ``kill`` and ``timeout`` send SIGTERM; turning it into :class:`KeyboardInterrupt` lets the
 scripts' Ctrl-C paths run (workers stopped, nothing half-written, a training run's model saved).
@@ -10,6 +11,7 @@ import contextlib
 import signal
 import threading
 from collections.abc import Iterator
+from typing import Any
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -28,3 +30,37 @@ def sigterm_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+@contextlib.contextmanager
+def interrupt_kept() -> Iterator[None]:
+    """A Ctrl-C (or a SIGTERM made one) that arrives within the block is held until the block
+    ends, then raised as ``KeyboardInterrupt``: for a C solver that would catch Python's
+    interrupt and report a failed solve instead (CasADi's IPOPT returns
+    ``NonIpopt_Exception_Thrown``, or a ``SystemError`` with the exception set, and the run
+    went on). The block should be short (one bounded solve); a second signal within it is
+    raised at once. The main thread only; elsewhere, and for signals without a Python handler
+    (ignored, default), the block runs unchanged."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hit: list[int] = []
+    previous: dict[int, Any] = {}
+
+    def held(signum: int, frame: Any) -> None:
+        hit.append(signum)
+        if len(hit) > 1:
+            previous[signum](signum, frame)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(sig)
+        if callable(handler):  # a Python handler (one that raises): SIG_IGN, SIG_DFL left alone
+            previous[sig] = handler
+            signal.signal(sig, held)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    if hit:
+        raise KeyboardInterrupt

@@ -42,6 +42,7 @@ import numpy as np
 from alkyl_gym.env import EnvConfig
 from alkyl_gym.physics.kinetics import T_INDEX
 from alkyl_gym.physics.params import P_GAMMA, P_THETA, P_TIN, ReactorParams
+from alkyl_gym.signals import interrupt_kept
 from baselines.controllers import BaselinePolicy
 from baselines.estimation import EKF, ReducedModel, lag_coefficients
 
@@ -251,8 +252,11 @@ class NMPC(BaselinePolicy):
         t0 = time.perf_counter()
         self.stats["solves"] += 1
         try:
-            sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-            status = self.solver.stats()
+            # CasADi catches a Ctrl-C inside IPOPT and reports a failed solve: re-raised here,
+            # lest the run go on (and write its leaderboard) as though nothing had happened
+            with interrupt_kept():
+                sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+                status = self.solver.stats()
         except RuntimeError as err:  # CasADi raises on NaN in its inputs or evaluation
             self.stats["solve_s"].append(time.perf_counter() - t0)
             return None, f"exception: {err}"

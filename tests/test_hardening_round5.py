@@ -211,3 +211,95 @@ def test_dagger_reads_a_scenario_file_through_the_loader(tmp_path, capsys):
         assert rc == 2, err
         assert err.startswith("train.py: error: ") and message in err and err.count("\n") == 1
         assert not out.exists()
+
+
+# --- 5. interrupts lost in a solver or before the run ---------------------------------------
+class _Swallowing:
+    """A solver that, as CasADi's IPOPT does, catches a Ctrl-C that arrives while it solves
+    and reports a failed solve: the signal is sent from inside the call."""
+
+    def __init__(self, solver) -> None:
+        self.solver, self.failed = solver, False
+
+    def __call__(self, **kwargs):
+        import os
+        import signal
+        import time
+
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.01)  # the handler runs here, inside the "solve"
+        except KeyboardInterrupt:
+            self.failed = True
+        return self.solver(**kwargs)
+
+    def stats(self):
+        stats = dict(self.solver.stats())
+        if self.failed:
+            stats.update(success=False, return_status="NonIpopt_Exception_Thrown")
+        return stats
+
+
+def test_a_ctrl_c_during_an_nmpc_solve_ends_the_rollout(monkeypatch):
+    pytest.importorskip("casadi")
+    from alkyl_gym.env import AlkylationVectorEnv
+    from alkyl_gym.evaluation import rollout
+    from baselines.nmpc import NMPC
+
+    env = AlkylationVectorEnv(num_envs=1, scenario="load", split="test")
+    policy = NMPC(env)
+    policy.solver = _Swallowing(policy.solver)
+    with pytest.raises(KeyboardInterrupt):
+        rollout(policy, seeds=[1], env=env)
+    assert policy.stats["failures"] == 0  # not counted as a failed solve and stepped on
+
+
+def test_the_interrupt_held_through_a_block_is_raised_at_its_end():
+    import os
+    import signal
+
+    from alkyl_gym.signals import interrupt_kept
+
+    reached = []
+    with pytest.raises(KeyboardInterrupt):
+        with interrupt_kept():
+            os.kill(os.getpid(), signal.SIGINT)
+            reached.append("the block ran to its end")
+    assert reached and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_ctrl_c_while_evaluate_py_imports_is_one_line_and_130(tmp_path):
+    """The interrupt lands while ``evaluate.py`` imports the library (its first second)."""
+    import subprocess
+    import sys
+
+    hook = (
+        "import importlib.abc, runpy, sys\n"
+        "class Stop(importlib.abc.MetaPathFinder):\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'alkyl_gym.leaderboard':\n"
+        "            raise KeyboardInterrupt\n"
+        "sys.meta_path.insert(0, Stop())\n"
+        "sys.argv = ['evaluate.py', '--quick', '--out', sys.argv[1]]\n"
+        "runpy.run_path('evaluate.py', run_name='__main__')\n"
+    )
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-c", hook, str(out)], cwd=ROOT, capture_output=True, text=True
+    )
+    assert done.returncode == 130, done.stderr
+    assert done.stderr == "evaluate.py: interrupted; nothing was changed\n"
+    assert not out.exists()
+
+
+def test_a_ctrl_c_while_evaluate_py_reads_its_arguments_is_one_line_and_130(
+    monkeypatch, capsys, tmp_path
+):
+    import evaluate
+
+    def interrupted(self, *args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(evaluate.argparse.ArgumentParser, "parse_args", interrupted)
+    assert evaluate.main(["--quick", "--out", str(tmp_path / "o")]) == 130
+    assert capsys.readouterr().err == "evaluate.py: interrupted; nothing was changed\n"
