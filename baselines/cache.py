@@ -122,16 +122,18 @@ def entry_key(row: CachedRow, scenario_sha: str, seed: int) -> str:
     return f"{row.name}/{row.sha256}/{scenario_sha}/{int(seed)}/{env_version()}"
 
 
-def scenario_identity(scenario: str | Path) -> tuple[str, str]:
-    """``(label, sha)`` of a scenario's test split: the family name (or the file's stem) and
-    the leaderboard's hash of its spec."""
-    from alkyl_gym.leaderboard import scenario_record
-    from alkyl_gym.scenarios import SCENARIO_FAMILIES
+def scenario_identity(scenario: str | Path | Scenario) -> tuple[str, str]:
+    """``(label, sha)`` of a scenario's test split (a family, a path, or a scenario read
+    already): the family name (or the scenario's ``name``, sanitised, with the hash) and the
+    leaderboard's hash of its spec."""
+    from alkyl_gym.leaderboard import SPLIT, scenario_name, scenario_record
+    from alkyl_gym.scenarios import SCENARIO_FAMILIES, resolve_scenario
 
-    name = str(scenario)
-    sha = scenario_record(name)["sha256"]
-    label = name if name in SCENARIO_FAMILIES else f"{Path(name).stem}-{sha[:8]}"
-    return label, sha
+    if isinstance(scenario, str) and scenario in SCENARIO_FAMILIES:
+        return scenario, scenario_record(scenario)["sha256"]
+    sc = resolve_scenario(scenario, SPLIT)
+    sha = scenario_record(sc)["sha256"]
+    return f"{scenario_name(sc.name)}-{sha[:8]}", sha
 
 
 def _file(root: Path, row: CachedRow, label: str) -> Path:
@@ -186,7 +188,7 @@ def _write(path: Path, row: CachedRow, label: str, entries: Mapping[str, Any]) -
 
 def lookup(
     row: CachedRow,
-    scenario: str | Path,
+    scenario: str | Path | Scenario,
     seeds: Sequence[int] | None = None,
     *,
     compute_missing: bool = True,
@@ -211,9 +213,11 @@ def lookup(
         KeyError: with ``compute_missing=False``, the seeds that are not cached.
     """
     from alkyl_gym.leaderboard import SPLIT
-    from alkyl_gym.scenarios import resolve_scenario
+    from alkyl_gym.scenarios import SCENARIO_FAMILIES, resolve_scenario
 
     seeds = cache_seeds() if seeds is None else [int(s) for s in seeds]
+    if not (isinstance(scenario, str) and scenario in SCENARIO_FAMILIES):
+        scenario = resolve_scenario(scenario, SPLIT)  # a file is read once, here
     label, sha = scenario_identity(scenario)
     keys = {s: entry_key(row, sha, s) for s in seeds}
     target = _file(write_to or user_dir(), row, label)
@@ -225,7 +229,7 @@ def lookup(
             f"scenario {sha}, env {env_version()})"
         )
     if missing:
-        sc = resolve_scenario(str(scenario), SPLIT)
+        sc = resolve_scenario(scenario, SPLIT)
         entries = _read(target)
         for s, res in _compute(row, label, sc, missing, backend, chunk, progress):
             found[s] = entries[keys[s]] = res
@@ -234,7 +238,7 @@ def lookup(
 
 
 def cached(
-    row: CachedRow, scenario: str | Path, seeds: Sequence[int], also: Path | None = None
+    row: CachedRow, scenario: str | Path | Scenario, seeds: Sequence[int], also: Path | None = None
 ) -> dict[int, dict[str, Any]]:
     """The entries of ``seeds`` that the shipped data, the user cache (or ``also``) hold for
     ``row`` on ``scenario``, without computing any: ``{seed: entry}``, in ``seeds``' order."""

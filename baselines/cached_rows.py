@@ -189,7 +189,7 @@ def register_cached_rows() -> None:
 
 
 def leaderboard_episodes(
-    name: str, scenario: str, seeds: Sequence[int], progress: bool = True
+    name: str, scenario: str | Scenario, seeds: Sequence[int], progress: bool = True
 ) -> CachedEpisodes:
     """Cached row ``name`` on the ``seeds`` of ``scenario``'s test split that the cache covers
     (the first :data:`CACHE_EPISODES`), as the leaderboard replays it.
@@ -206,6 +206,7 @@ def leaderboard_episodes(
     from alkyl_gym.scenarios import SCENARIO_FAMILIES
 
     row = get_row(name)
+    shown = scenario if isinstance(scenario, str) else scenario.name
     covered = set(cache_seeds())
     subset = [int(s) for s in seeds if int(s) in covered]
     if not subset:
@@ -222,7 +223,7 @@ def leaderboard_episodes(
             results = lookup(row, scenario, subset, progress=progress)
     except ImportError as err:  # computing needs the optional extra; reading the cache does not
         raise RuntimeError(
-            f"{name} on {scenario}: not in the shipped cache, and computing it needs "
+            f"{name} on {shown}: not in the shipped cache, and computing it needs "
             f"{err.name or 'casadi'} (pip install -e '.[optimal]')"
         ) from err
     unsolved_ = {s: why for s, r in results.items() if (why := unsolved(r))}

@@ -303,3 +303,27 @@ def test_a_ctrl_c_while_evaluate_py_reads_its_arguments_is_one_line_and_130(
     monkeypatch.setattr(evaluate.argparse.ArgumentParser, "parse_args", interrupted)
     assert evaluate.main(["--quick", "--out", str(tmp_path / "o")]) == 130
     assert capsys.readouterr().err == "evaluate.py: interrupted; nothing was changed\n"
+
+
+# --- 4. the scenario file is read twice -----------------------------------------------------
+def test_a_scenario_file_is_read_once_when_the_plan_is_made(tmp_path):
+    """The file rewritten, then removed, after the plan is made: the run and its record are
+    the file as the plan read it (the scores were the old file's, the record the new one's)."""
+    import dataclasses
+
+    path = tmp_path / "mine.yaml"
+    path.write_text("name: mine\ndescription: as planned\nparams: {kLaV: 0.002}\n")
+    planned = lb.plan(["constant"], [str(path)], 2)
+    path.write_text("name: mine\ndescription: rewritten\n")
+    p = dataclasses.replace(
+        planned, policies=tuple(s for s in planned.policies if s.kind != "cached")
+    )
+    first = lb.run(p, workers=1, progress=False)
+    path.unlink()  # nothing reads the file again: the run repeats without it
+    board = lb.run(p, workers=1, progress=False)
+    record = board.meta["scenarios"]["mine"]
+    assert record["spec"]["description"] == "as planned"
+    assert record["spec"]["params"] == {"kLaV": 0.002}
+    assert record == first.meta["scenarios"]["mine"]
+    assert board.row("constant", "mine")["isec_mean"] == first.row("constant", "mine")["isec_mean"]
+

@@ -9,9 +9,12 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from alkyl_gym.leaderboard.policies import PolicySpec, resolve_policies, roles_of
+
+if TYPE_CHECKING:
+    from alkyl_gym.scenarios import Scenario
 
 SPLIT = "test"
 #: Seeds per (policy, family) of the default run: about 70 s for the five baselines and two
@@ -29,7 +32,7 @@ def resolve_scenarios(names: Sequence[str] | None = None) -> list[str]:
         ValueError: an unknown family, listing the known ones.
         FileNotFoundError: a scenario file that does not exist.
     """
-    return list(_scenario_sources(names))
+    return list(_scenario_sources(names)[0])
 
 
 def scenario_name(name: str) -> str:
@@ -38,15 +41,20 @@ def scenario_name(name: str) -> str:
     return safe or "scenario"
 
 
-def _scenario_sources(names: Sequence[str] | None) -> dict[str, str]:
-    """``{shown name: what the env is given}`` for ``names``: a family is shown as itself, a
-    scenario file by its ``name`` field, sanitised (:func:`scenario_name`) and made unique, so
-    that a path never ends up in a column or an output file name."""
+def _scenario_sources(
+    names: Sequence[str] | None,
+) -> tuple[dict[str, str], dict[str, Scenario]]:
+    """``{shown name: the family or path given}`` for ``names``, and ``{shown name: the
+    scenario read}`` of those read from a file: a family is shown as itself, a scenario file by
+    its ``name`` field, sanitised (:func:`scenario_name`) and made unique, so that a path never
+    ends up in a column or an output file name. Each file is read here, once: the run and its
+    record use what was read, whatever happens to the file later."""
     from alkyl_gym.scenarios import FILE_SUFFIXES, SCENARIO_FAMILIES, resolve_scenario
 
     if names is None:
-        return {name: name for name in SCENARIO_FAMILIES}
+        return {name: name for name in SCENARIO_FAMILIES}, {}
     out: dict[str, str] = {}
+    read: dict[str, Scenario] = {}
     seen: set[str] = set()
     for source in names:
         is_file = str(source).lower().endswith(FILE_SUFFIXES)
@@ -62,11 +70,14 @@ def _scenario_sources(names: Sequence[str] | None) -> dict[str, str]:
             k += 1
             label = f"{base}_{k}"
         out[label] = source
-    return out
+        if is_file:
+            read[label] = scen
+    return out, read
 
 
-def scenario_record(name: str) -> dict[str, Any]:
-    """The test split's full spec and a short hash of it, which changes whenever the spec does."""
+def scenario_record(name: str | Scenario) -> dict[str, Any]:
+    """The test split's full spec and a short hash of it, which changes whenever the spec does
+    (``name``: a family, a path, or a scenario read already)."""
     from alkyl_gym.scenarios import resolve_scenario
 
     spec = resolve_scenario(name, split=SPLIT).to_dict()
@@ -84,10 +95,14 @@ class Plan:
     seeds: tuple[int, ...]
     #: (shown name, path) of the scenarios read from a file
     files: tuple[tuple[str, str], ...] = ()
+    #: (shown name, the scenario read from its file, once, when the plan was made)
+    read: tuple[tuple[str, Scenario], ...] = ()
 
-    def source(self, scenario: str) -> str:
-        """What the env is given for the scenario shown as ``scenario``: a family or a path."""
-        return dict(self.files).get(scenario, scenario)
+    def source(self, scenario: str) -> str | Scenario:
+        """What the env is given for the scenario shown as ``scenario``: a family, the
+        scenario read from its file, or (in a plan made without reading it) the path."""
+        read = dict(self.read)
+        return read[scenario] if scenario in read else dict(self.files).get(scenario, scenario)
 
     @property
     def roles(self) -> dict[str, str]:
@@ -117,8 +132,9 @@ def plan(
         raise ValueError(f"`episodes` must be a positive integer, got {episodes!r}")
     if scenarios is None and quick:
         scenarios = QUICK_SCENARIOS
-    scen = _scenario_sources(scenarios)
-    files = tuple((name, src) for name, src in scen.items() if name != src)
+    scen, read = _scenario_sources(scenarios)
+    files = tuple((name, src) for name, src in scen.items() if name in read)
     specs = resolve_policies(policies, trust=trust)
     roles_of(specs)  # two policies claiming one role are refused here, not after the run
-    return Plan(tuple(specs), tuple(scen), tuple(episode_seeds(SPLIT, episodes)), files)
+    seeds = tuple(episode_seeds(SPLIT, episodes))
+    return Plan(tuple(specs), tuple(scen), seeds, files, tuple(read.items()))

@@ -29,11 +29,14 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from alkyl_gym.util import close_match
+
+if TYPE_CHECKING:
+    from alkyl_gym.scenarios import Scenario
 
 #: The roles a policy can play in a leaderboard, each given by the application when it
 #: registers the policy (:func:`register_policy`'s ``role``), never by a name the library knows:
@@ -448,7 +451,7 @@ def make_policy(spec: PolicySpec, env: Any) -> Any:
 
 
 def cached_episodes(
-    spec: PolicySpec, scenario: str, seeds: Sequence[int], progress: bool = True
+    spec: PolicySpec, scenario: str | Scenario, seeds: Sequence[int], progress: bool = True
 ) -> CachedEpisodes:
     """The episodes of cached row ``spec`` on the ``seeds`` of ``scenario`` that it covers
     (``progress``: passed on, for the bar of episodes the entry computes)."""

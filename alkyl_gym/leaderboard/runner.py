@@ -21,14 +21,17 @@ from alkyl_gym.evaluation import Playback
 from alkyl_gym.leaderboard.planning import SPLIT, Plan
 from alkyl_gym.leaderboard.policies import PolicySpec, cached_episodes, make_policy
 from alkyl_gym.leaderboard.record import JobResult, Leaderboard, aggregate
+from alkyl_gym.scenarios import Scenario
 
 DEFAULT_WORKERS = 2
 #: A job: a policy, the scenario the env is given (a family or a path), the seeds, the
 #: scenario's shown name and whether bars are shown (a cached row computing episodes).
-Job = tuple[PolicySpec, str, tuple[int, ...], str, bool]
+#: (policy, the scenario given to the env: a family or a scenario read from a file, seeds,
+#: the scenario's shown name, progress)
+Job = tuple[PolicySpec, str | Scenario, tuple[int, ...], str, bool]
 
 
-def _rollout(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> tuple[Any, Any]:
+def _rollout(spec: PolicySpec, scenario: str | Scenario, seeds: Sequence[int]) -> tuple[Any, Any]:
     from alkyl_gym.env import AlkylationVectorEnv
     from alkyl_gym.evaluation import rollout
 
@@ -37,7 +40,12 @@ def _rollout(spec: PolicySpec, scenario: str, seeds: Sequence[int]) -> tuple[Any
     return policy, rollout(policy, seeds=seeds, env=env)
 
 
-def unstartable_seeds(scenario: str, seeds: Sequence[int]) -> dict[int, str]:
+def _shown(scenario: str | Scenario) -> str:
+    """A scenario as a result names it: the family (or path) given, or a read scenario's name."""
+    return scenario if isinstance(scenario, str) else scenario.name
+
+
+def unstartable_seeds(scenario: str | Scenario, seeds: Sequence[int]) -> dict[int, str]:
     """The seeds of ``scenario``'s test split whose episode the env cannot start (no steady
     state holds the drawn initial temperature), with the reason."""
     from alkyl_gym.env import AlkylationEnv
@@ -82,7 +90,7 @@ def _example(result: Any, seed: int) -> dict[str, np.ndarray]:
 
 def run_job(
     spec: PolicySpec,
-    scenario: str,
+    scenario: str | Scenario,
     seeds: Sequence[int],
     name: str | None = None,
     progress: bool = True,
@@ -112,13 +120,13 @@ def run_job(
             policy, result = _rollout(spec, scenario, kept)
     except Exception as err:
         raise RuntimeError(
-            f"{spec.name} on {name or scenario}: {type(err).__name__}: {err}"
+            f"{spec.name} on {name or _shown(scenario)}: {type(err).__name__}: {err}"
         ) from err
     example = _example(result, result.seeds[0])
     return JobResult(
         policy=spec.name,
         kind=spec.kind,
-        scenario=name or scenario,
+        scenario=name or _shown(scenario),
         privileged=bool(getattr(policy, "uses_info", False)),
         seeds=list(result.seeds),
         metrics=episode_metrics(result),
@@ -133,7 +141,7 @@ def run_job(
 
 def _cached_job(
     spec: PolicySpec,
-    scenario: str,
+    scenario: str | Scenario,
     seeds: list[int],
     start: float,
     name: str | None = None,
@@ -160,7 +168,7 @@ def _cached_job(
     return JobResult(
         policy=spec.name,
         kind=spec.kind,
-        scenario=name or scenario,
+        scenario=name or _shown(scenario),
         privileged=ref.privileged,
         seeds=kept,
         metrics=metrics,
