@@ -204,7 +204,9 @@ def _run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             args.policies, args.scenarios, args.episodes, quick=args.quick, trust=args.trust
         )
     except (ValueError, FileNotFoundError, TypeError) as err:
-        parser.error(str(err).replace("\n", " "))
+        # about a value or a file's content: the line alone, without the usage block
+        print(f"evaluate.py: error: {str(err).replace(chr(10), ' ')}", file=sys.stderr)
+        raise SystemExit(2) from None
     for spec in plan.policies:
         if spec.kind == "agent" and spec.path:
             print(f"{spec.name}: {_model_loaded(spec.path)}", file=sys.stderr)

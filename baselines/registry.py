@@ -54,8 +54,14 @@ def per_family_settings(name: str) -> dict[str, dict[str, Any]]:
 
 
 def _family_of(env: Any) -> str | None:
+    """The built-in family the env's scenario is, or None: a scenario file named like one
+    (``name: load``) is not that family and gets no tuning made for it."""
+    from alkyl_gym.scenarios import SCENARIO_FAMILIES
+
     scenario = getattr(getattr(env, "unwrapped", env), "scenario", None)
-    return getattr(scenario, "name", None)
+    name = getattr(scenario, "name", None)
+    splits = SCENARIO_FAMILIES.get(name) if isinstance(name, str) else None
+    return name if splits is not None and scenario in splits.values() else None
 
 
 def _family_tuned(name: str, build: Callable[..., BaselinePolicy]) -> Callable[..., BaselinePolicy]:

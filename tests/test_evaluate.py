@@ -101,7 +101,7 @@ def test_constant_coolant_loses_to_the_observer_pi_under_load(quick):
         (["--policies", "no_such_policy"], "unknown policy 'no_such_policy'"),
         (["--scenarios", "no_such_family"], "unknown scenario 'no_such_family'"),
         (["--policies", "runs/missing/model.zip"], "no model file or run folder"),
-        (["--episodes", "0"], "`episodes` must be a positive integer"),
+        (["--episodes", "0"], "`episodes` (--episodes) must be an integer in 1..11111"),
         (["--workers", "0"], "--workers must be >= 1"),
         (["--policies", str(ROOT / "README.md")], "is a file but not a saved model"),
         (["--scenarios", "{tmp}/bad.yaml"], "bad.yaml: `uncertainty` must be a mapping"),

@@ -327,3 +327,109 @@ def test_a_scenario_file_is_read_once_when_the_plan_is_made(tmp_path):
     assert record == first.meta["scenarios"]["mine"]
     assert board.row("constant", "mine")["isec_mean"] == first.row("constant", "mine")["isec_mean"]
 
+
+# --- 9. messages and exit codes -------------------------------------------------------------
+def test_episodes_past_what_one_rollout_holds_are_refused_up_front(tmp_path, capsys):
+    import evaluate
+    from alkyl_gym.config import MAX_BATCH_STEPS, EnvConfig
+    from alkyl_gym.leaderboard.planning import max_episodes
+    from alkyl_gym.scenarios import TEST_SEEDS
+
+    top = max_episodes()
+    assert top == min(MAX_BATCH_STEPS // EnvConfig().n_steps, len(TEST_SEEDS))
+    out = tmp_path / "out"
+    for n in (top + 1, 1_000_000):
+        with pytest.raises(SystemExit) as exc:
+            evaluate.main(["--policies", "constant", "--episodes", str(n), "--out", str(out)])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert err == (
+            f"evaluate.py: error: `episodes` (--episodes) must be an integer in 1..{top} (one "
+            f"batched rollout per policy and family: at most {top} episodes of the default "
+            f"length), got {n}\n"
+        )
+        assert not out.exists()
+
+
+def test_an_error_about_a_file_is_one_line_without_the_usage_block(tmp_path, capsys):
+    import evaluate
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nparams: {theta: 1.0e-310}\n")
+    with pytest.raises(SystemExit) as exc:
+        evaluate.main(["--scenarios", str(bad), "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"evaluate.py: error: {bad}: `params.theta`") and err.count("\n") == 1
+    assert "usage:" not in err
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        (
+            {"profiles": [{"type": [1, 2], "target": "x12_in"}]},
+            "`profiles[0].type` must be one of step, ramp, sinusoid, random_walk, got [1, 2]",
+        ),
+        (
+            {"rate_limit": {"randint": [1, 1e300]}},
+            "`rate_limit`: randint: high must be within ±2**53, got 1e+300",
+        ),
+    ],
+    ids=["unhashable-type", "randint-past-int64"],
+)
+def test_errors_name_their_field(spec, message):
+    from alkyl_gym.scenarios import Scenario
+
+    with pytest.raises(ValueError) as err:  # a TypeError, or a ValueError of numpy's at reset
+        Scenario.from_dict(spec)
+    assert str(err.value) == message
+
+
+def test_a_scenario_file_named_like_a_family_gets_no_tuning_of_that_family(tmp_path):
+    from alkyl_gym.env import AlkylationVectorEnv
+    from alkyl_gym.scenarios import Scenario
+
+    path = tmp_path / "load.yaml"
+    path.write_text("name: load\ndescription: not the load family\n")
+    env = AlkylationVectorEnv(num_envs=1, scenario=Scenario.load(path))
+    spec = lb.known_policies()["observer_pi@family"]
+    on_file = lb.make_policy(spec, env)
+    assert getattr(on_file, "tuned_for", None) is None
+    assert on_file.describe() == lb.make_policy(lb.known_policies()["observer_pi"], env).describe()
+    family = lb.make_policy(spec, AlkylationVectorEnv(num_envs=1, scenario="load", split="test"))
+    assert family.tuned_for == "load"  # the family itself keeps its tuning
+    assert lb.resolve_scenarios([str(path)]) == ["load_2"]
+
+
+#: Ranges that each pass their limit but together draw, for 7 of the first 64 test seeds, a
+#: plant without a steady state at the drawn initial temperature (the first: seed 10000014).
+NO_START = (
+    "name: x\nparams: {x12_in: 41294.0}\nuncertainty: {A_factor: {loguniform: [0.01, 474.0]}}\n"
+)
+
+
+def test_ranges_that_draw_a_plant_without_a_steady_state_are_refused_at_load(tmp_path):
+    from alkyl_gym.env import AlkylationEnv
+    from alkyl_gym.physics.model import SteadyStateError
+    from alkyl_gym.scenarios import Scenario
+    from alkyl_gym.scenarios.spec import CHECKED_DRAWS
+
+    path = tmp_path / "x.yaml"
+    path.write_text(NO_START)
+    with pytest.raises(ValueError) as err:
+        Scenario.load(path)
+    message = str(err.value)
+    assert message.startswith(f"{path}: its ranges draw plants without a steady state")
+    assert f"7 of {CHECKED_DRAWS} draws checked at load (the first: test seed 10000014" in message
+    # the check draws as the env does: the seed it names is one reset() cannot start
+    scenario = Scenario.from_dict(yaml_load(NO_START))
+    with pytest.raises(SteadyStateError):
+        AlkylationEnv(scenario=scenario).reset(seed=10000014)
+    AlkylationEnv(scenario=scenario).reset(seed=10000000)  # and one it passed can
+
+
+def yaml_load(text: str):
+    from alkyl_gym import yaml_io
+
+    return yaml_io.load(text, "text")

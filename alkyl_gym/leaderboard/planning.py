@@ -25,6 +25,16 @@ QUICK_EPISODES = 3
 QUICK_SCENARIOS = ("nominal", "load")
 
 
+def max_episodes() -> int:
+    """The most episodes per policy and family: a job is one batched rollout of every seed,
+    which the vector env allows up to ``MAX_BATCH_STEPS`` intervals (at the default episode),
+    and the test split has so many seeds."""
+    from alkyl_gym.config import MAX_BATCH_STEPS, EnvConfig
+    from alkyl_gym.scenarios import TEST_SEEDS
+
+    return min(MAX_BATCH_STEPS // EnvConfig().n_steps, len(TEST_SEEDS))
+
+
 def resolve_scenarios(names: Sequence[str] | None = None) -> list[str]:
     """The scenario families ``names`` (all built-in families for ``None``), checked.
 
@@ -128,8 +138,13 @@ def plan(
 
     if episodes is None:
         episodes = QUICK_EPISODES if quick else DEFAULT_EPISODES
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"`episodes` must be a positive integer, got {episodes!r}")
+    top = max_episodes()
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or not 1 <= episodes <= top:
+        # refused now, not at the first rollout (which named `num_envs`)
+        raise ValueError(
+            f"`episodes` (--episodes) must be an integer in 1..{top} (one batched rollout per "
+            f"policy and family: at most {top} episodes of the default length), got {episodes!r}"
+        )
     if scenarios is None and quick:
         scenarios = QUICK_SCENARIOS
     scen, read = _scenario_sources(scenarios)

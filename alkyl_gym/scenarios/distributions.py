@@ -22,6 +22,10 @@ from typing import Any
 
 import numpy as np
 
+#: The largest bound of a ``randint`` (every integer up to it is exact as a float, and numpy
+#: draws it as an int64)
+MAX_RANDINT = 2**53
+
 
 def _real(path: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
@@ -132,6 +136,8 @@ class RandInt:
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                 if not (isinstance(v, float) and v.is_integer()):
                     raise ValueError(f"randint: {name} must be an integer, got {v!r}")
+            if not -MAX_RANDINT <= v <= MAX_RANDINT:  # numpy draws int64 (1e300 failed at reset)
+                raise ValueError(f"randint: {name} must be within ±2**53, got {v!r}")
             object.__setattr__(self, name, int(v))
         _check_order("randint", self.low, self.high)
 

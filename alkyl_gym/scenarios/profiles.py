@@ -235,7 +235,7 @@ def profile_from_dict(spec: object, path: str) -> Profile:
         raise ValueError(f"`{path}` must be a mapping with `type` and `target`, got {spec!r}")
     spec = dict(spec)
     kind = spec.pop("type", None)
-    if kind not in PROFILE_TYPES:
+    if not isinstance(kind, str) or kind not in PROFILE_TYPES:  # a list is no key: no TypeError
         raise ValueError(f"`{path}.type` must be one of {', '.join(PROFILE_TYPES)}, got {kind!r}")
     cls = PROFILE_TYPES[kind]
     allowed = [f.name for f in fields(cls)]

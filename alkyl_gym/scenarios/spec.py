@@ -64,6 +64,12 @@ MAX_NAME_LENGTH = 64
 MAX_DESCRIPTION_LENGTH = 1000
 #: The largest scenario file read (a scenario is a few kilobytes; a 50 MB file took a minute).
 MAX_FILE_BYTES = 1_000_000
+#: Draws of a file's scenario whose start is checked at load (the first test seeds, each with
+#: the env's own generator and grid): ranges that each pass their limit can together draw a
+#: plant without a steady state at the drawn initial temperature. A sample, not every corner
+#: of the ranges: 1.5 ms a draw; a file failing 3 of 40 draws passes 64 with odds of 0.7 %.
+CHECKED_DRAWS = 64
+_CHECK_GRID = (360, 10.0)  # (intervals, dt [s]) of the env's default episode
 
 _SCALAR_PARAMS = tuple(
     f.name for f in fields(ReactorParams) if f.name not in ("A", "E")
@@ -400,10 +406,36 @@ class Scenario:
                 f"got {what}"
             )
         try:
-            return cls.from_dict(spec, split=split)
+            scenario = cls.from_dict(spec, split=split)
         except ValueError as err:
             # one line, however the field's message was built (a list of values, a long key)
             raise ValueError(f"{path}: {yaml_io.one_line(str(err))[:500]}") from None
+        scenario._check_starts(path)
+        return scenario
+
+    def _check_starts(self, path: Path) -> None:
+        """Refuse ranges that draw a plant without a steady state at the drawn initial
+        temperature in any of :data:`CHECKED_DRAWS` draws (the first test seeds)."""
+        from alkyl_gym.physics.model import SteadyStateError, coolant_for_temperature
+        from alkyl_gym.scenarios.seeds import episode_seeds
+
+        n_steps, dt = _CHECK_GRID
+        failed: list[tuple[int, str]] = []
+        for seed in episode_seeds("test", CHECKED_DRAWS):
+            episode = self.sample(np.random.default_rng(seed), n_steps=n_steps, dt=dt)
+            if episode.initial_temperature is None:  # a scenario always draws one
+                continue
+            try:
+                coolant_for_temperature(episode.initial_temperature, episode.params)
+            except SteadyStateError as err:
+                failed.append((seed, str(err)))
+        if failed:
+            seed, why = failed[0]
+            raise ValueError(
+                f"{path}: its ranges draw plants without a steady state at the drawn initial "
+                f"temperature: {len(failed)} of {CHECKED_DRAWS} draws checked at load (the "
+                f"first: test seed {seed}, {yaml_io.one_line(why)[:200]}); narrow them"
+            )
 
 
 def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
