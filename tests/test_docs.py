@@ -130,7 +130,7 @@ def test_limits_are_read_from_the_validators() -> None:
     assert limits["delay"] == ["≥ 0", f"≤ {spec.MAX_DELAY:g}", "integer"]
     assert limits["rate_limit"] == ["> 0"]
     assert generate.checked_limits(profiles.Ramp.validate)["duration"] == [
-        "> 0",
+        f"≥ {profiles.MIN_TIME:g}",
         f"≤ {profiles.MAX_TIME:g}",
     ]
     u = generate.checked_limits(uncertainty.Uncertainty.validate)

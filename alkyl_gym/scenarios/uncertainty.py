@@ -87,9 +87,11 @@ class Uncertainty:
             check_support(where, d, ge=-MAX_E_SHIFT, le=MAX_E_SHIFT)
         for name in ("beta_factor", "gamma_factor", "kLaV_factor"):
             set_(self, name, as_dist(getattr(self, name), f"{path}.{name}"))
-            factor = getattr(self, name)
             check_support(
-                f"{path}.{name}", factor, ge=1.0 / MAX_UNCERTAINTY_FACTOR, le=MAX_UNCERTAINTY_FACTOR
+                f"{path}.{name}",
+                getattr(self, name),
+                ge=1.0 / MAX_UNCERTAINTY_FACTOR,
+                le=MAX_UNCERTAINTY_FACTOR,
             )
 
     def draw(self, rng: np.random.Generator) -> dict[str, Any]:

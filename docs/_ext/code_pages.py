@@ -331,7 +331,10 @@ def scenario_reference() -> str:
     limits.setdefault("split", []).append("one of " + ", ".join(f"`{s}`" for s in spec.SPLITS))
     limits.setdefault("params", []).append(
         "names of `ReactorParams` scalars; each value valid for `ReactorParams` and at most "
-        f"{spec.MAX_PARAM_FACTOR:g} × its nominal value (`T_in` excepted)"
+        f"{spec.MAX_PARAM_FACTOR:g} × its nominal value, a positive one at least "
+        f"{spec.MIN_PARAM_FACTOR:g} × (`T_in` excepted; the concentrations may be 0); a "
+        "profile's reach stays within the same bounds; the first "
+        f"{spec.CHECKED_DRAWS} draws each start at a steady state"
     )
     limits["rate_limit"] = ["`null` (none) or " + " and ".join(limits.get("rate_limit", []))]
     out.append("## Top-level fields\n\n")
