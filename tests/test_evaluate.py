@@ -372,13 +372,14 @@ def test_scenario_names_are_sanitised_and_unique(tmp_path):
     b = _scenario_file(tmp_path / "b", "'..x y*'")
     from alkyl_gym.leaderboard.planning import _scenario_sources
 
-    sources = _scenario_sources(["load", str(a), str(b), "nominal/train"])
+    sources, read = _scenario_sources(["load", str(a), str(b), "nominal/train"])
     assert sources == {
         "load": "load",
         "load_2": str(a),
         "x_y": str(b),
         "nominal_train": "nominal/train",
     }
+    assert set(read) == {"load_2", "x_y"}  # the files, read once
     assert lb.scenario_name("...") == "scenario"
 
 

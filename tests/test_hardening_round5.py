@@ -326,6 +326,8 @@ def test_a_scenario_file_is_read_once_when_the_plan_is_made(tmp_path):
     assert record["spec"]["params"] == {"kLaV": 0.002}
     assert record == first.meta["scenarios"]["mine"]
     assert board.row("constant", "mine")["isec_mean"] == first.row("constant", "mine")["isec_mean"]
+    # a family given with its split is still given as itself, not read
+    assert lb.plan(["constant"], ["nominal/train"], 1).source("nominal_train") == "nominal/train"
 
 
 # --- 9. messages and exit codes -------------------------------------------------------------

@@ -148,7 +148,7 @@ def plan(
     if scenarios is None and quick:
         scenarios = QUICK_SCENARIOS
     scen, read = _scenario_sources(scenarios)
-    files = tuple((name, src) for name, src in scen.items() if name in read)
+    files = tuple((name, src) for name, src in scen.items() if name != src)
     specs = resolve_policies(policies, trust=trust)
     roles_of(specs)  # two policies claiming one role are refused here, not after the run
     seeds = tuple(episode_seeds(SPLIT, episodes))
