@@ -42,7 +42,7 @@ _BREAKS = re.compile(r"[\s\x00-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u20
 #: Markdown's inline syntax that could open a code span, a link or a cell: escaped.
 _INLINE = re.compile(r"([\\`|\[\]*])")
 #: What starts a block (a heading, a quote, a list, a setext underline) at a line's start.
-_BLOCK = re.compile(r"^(\d*)([#>+=.)-])")
+_BLOCK = re.compile(r"^(\d{1,9}(?=[.)])|)([#>+=-]|(?<=\d)[.)])")
 #: A CSV cell that a spreadsheet reads as a formula (OWASP's list).
 _FORMULA = ("=", "+", "-", "@", "\t", "\r")
 
