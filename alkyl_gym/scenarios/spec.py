@@ -69,7 +69,6 @@ MAX_FILE_BYTES = 1_000_000
 #: plant without a steady state at the drawn initial temperature. A sample, not every corner
 #: of the ranges: 1.5 ms a draw; a file failing 3 of 40 draws passes 64 with odds of 0.7 %.
 CHECKED_DRAWS = 64
-_CHECK_GRID = (360, 10.0)  # (intervals, dt [s]) of the env's default episode
 
 _SCALAR_PARAMS = tuple(
     f.name for f in fields(ReactorParams) if f.name not in ("A", "E")
@@ -416,10 +415,12 @@ class Scenario:
     def _check_starts(self, path: Path) -> None:
         """Refuse ranges that draw a plant without a steady state at the drawn initial
         temperature in any of :data:`CHECKED_DRAWS` draws (the first test seeds)."""
+        from alkyl_gym.config import EnvConfig
         from alkyl_gym.physics.model import SteadyStateError, coolant_for_temperature
         from alkyl_gym.scenarios.seeds import episode_seeds
 
-        n_steps, dt = _CHECK_GRID
+        grid = EnvConfig()  # the env's default episode: its draws are the env's
+        n_steps, dt = grid.n_steps, grid.dt
         failed: list[tuple[int, str]] = []
         for seed in episode_seeds("test", CHECKED_DRAWS):
             episode = self.sample(np.random.default_rng(seed), n_steps=n_steps, dt=dt)
