@@ -33,14 +33,20 @@ def sigterm_as_interrupt() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def interrupt_kept() -> Iterator[None]:
-    """A Ctrl-C (or a SIGTERM made one) that arrives within the block is held until the block
-    ends, then raised as ``KeyboardInterrupt``: for a C solver that would catch Python's
-    interrupt and report a failed solve instead (CasADi's IPOPT returns
+def interrupt_kept(hold: bool = True) -> Iterator[None]:
+    """A Ctrl-C (or a SIGTERM made one) that arrives within the block is raised as
+    ``KeyboardInterrupt`` when the block ends, whatever the block did with it: for a C solver
+    that catches Python's interrupt and reports a failed solve instead (CasADi's IPOPT returns
     ``NonIpopt_Exception_Thrown``, or a ``SystemError`` with the exception set, and the run
-    went on). The block should be short (one bounded solve); a second signal within it is
-    raised at once. The main thread only; elsewhere, and for signals without a Python handler
-    (ignored, default), the block runs unchanged."""
+    went on as though the solve had failed).
+
+    ``hold``: the signal is only noted, and the block runs to its end (for a short block, one
+    NMPC solve of milliseconds: the solver never sees it, and prints nothing); a second
+    signal is raised at once. Otherwise the signal is raised into the block as usual, so that
+    a long solve (the bound's: half a minute) stops now, and raised again after it.
+
+    The main thread only; elsewhere, and for signals without a Python handler (ignored,
+    default), the block runs unchanged."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -49,7 +55,7 @@ def interrupt_kept() -> Iterator[None]:
 
     def held(signum: int, frame: Any) -> None:
         hit.append(signum)
-        if len(hit) > 1:
+        if not hold or len(hit) > 1:
             previous[signum](signum, frame)
 
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -59,6 +65,10 @@ def interrupt_kept() -> Iterator[None]:
             signal.signal(sig, held)
     try:
         yield
+    except BaseException:
+        if hit:  # what the block made of the interrupt (a SystemError, a solver's error)
+            raise KeyboardInterrupt from None
+        raise
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)

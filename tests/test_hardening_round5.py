@@ -268,6 +268,26 @@ def test_the_interrupt_held_through_a_block_is_raised_at_its_end():
     assert reached and signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+def test_an_interrupt_let_into_a_long_solve_stops_it_and_is_raised_after():
+    """The bound's solves take half a minute: the interrupt stops the solve at once (which
+    catches it, as IPOPT does) and is raised when the solve returns."""
+    import os
+    import signal
+    import time
+
+    from alkyl_gym.signals import interrupt_kept
+
+    caught = []
+    with pytest.raises(KeyboardInterrupt):
+        with interrupt_kept(hold=False):
+            try:  # a solver that catches the interrupt and returns "failed"
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(30)
+            except KeyboardInterrupt:
+                caught.append("the solve stopped")
+    assert caught  # raised into the block: the solve stopped, it did not run its 30 s
+
+
 def test_a_ctrl_c_while_evaluate_py_imports_is_one_line_and_130(tmp_path):
     """The interrupt lands while ``evaluate.py`` imports the library (its first second)."""
     import subprocess

@@ -12,6 +12,7 @@ import numpy as np
 
 from alkyl_gym.env import EnvConfig
 from alkyl_gym.scenarios import Scenario, resolve_scenario
+from alkyl_gym.signals import interrupt_kept
 from baselines.bound.episode import BoundError, EpisodeData, episode_data, replay, start_sequence
 from baselines.bound.nlp import BoundSettings, bounds, layout, pack, problem
 
@@ -50,8 +51,11 @@ def _solve(data: EpisodeData, settings: BoundSettings) -> dict[str, Any]:
         u_start = start_sequence(data, name)
         w0, par = pack(data, prob, u_start)
         ts = time.perf_counter()
-        sol = prob.solver(x0=w0, p=par, **box)
-        st = prob.solver.stats()
+        # CasADi catches a Ctrl-C inside IPOPT and reports a failed solve (which the cache
+        # would keep as unsolved): the solve stops, and the interrupt is raised after it
+        with interrupt_kept(hold=False):
+            sol = prob.solver(x0=w0, p=par, **box)
+            st = prob.solver.stats()
         u = np.asarray(sol["x"]).reshape(-1)[ix["u"] : ix["u"] + cfg.n_steps]
         it = st.get("iterations", {})
         rec = {
