@@ -26,6 +26,8 @@ from alkyl_gym.episode import Episode
 from alkyl_gym.physics.operating import SAFE_BAND, SETPOINT
 from alkyl_gym.physics.params import (
     DEFAULT_PARAMS,
+    MAX_T_IN,
+    NONNEGATIVE,
     ReactorParams,
 )
 from alkyl_gym.scenarios.distributions import (
@@ -52,11 +54,21 @@ MAX_LAG_TAU = 3600.0  # [s]
 #: A file's largest parameter as a multiple of its nominal value: times the largest
 #: uncertainty factor (``MAX_UNCERTAINTY_FACTOR``) it stays within ReactorParams' MAX_FACTOR.
 MAX_PARAM_FACTOR = 1e3
+#: A file's smallest positive parameter (all but the concentrations, which may be 0), and
+#: the least a profile may take ``theta`` to, as a fraction of nominal: ``theta: 1e-310``
+#: hung reset() for minutes, ``kLaV: 5e-324`` underflowed to 0; at this fraction, times the
+#: smallest uncertainty factor, every reset still takes milliseconds.
+MIN_PARAM_FACTOR = 1e-3
 #: A scenario's name names output files and table rows: printable, at most this long.
 MAX_NAME_LENGTH = 64
 MAX_DESCRIPTION_LENGTH = 1000
 #: The largest scenario file read (a scenario is a few kilobytes; a 50 MB file took a minute).
 MAX_FILE_BYTES = 1_000_000
+#: Draws of a file's scenario whose start is checked at load (the first test seeds, each with
+#: the env's own generator and grid): ranges that each pass their limit can together draw a
+#: plant without a steady state at the drawn initial temperature. A sample, not every corner
+#: of the ranges: 1.5 ms a draw; a file failing 3 of 40 draws passes 64 with odds of 0.7 %.
+CHECKED_DRAWS = 64
 
 _SCALAR_PARAMS = tuple(
     f.name for f in fields(ReactorParams) if f.name not in ("A", "E")
@@ -153,6 +165,12 @@ class Scenario:
                     f"`params.{key}` must be <= {top:.4g} ({MAX_PARAM_FACTOR:g} times nominal), "
                     f"got {value!r}"
                 )
+            low = MIN_PARAM_FACTOR * getattr(DEFAULT_PARAMS, key)
+            if key != "T_in" and key not in NONNEGATIVE and float(value) < low:
+                raise ValueError(
+                    f"`params.{key}` must be >= {low:.4g} (1/{1 / MIN_PARAM_FACTOR:g} of "
+                    f"nominal), got {value!r}"
+                )
         # a sorted tuple of pairs keeps the scenario hashable (usable as a cache key)
         set_(self, "params", tuple(sorted((k, float(v)) for k, v in params.items())))
         for name in ("initial_temperature", "setpoint", "noise_std", "delay", "lag_tau"):
@@ -201,16 +219,36 @@ class Scenario:
                     )
             elif target == "T_in":
                 base = dict(self.params).get("T_in", ReactorParams().T_in)
-                if base + lo <= 0.0:
+                if base + lo <= 0.0 or not base + hi <= MAX_T_IN:
                     raise ValueError(
-                        f"`params.T_in` with {names} reaches {base + lo:g} K: the feed "
-                        "temperature must stay > 0 K"
+                        f"`params.T_in` with {names} reaches {base + lo:g}..{base + hi:g} K: "
+                        f"the feed temperature must stay within 0..{MAX_T_IN:g} K"
                     )
             elif lo <= -1.0:
                 raise ValueError(
                     f"the relative offsets of {names} on {target} add up to {lo:g}: they must "
                     "stay > -1 (the parameter would reach zero)"
                 )
+            else:
+                self._check_relative_reach(target, names, lo, hi)
+
+    def _check_relative_reach(self, target: str, names: str, lo: float, hi: float) -> None:
+        """A relative target's reach, ``base * (1 + offset)``, stays within the bounds a file's
+        parameter has (an upward step of 1e300 made every reset fail)."""
+        nominal = getattr(DEFAULT_PARAMS, target)
+        base = dict(self.params).get(target, nominal)
+        top, low = MAX_PARAM_FACTOR * nominal, MIN_PARAM_FACTOR * nominal
+        high = base * (1.0 + hi)
+        if not high <= top:
+            raise ValueError(
+                f"`{target}` with {names} reaches {high:.4g}: it must stay <= {top:.4g} "
+                f"({MAX_PARAM_FACTOR:g} times nominal)"
+            )
+        if target not in NONNEGATIVE and base * (1.0 + lo) < low:
+            raise ValueError(
+                f"`{target}` with {names} reaches {base * (1.0 + lo):.4g}: it must stay >= "
+                f"{low:.4g} (1/{1 / MIN_PARAM_FACTOR:g} of nominal)"
+            )
 
     # ---------------------------------------------------------------- drawing
 
@@ -367,10 +405,38 @@ class Scenario:
                 f"got {what}"
             )
         try:
-            return cls.from_dict(spec, split=split)
+            scenario = cls.from_dict(spec, split=split)
         except ValueError as err:
             # one line, however the field's message was built (a list of values, a long key)
             raise ValueError(f"{path}: {yaml_io.one_line(str(err))[:500]}") from None
+        scenario._check_starts(path)
+        return scenario
+
+    def _check_starts(self, path: Path) -> None:
+        """Refuse ranges that draw a plant without a steady state at the drawn initial
+        temperature in any of :data:`CHECKED_DRAWS` draws (the first test seeds)."""
+        from alkyl_gym.config import EnvConfig
+        from alkyl_gym.physics.model import SteadyStateError, coolant_for_temperature
+        from alkyl_gym.scenarios.seeds import episode_seeds
+
+        grid = EnvConfig()  # the env's default episode: its draws are the env's
+        n_steps, dt = grid.n_steps, grid.dt
+        failed: list[tuple[int, str]] = []
+        for seed in episode_seeds("test", CHECKED_DRAWS):
+            episode = self.sample(np.random.default_rng(seed), n_steps=n_steps, dt=dt)
+            if episode.initial_temperature is None:  # a scenario always draws one
+                continue
+            try:
+                coolant_for_temperature(episode.initial_temperature, episode.params)
+            except SteadyStateError as err:
+                failed.append((seed, str(err)))
+        if failed:
+            seed, why = failed[0]
+            raise ValueError(
+                f"{path}: its ranges draw plants without a steady state at the drawn initial "
+                f"temperature: {len(failed)} of {CHECKED_DRAWS} draws checked at load (the "
+                f"first: test seed {seed}, {yaml_io.one_line(why)[:200]}); narrow them"
+            )
 
 
 def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
