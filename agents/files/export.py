@@ -35,6 +35,10 @@ def index_entry(name: str, config: dict[str, Any]) -> dict[str, Any]:
     student = init if init else {f"from_{k}": v for k, v in config.items()}
     wall = config.get("wall_time_s")
     command = config["command"]
+    # a resumed run is its first command and each continuation, in order
+    for resumed in config.get("resumes") or []:
+        if resumed.get("command"):
+            command = f"{command} && {resumed['command']}"
     if init:
         # the recipe is two runs: the student's, then the fine-tuning that starts from it
         command = f"{init.get('from_command', '?')} && {command}"

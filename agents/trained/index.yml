@@ -164,3 +164,32 @@ agents:
     env_id: Alkylation-v1
     commit: 96d264f1f798b2a143bce2ed9746596e67035006
     modified: none
+  challenger_finetuned:
+    path: challenger_finetuned
+    algo: ppo
+    scenario: nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted
+    seed: 1
+    timesteps: 1216512
+    model_timesteps: 1058292
+    wall_time_s: 2462.0
+    best_validation_ratio: 0.8275
+    design: physical
+    teacher: nmpc
+    label_budget: 64800
+    labels_used: 64800
+    teacher_wall_s: 424.6
+    fine_tuned_from: robust_s0
+    command: 'python train.py --algo dagger --teacher nmpc --labels 64800 --scenario
+      agents/data/physical_distribution.yaml --seed 0 --n-envs 9 --history 8 --design
+      physical --out runs/physical --name robust_s0 --no-progress --hyperparams ''design_kwargs={scale:
+      10.0}'' eval_episodes=16 eval_every=2 resume=true oracle_max_delay=1 && python
+      train.py --algo ppo --init runs/physical/robust_s0 --scenario nominal,load,uncertain,noisy,delayed,cascade,startup,stress,shifted
+      --timesteps 300000 --n-envs 36 --out runs/ft --no-progress --seed 1 --name kl_s1
+      --hyperparams ''policy_kwargs={net_arch: [128, 128], log_std_init: -2.0}'' learning_rate=1e-4
+      critic_warmup=50000 eval_freq=50000 eval_episodes=16 validation_score=ratio
+      reward_balance=true checkpoint_freq=100000 actor_ramp=50000 prior_coef=10 prior_half_life=100000
+      && python train.py --resume runs/ft/kl_s1 --timesteps 300000 --no-progress &&
+      python train.py --resume runs/ft/kl_s1 --timesteps 600000 --no-progress'
+    env_id: Alkylation-v1
+    commit: 2cedc5b36cdba03d684c2ed9a2729feb493a5dfc
+    modified: none
