@@ -1,6 +1,6 @@
 """Per-step inference cost of a shipped student against the NMPC, in one process.
 
-``python benchmarks/student_inference.py [--agent challenger_robust] [--family delayed]``
+``python -m benchmarks.student_inference [--agent challenger_robust] [--family delayed]`` (from the root)
 times ``predict`` (the env's own step not counted) of
 
 - the student, with :class:`~agents.files.safe_io.SavedModel`'s direct mean-action path,

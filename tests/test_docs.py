@@ -82,6 +82,18 @@ def test_readme_table_is_the_shipped_leaderboards() -> None:
     )
 
 
+def test_readme_challengers_table_is_the_shipped_data() -> None:
+    """The three challengers side by side: test rows of leaderboard.json, held-out plants of
+    docs/data/finetune/validation.json."""
+    generate = _module("generate")
+    table = generate.challengers_table(generate.load_leaderboard())
+    assert "challenger_robust" in table and "48 held-out plants" in table
+    assert table in README.read_text(encoding="utf-8"), (
+        "the README's challengers table differs from the shipped data: "
+        "paste `python docs/_ext/generate.py`'s output"
+    )
+
+
 def test_readme_sentences_under_its_table_are_the_shipped_leaderboards() -> None:
     generate = _module("generate")
     sentence = generate.readme_headline(generate.load_leaderboard()).strip()

@@ -92,10 +92,22 @@ def read_curves(runs_dir: Path) -> dict[str, dict[int, dict[str, np.ndarray]]]:
             "steps": steps0 + np.array([int(r["timesteps"]) for r in rows]),
             "score": np.array([float(r["mean_ratio"]) for r in rows]),
             "worst": np.array(worst),
-            "wall": wall0 + np.array([float(r["wall_s"]) for r in rows]),
+            "wall": wall0 + _cumulative([float(r["wall_s"]) for r in rows]),
             "labels": np.array([labels]),
         }
     return out
+
+
+def _cumulative(wall: list[float]) -> np.ndarray:
+    """A run's wall clock over its validation rows: each ``--resume`` restarts ``wall_s`` at
+    zero, so a drop continues from where the previous part ended."""
+    out, offset, last = [], 0.0, 0.0
+    for w in wall:
+        if w < last:
+            offset += last
+        out.append(offset + w)
+        last = w
+    return np.array(out)
 
 
 def _student_config(init: dict[str, Any], runs_dir: Path) -> dict[str, Any]:

@@ -59,7 +59,7 @@ def table(costs: dict[str, dict[str, list[float]]]) -> str:
             cells = []
             for r in refs:
                 e = paired_ratio(np.array(costs[name][f]), np.array(costs[r][f]))
-                cells.append(f"{e.value:.3f} [{e.low:.3f}, {e.high:.3f}]")
+                cells.append(f"{e.value:.3f} [{e.ci_low:.3f}, {e.ci_high:.3f}]")
             lines.append(f"| {name} | `{f}` | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

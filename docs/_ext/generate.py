@@ -137,6 +137,37 @@ def readme_table(lb: Any) -> str:
     )
 
 
+#: The learned challengers the README sets side by side: the specialist, the robust student
+#: and its fine-tuning (docs/research/finetune.md).
+CHALLENGERS = ("challenger", "challenger_robust", "challenger_finetuned")
+#: Their validation costs on held-out plants of the declared distribution (and the nmpc's).
+FINETUNE_VALIDATION = ROOT / "docs" / "data" / "finetune" / "validation.json"
+
+
+def challengers_table(lb: Any) -> str:
+    """Per family, each challenger's mean ISEC against the observer-PI on the leaderboard's
+    test seeds, and a last row: against the ``nmpc`` on the 48 held-out plants of the declared
+    distribution (validation seeds, ``docs/data/finetune/validation.json``)."""
+    import numpy as np
+
+    from alkyl_gym.leaderboard.cells import fmt_ci
+    from alkyl_gym.metrics import paired_ratio
+
+    names = [n for n in CHALLENGERS if any(r["policy"] == n for r in lb.rows)]
+    cells = {(r["policy"], r["scenario"]): fmt_ci(r, "isec", True) for r in lb.rows}
+    rows = [[fam, *(cells.get((n, fam), "–") for n in names)] for fam in lb.meta["scenarios"]]
+    costs = json.loads(FINETUNE_VALIDATION.read_text(encoding="utf-8"))["costs"]
+    keys = {"challenger_finetuned": "runs/ft/kl_s1/best"}
+    held_out = []
+    for n in names:
+        e = paired_ratio(
+            np.array(costs[keys.get(n, n)]["physical"]), np.array(costs["nmpc"]["physical"])
+        )
+        held_out.append(f"{e.value:.3f} [{e.ci_low:.3f}, {e.ci_high:.3f}] × nmpc")
+    rows.append(["48 held-out plants", *held_out])
+    return _table(["family (× observer_pi)", *(f"`{n}`" for n in names)], rows)
+
+
 #: The sections of ``leaderboard.md`` that the leaderboard page shows, in order, by the start of
 #: their titles (the rest names the registered roles' policies); the per-family tables go to
 #: the family pages and the controllers' settings to the baselines page.
@@ -378,6 +409,8 @@ if __name__ == "__main__":  # python docs/_ext/generate.py: the README's table, 
     print(readme_table(load_leaderboard()), end="")
     print()
     print(readme_headline(load_leaderboard()), end="")
+    print()
+    print(challengers_table(load_leaderboard()), end="")
 
 
 def _builder_inited(app: Any) -> None:
