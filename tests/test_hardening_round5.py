@@ -254,6 +254,18 @@ def test_a_ctrl_c_during_an_nmpc_solve_ends_the_rollout(monkeypatch):
     assert policy.stats["failures"] == 0  # not counted as a failed solve and stepped on
 
 
+@pytest.fixture
+def default_sigint():
+    """Python's own SIGINT handler, as ``evaluate.py`` runs with: an earlier test in the same
+    process (Ray Tune's ``tune.run`` in tests/test_distributed.py) leaves its own installed."""
+    import signal
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+@pytest.mark.usefixtures("default_sigint")
 def test_the_interrupt_held_through_a_block_is_raised_at_its_end():
     import os
     import signal
@@ -268,6 +280,7 @@ def test_the_interrupt_held_through_a_block_is_raised_at_its_end():
     assert reached and signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+@pytest.mark.usefixtures("default_sigint")
 def test_an_interrupt_let_into_a_long_solve_stops_it_and_is_raised_after():
     """The bound's solves take half a minute: the interrupt stops the solve at once (which
     catches it, as IPOPT does) and is raised when the solve returns."""

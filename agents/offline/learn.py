@@ -434,7 +434,18 @@ def _updates(
                     writer.writerow([k, *row, f"{train_s:.1f}"])
                     prog.flush()
                 if validate is not None and (k % int(hp["eval_freq"]) == 0 or k == n):
-                    best = _validate(run, learner, validate, des, k, best, hp, t_run, verbose)
+                    actor = learner.deployed_actor()
+                    res = validate(OfflinePolicy(actor, des))
+                    improved = res[str(hp["validation_score"])] < best
+                    if improved:
+                        best = res[str(hp["validation_score"])]
+                        save_actor(actor, run / "best", hp["hidden"])
+                    _log_validation(run, k, res, improved, time.perf_counter() - t_run)
+                    if verbose:
+                        print(
+                            f"validation @ {k} updates: ratio to the observer-PI "
+                            f"{res['ratio']:.4f}, worst {res['worst']:.4f} ({res['family_ratios']})"
+                        )
     except KeyboardInterrupt:
         raise _interrupted(run, config, learner, hp, done, best) from None
     final = learner.deployed_actor()
@@ -442,34 +453,6 @@ def _updates(
     if validate is None:
         save_actor(final, run / "best", hp["hidden"])
     return best, train_s, time.perf_counter() - t_run
-
-
-def _validate(
-    run: Path,
-    learner: Learner,
-    validate: Any,
-    des: Any,
-    k: int,
-    best: float,
-    hp: dict[str, Any],
-    t_run: float,
-    verbose: int,
-) -> float:
-    """A validation after update ``k``: its row, ``best/`` if it improved; the best score."""
-    actor = learner.deployed_actor()
-    res = validate(OfflinePolicy(actor, des))
-    score_key = str(hp["validation_score"])
-    improved = res[score_key] < best
-    if improved:
-        best = res[score_key]
-        save_actor(actor, run / "best", hp["hidden"])
-    _log_validation(run, k, res, improved, time.perf_counter() - t_run)
-    if verbose:
-        print(
-            f"validation @ {k} updates: ratio to the observer-PI {res['ratio']:.4f}, "
-            f"worst {res['worst']:.4f} ({res['family_ratios']})"
-        )
-    return float(best)
 
 
 def _interrupted(

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.sweep.physical_report import _costs, _make
+from agents.sweep.physical_report import episode_costs, policy_for
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.metrics import paired_ratio
@@ -39,7 +39,7 @@ def score(names: list[str], files: list[Path], episodes: int) -> dict[str, dict[
         t0 = time.perf_counter()
         for f in files:
             env = AlkylationVectorEnv(num_envs=len(seeds), scenario=str(f), split="test")
-            costs = _costs(rollout(_make(name, env), seeds=seeds, env=env))
+            costs = episode_costs(rollout(policy_for(name, env), seeds=seeds, env=env))
             out.setdefault(name, {})[f.name] = costs.tolist()
             env.close()
         print(f"{name}: {time.perf_counter() - t0:.0f} s", flush=True)

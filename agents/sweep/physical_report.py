@@ -41,7 +41,7 @@ PLANT_SEED = 900_000
 PHYSICAL = "physical"
 
 
-def _costs(result: Any) -> np.ndarray:
+def episode_costs(result: Any) -> np.ndarray:
     tr = result.traces
     return np.nansum(tr["isec"], axis=1) + np.nansum(tr["penalty"], axis=1)
 
@@ -49,7 +49,7 @@ def _costs(result: Any) -> np.ndarray:
 _LOADED: dict[str, Any] = {}
 
 
-def _make(name: str, env: AlkylationVectorEnv) -> Any:
+def policy_for(name: str, env: AlkylationVectorEnv) -> Any:
     """A policy by name (a baseline, built for ``env``; a shipped agent) or run folder (loaded
     once; rollout configures it for each env)."""
     from agents.files.policy import load_policy
@@ -88,12 +88,14 @@ def score(name: str, episodes: int, plants: list[Any]) -> dict[str, list[float]]
     seeds = episode_seeds("train", episodes, start=START)
     for family in SCENARIO_FAMILIES:
         env = AlkylationVectorEnv(num_envs=len(seeds), scenario=family, split="train")
-        out[family] = _costs(rollout(_make(name, env), seeds=seeds, env=env)).tolist()
+        out[family] = episode_costs(rollout(policy_for(name, env), seeds=seeds, env=env)).tolist()
         env.close()
     costs = []
     for k, plant in enumerate(plants):
         env = AlkylationVectorEnv(num_envs=1, scenario=plant)
-        costs.append(float(_costs(rollout(_make(name, env), seeds=[START + k], env=env))[0]))
+        costs.append(
+            float(episode_costs(rollout(policy_for(name, env), seeds=[START + k], env=env))[0])
+        )
         env.close()
     out[PHYSICAL] = costs
     return out
