@@ -116,6 +116,38 @@ def _predict(
     return policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
 
 
+def _rollout_env(
+    env: AlkylationVectorEnv | None,
+    n: int,
+    scenario: Any,
+    split: str,
+    config: EnvConfig | None,
+    env_kwargs: dict[str, Any],
+) -> AlkylationVectorEnv:
+    """The vector env a rollout of ``n`` seeds runs in: ``env`` if given (one sub-env per
+    seed), else a new one."""
+    if n == 0:
+        raise ValueError("need at least one seed")
+    if env is None:
+        return AlkylationVectorEnv(
+            num_envs=n, scenario=scenario, split=split, config=config, **env_kwargs
+        )
+    if env.num_envs != n:
+        raise ValueError(f"env has {env.num_envs} sub-envs, got {n} seeds")
+    return env
+
+
+def _record_failures(
+    info: dict[str, Any], newly: np.ndarray, failed: np.ndarray, failure: list[str]
+) -> None:
+    """Mark the episodes that ended this step by an integrator failure, with its message."""
+    n = len(failure)
+    fmask = newly & np.asarray(info.get("_failure", np.zeros(n, dtype=bool)))
+    for i in np.nonzero(fmask)[0]:
+        failed[i] = True
+        failure[i] = str(info["failure"][i])
+
+
 def rollout(
     policy: Policy,
     scenario: str | Scenario | None = None,
@@ -141,14 +173,7 @@ def rollout(
             them.
     """
     seeds = [int(s) for s in seeds]
-    if not seeds:
-        raise ValueError("need at least one seed")
-    if env is None:
-        env = AlkylationVectorEnv(
-            num_envs=len(seeds), scenario=scenario, split=split, config=config, **env_kwargs
-        )
-    elif env.num_envs != len(seeds):
-        raise ValueError(f"env has {env.num_envs} sub-envs, got {len(seeds)} seeds")
+    env = _rollout_env(env, len(seeds), scenario, split, config, env_kwargs)
     policy = _configured(policy, env)
     n_steps = env.config.n_steps
     n = len(seeds)
@@ -183,10 +208,7 @@ def rollout(
         newly = alive & (term | trunc)
         terminated |= newly & term
         if "failure" in info:
-            fmask = newly & np.asarray(info.get("_failure", np.zeros(n, dtype=bool)))
-            for i in np.nonzero(fmask)[0]:
-                failed[i] = True
-                failure[i] = str(info["failure"][i])
+            _record_failures(info, newly, failed, failure)
         alive &= ~(term | trunc)
         episode_start = np.zeros(n, dtype=bool)
         if not alive.any():

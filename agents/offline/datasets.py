@@ -408,8 +408,6 @@ def build(
             without reference scores (run ``--references``).
     """
     minari = _minari()
-    from minari.data_collector.episode_buffer import EpisodeBuffer
-
     ident = dataset_id(family, kind)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"`episodes` must be a positive integer, got {episodes!r}")
@@ -424,19 +422,7 @@ def build(
     t0 = time.perf_counter()
     records = collect(kind, family, seeds)
     wall = time.perf_counter() - t0
-    buffers = [
-        EpisodeBuffer(
-            id=i,
-            seed=r.seed,
-            options={"scenario_values": json.dumps(r.scenario_values)},
-            observations=r.observations,
-            actions=r.actions,
-            rewards=list(r.rewards),
-            terminations=list(r.terminations),
-            truncations=list(r.truncations),
-        )
-        for i, r in enumerate(records)
-    ]
+    buffers = _buffers(records)
     env = AlkylationEnv(scenario=family, split="train")
     spec = _env_spec(family)
     # Minari writes into a hidden staging folder beside the datasets (Minari lists no hidden
@@ -467,6 +453,26 @@ def build(
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return target
+
+
+def _buffers(records: list[Any]) -> list[Any]:
+    """Minari's episode buffers of the collected episodes (each with its seed and the
+    scenario's drawn values)."""
+    from minari.data_collector.episode_buffer import EpisodeBuffer
+
+    return [
+        EpisodeBuffer(
+            id=i,
+            seed=r.seed,
+            options={"scenario_values": json.dumps(r.scenario_values)},
+            observations=r.observations,
+            actions=r.actions,
+            rewards=list(r.rewards),
+            terminations=list(r.terminations),
+            truncations=list(r.truncations),
+        )
+        for i, r in enumerate(records)
+    ]
 
 
 def _env_spec(family: str) -> Any:
