@@ -586,3 +586,14 @@ def test_an_interrupted_physical_dagger_run_keeps_its_student_and_resumes(
     assert _run(cli.main, [*argv, "resume=true"]) == 0
     config = yaml.safe_load((out / "x" / "config.yml").read_text())
     assert config["iterations"] == 2 and "interrupted" not in config
+
+
+def test_a_config_that_is_not_utf8_is_refused_naming_the_file(tmp_path):
+    """A ``config.yml`` of Latin-1 bytes: the message names the file (it named the folder)."""
+    from agents.files.policy import read_run_config
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yml").write_bytes("algo: ppo\nname: caf\xe9\n".encode("latin-1"))
+    with pytest.raises(ValueError, match=r"config\.yml' is not UTF-8 text \(byte 19"):
+        read_run_config(run)

@@ -227,7 +227,13 @@ def read_run_config(run: str | Path) -> dict[str, Any]:
             f"{str(path)!r} is {size:,} bytes, larger than a run's config can be "
             f"({MAX_CONFIG_BYTES:,}): not read"
         )
-    config = yaml_io.load(path.read_text(), repr(str(path)))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{str(path)!r} is not UTF-8 text (byte {exc.start}: {exc.reason}): not a run's config"
+        ) from None
+    config = yaml_io.load(text, repr(str(path)))
     if not isinstance(config, dict) or "algo" not in config:
         raise ValueError(f"{str(path)!r} does not describe a run (no `algo` field)")
     return config
