@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.sweep.physical_report import episode_costs, policy_for
+from agents.sweep.physical_report import episode_costs, policy_for, ratio_cell
 from alkyl_gym.env import AlkylationVectorEnv
 from alkyl_gym.evaluation import rollout
 from alkyl_gym.metrics import paired_ratio
@@ -59,7 +59,7 @@ def table(costs: dict[str, dict[str, list[float]]]) -> str:
             cells = []
             for r in refs:
                 e = paired_ratio(np.array(costs[name][f]), np.array(costs[r][f]))
-                cells.append(f"{e.value:.3f} [{e.ci_low:.3f}, {e.ci_high:.3f}]")
+                cells.append(ratio_cell(e))
             lines.append(f"| {name} | `{f}` | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

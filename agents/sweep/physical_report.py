@@ -41,6 +41,11 @@ PLANT_SEED = 900_000
 PHYSICAL = "physical"
 
 
+def ratio_cell(e: Any) -> str:
+    """A paired ratio as a table cell: ``value [low, high]`` to three decimals."""
+    return f"{e.value:.3f} [{e.ci_low:.3f}, {e.ci_high:.3f}]"
+
+
 def episode_costs(result: Any) -> np.ndarray:
     tr = result.traces
     return np.nansum(tr["isec"], axis=1) + np.nansum(tr["penalty"], axis=1)
@@ -219,7 +224,7 @@ def breakdown(
             e = paired_ratio(
                 np.array(costs[n][PHYSICAL])[mask], np.array(costs[ref][PHYSICAL])[mask]
             )
-            cells.append(f"{e.value:.3f} [{e.ci_low:.3f}, {e.ci_high:.3f}]")
+            cells.append(ratio_cell(e))
         lines.append(f"| {group} | {int(mask.sum())} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -237,7 +242,7 @@ def table(costs: dict[str, dict[str, list[float]]], names: list[str]) -> str:
                     cells.append("1")
                     continue
                 e = paired_ratio(np.array(costs[name][sc]), np.array(costs[ref][sc]))
-                cells.append(f"{e.value:.3f} [{e.ci_low:.3f}, {e.ci_high:.3f}]")
+                cells.append(ratio_cell(e))
             lines.append(f"| {name} | {sc} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -256,7 +261,7 @@ def per_family(costs: dict[str, dict[str, list[float]]], ref: str, names: list[s
         cells = []
         for n in names:
             e = paired_ratio(np.array(costs[n][sc]), np.array(costs[ref][sc]))
-            cells.append(f"{e.value:.3f} [{e.ci_low:.3f}, {e.ci_high:.3f}]")
+            cells.append(ratio_cell(e))
         lines.append(f"| {sc} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -286,9 +291,7 @@ def summary(costs: dict[str, dict[str, list[float]]]) -> str:
             for ref in ("challenger", "nmpc")
         ]
         plant = [
-            "–"
-            if ref == n or ref not in costs
-            else "{0.value:.3f} [{0.ci_low:.3f}, {0.ci_high:.3f}]".format(ratio(n, ref, PHYSICAL))
+            "–" if ref == n or ref not in costs else ratio_cell(ratio(n, ref, PHYSICAL))
             for ref in ("observer_pi", "challenger", "nmpc")
         ]
         lines.append(
